@@ -1,0 +1,463 @@
+"""A walking trial: manifest, measured kinematics, moments, ground reactions, gait events.
+
+A trial is a folder with a ``trial.toml`` manifest (format: ``shared/DESIGN.md``, "Trial
+manifest"). :meth:`Trial.load` reads the manifest and the OpenSim files it names and exposes
+them in pygait's conventions: coordinates in :data:`~pygait.data.coordinates.COORDINATES`
+order, clinical signs, radians and metres, world frame x forward / y left / z up, and a
+treadmill trial moved into the belt's frame (over-ground walking).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.signal import butter, filtfilt
+
+from .coordinates import COORDINATES, ColumnMap, resolve_mapping
+from .errors import DataError
+from .opensim_io import Table, read_table
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["SIDES", "FootGRF", "GaitEvent", "Phase", "Trial"]
+
+Side = Literal["right", "left"]
+#: The two sides, in the order used throughout pygait.
+SIDES: tuple[Side, Side] = ("right", "left")
+
+_REQUIRED_KEYS = ("name", "mass", "height", "kinematics", "moments", "grf", "grf_columns")
+_GRF_SUFFIXES = ("vx", "vy", "vz", "px", "py", "pz")
+
+
+def _other(side: str) -> Side:
+    return "left" if side == "right" else "right"
+
+
+@dataclass(frozen=True)
+class FootGRF:
+    """Ground reaction on one foot, in pygait's world frame (x forward, y left, z up).
+
+    Attributes
+    ----------
+    time : numpy.ndarray
+        ``(n,)`` GRF time base (s), the GRF file's own (600 Hz for subject01).
+    force : numpy.ndarray
+        ``(n, 3)`` force (N) exerted by the ground on the foot.
+    cop : numpy.ndarray
+        ``(n, 3)`` centre of pressure (m); x includes the treadmill shift.
+    """
+
+    time: np.ndarray
+    force: np.ndarray
+    cop: np.ndarray
+
+
+@dataclass(frozen=True, order=True)
+class GaitEvent:
+    """A heel strike (``kind="on"``) or toe off (``kind="off"``) of one foot."""
+
+    time: float
+    side: Side
+    kind: Literal["on", "off"]
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A complete gait phase between two detected events.
+
+    Attributes
+    ----------
+    kind : {"ssp", "dsp"}
+        Single support (one foot in contact) or double support (both).
+    start, end : float
+        Phase boundaries (s), both detected events.
+    stance_side, swing_side : {"right", "left"} or None
+        SSP only: the contacting foot and the other one.
+    leading_side, trailing_side : {"right", "left"} or None
+        DSP only: the foot that struck most recently, and the one about to push off.
+    """
+
+    kind: Literal["ssp", "dsp"]
+    start: float
+    end: float
+    stance_side: Side | None = None
+    swing_side: Side | None = None
+    leading_side: Side | None = None
+    trailing_side: Side | None = None
+
+    @property
+    def duration(self) -> float:
+        """``end - start`` (s)."""
+        return self.end - self.start
+
+
+def _crossings(t: np.ndarray, f: np.ndarray, threshold: float) -> list[tuple[float, str]]:
+    """Threshold crossings of ``f`` as ``(time, "on"|"off")``.
+
+    The time is that of the first sample in the new state (the instant the change is first
+    seen), so events lie on the GRF sample grid; this is the convention of the trial READMEs.
+    """
+    above = f > threshold
+    idx = np.flatnonzero(above[1:] != above[:-1]) + 1
+    return [(float(t[i]), "on" if above[i] else "off") for i in idx]
+
+
+@dataclass
+class Trial:
+    """A measured walking trial in pygait's conventions.
+
+    Build it with :meth:`Trial.load`; the constructor takes already-read tables.
+
+    Attributes
+    ----------
+    name : str
+        Trial name.
+    mass, height : float
+        Subject mass (kg) and height (m).
+    kinematics_table, moments_table, grf_table : Table
+        The raw OpenSim tables (file columns, units and signs).
+    grf_columns : dict
+        GRF column prefix per side (``prefix + vx|vy|vz|px|py|pz``).
+    coordinate_map : list of ColumnMap
+        Resolved ``[coordinates]`` mapping, in :data:`COORDINATES` order.
+    treadmill_speed : float
+        Belt speed (m/s); 0 for over-ground walking.
+    model : pathlib.Path or None
+        Scaled OpenSim model, if the manifest names one.
+    event_threshold : float
+        Vertical GRF threshold (N) for contact detection.
+    cutoff_hz : float or None
+        Low-pass cut-off for :meth:`state_at` (``None``: no filtering).
+    source : str
+        Manifest path, for messages.
+    """
+
+    name: str
+    mass: float
+    height: float
+    kinematics_table: Table
+    moments_table: Table
+    grf_table: Table
+    grf_columns: dict[str, str]
+    coordinate_map: list[ColumnMap]
+    treadmill_speed: float = 0.0
+    model: Path | None = None
+    event_threshold: float = 20.0
+    cutoff_hz: float | None = 6.0
+    source: str = ""
+    time: np.ndarray = field(init=False, repr=False)
+    coordinates: np.ndarray = field(init=False, repr=False)
+    moments: np.ndarray = field(init=False, repr=False)
+    grf: dict[str, FootGRF] = field(init=False, repr=False)
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        event_threshold: float = 20.0,
+        cutoff_hz: float | None = 6.0,
+    ) -> Trial:
+        """Load a trial from its folder or its ``trial.toml``.
+
+        Parameters
+        ----------
+        path : path-like
+            A folder containing ``trial.toml``, or the manifest file itself.
+        event_threshold : float, default 20.0
+            Vertical GRF threshold (N) for heel strike / toe off detection.
+        cutoff_hz : float or None, default 6.0
+            Low-pass cut-off used by :meth:`state_at` (as the trial's ID setup).
+
+        Returns
+        -------
+        Trial
+
+        Raises
+        ------
+        DataError
+            Missing or unparsable manifest, missing keys, missing files or columns, NaN data,
+            non-positive mass or height.
+        """
+        p = Path(path)
+        manifest = p / "trial.toml" if p.is_dir() else p
+        src = str(manifest)
+        try:
+            with open(manifest, "rb") as fh:
+                doc = tomllib.load(fh)
+        except FileNotFoundError:
+            raise DataError(f"{src}: trial manifest not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            msg = str(exc).splitlines()[0] if str(exc) else "syntax error"
+            raise DataError(f"{src}: cannot parse manifest ({msg})") from None
+        except OSError as exc:
+            raise DataError(f"{src}: cannot read manifest ({exc.strerror or exc})") from None
+
+        missing = [k for k in _REQUIRED_KEYS if k not in doc]
+        if missing:
+            raise DataError(f"{src}: missing required key(s) {', '.join(missing)}")
+
+        def number(key: str, default: float | None = None) -> float:
+            v = doc.get(key, default)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise DataError(f"{src}: {key} must be a number, got {v!r}")
+            return float(v)
+
+        mass, height = number("mass"), number("height")
+        if not mass > 0:
+            raise DataError(f"{src}: mass must be positive, got {mass:g}")
+        if not height > 0:
+            raise DataError(f"{src}: height must be positive, got {height:g}")
+        speed = number("treadmill_speed", 0.0)
+        if not isinstance(doc["name"], str) or not doc["name"].strip():
+            raise DataError(f"{src}: name must be a non-empty string")
+
+        base = manifest.parent
+
+        def file(key: str) -> Path:
+            v = doc[key]
+            if not isinstance(v, str) or not v:
+                raise DataError(f"{src}: {key} must be a file path, got {v!r}")
+            f = base / v
+            if not f.is_file():
+                raise DataError(f"{src}: {key} file not found: {f}")
+            return f
+
+        gc = doc["grf_columns"]
+        if not isinstance(gc, Mapping):
+            raise DataError(f"{src}: grf_columns must be a table with 'right' and 'left'")
+        for side in SIDES:
+            if not isinstance(gc.get(side), str):
+                raise DataError(f"{src}: grf_columns.{side} (column prefix) missing")
+        coords = doc.get("coordinates", {})
+        if not isinstance(coords, Mapping):
+            raise DataError(f"{src}: [coordinates] must be a table")
+
+        model = file("model") if "model" in doc else None
+        return cls(
+            name=doc["name"],
+            mass=mass,
+            height=height,
+            kinematics_table=read_table(file("kinematics")),
+            moments_table=read_table(file("moments")),
+            grf_table=read_table(file("grf")),
+            grf_columns={s: gc[s] for s in SIDES},
+            coordinate_map=resolve_mapping(coords, src),
+            treadmill_speed=speed,
+            model=model,
+            event_threshold=float(event_threshold),
+            cutoff_hz=cutoff_hz,
+            source=src,
+        )
+
+    def __post_init__(self) -> None:
+        kin, mom, grf = self.kinematics_table, self.moments_table, self.grf_table
+        t = kin.time.copy()
+        if t.size < 2 or np.any(np.diff(t) <= 0):
+            raise DataError(f"{kin.source}: time must be strictly increasing")
+        self.time = t
+
+        # Coordinates: mapped columns, signs, degrees -> radians (rotations only).
+        deg = np.pi / 180.0 if kin.in_degrees else 1.0
+        q = np.empty((t.size, len(COORDINATES)))
+        for j, cm in enumerate(self.coordinate_map):
+            scale = cm.sign * (1.0 if cm.is_translation else deg)
+            q[:, j] = scale * kin.column(cm.column)
+        # Treadmill trial -> belt frame (a Galilean change of frame: forces unchanged).
+        q[:, COORDINATES.index("pelvis_tx")] += self.treadmill_speed * t
+        self.coordinates = q
+
+        # Generalized forces on the kinematics time base. The ID time base differs by
+        # round-off (first time -5e-7 for subject01), so interpolate, but refuse real gaps.
+        tm = mom.time
+        dt = float(np.median(np.diff(t)))
+        if tm[0] > t[0] + 0.5 * dt or tm[-1] < t[-1] - 0.5 * dt:
+            raise DataError(
+                f"{mom.source}: time {tm[0]:g}-{tm[-1]:g} s does not cover the kinematics "
+                f"time {t[0]:g}-{t[-1]:g} s"
+            )
+        tau = np.empty_like(q)
+        for j, cm in enumerate(self.coordinate_map):
+            tau[:, j] = cm.sign * np.interp(t, tm, mom.column(cm.moment_column))
+        self.moments = tau
+
+        # GRF: OpenSim frame (x forward, y up, z right) -> pygait (x forward, y left, z up).
+        tg = grf.time.copy()
+        if np.any(np.diff(tg) <= 0):
+            raise DataError(f"{grf.source}: time must be strictly increasing")
+        feet = {}
+        for side in SIDES:
+            pre = self.grf_columns[side]
+            c = {s: grf.column(pre + s) for s in _GRF_SUFFIXES}
+            force = np.column_stack([c["vx"], -c["vz"], c["vy"]])
+            cop = np.column_stack([c["px"] + self.treadmill_speed * tg, -c["pz"], c["py"]])
+            feet[side] = FootGRF(time=tg, force=force, cop=cop)
+        self.grf = feet
+
+        self._spline = self._make_spline()
+        self._events: list[GaitEvent] | None = None
+
+    # ------------------------------------------------------------------ states
+    def _make_spline(self) -> CubicSpline:
+        # Choice: zero-phase 4th-order Butterworth low-pass (filtfilt) at the ID setup's 6 Hz,
+        # then an interpolating cubic spline of the filtered signal, so positions, velocities
+        # and accelerations are mutually consistent and available at any time, and match what
+        # OpenSim fed to inverse dynamics. (A smoothing spline needs a noise level we don't know.)
+        q = self.coordinates
+        if self.cutoff_hz is not None:
+            fs = 1.0 / float(np.median(np.diff(self.time)))
+            wn = self.cutoff_hz / (0.5 * fs)
+            if not 0 < wn < 1:
+                raise DataError(
+                    f"{self.kinematics_table.source}: cut-off {self.cutoff_hz:g} Hz must be "
+                    f"below the Nyquist frequency {0.5 * fs:g} Hz"
+                )
+            b, a = butter(4, wn)
+            if q.shape[0] <= 3 * max(len(a), len(b)):
+                raise DataError(
+                    f"{self.kinematics_table.source}: too few samples ({q.shape[0]}) to filter"
+                )
+            q = filtfilt(b, a, q, axis=0)
+        return CubicSpline(self.time, q, axis=0)
+
+    def _check_time(self, t: float | np.ndarray) -> np.ndarray:
+        ta = np.asarray(t, dtype=float)
+        eps = 1e-9
+        if np.any(ta < self.time[0] - eps) or np.any(ta > self.time[-1] + eps):
+            raise DataError(
+                f"{self.name}: time {t} outside the trial ({self.time[0]:g}-{self.time[-1]:g} s)"
+            )
+        return np.clip(ta, self.time[0], self.time[-1])
+
+    def state_at(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Measured generalized positions and velocities at time ``t``.
+
+        Low-pass filtered (zero-phase Butterworth, 4th order, :attr:`cutoff_hz`) then
+        cubic-spline interpolated; velocities are the spline's derivative.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) within the trial (s).
+
+        Returns
+        -------
+        q, v : numpy.ndarray
+            ``(9,)`` each for a scalar ``t`` (``(n, 9)`` for ``n`` times), pygait order, signs
+            and units (rad, m; rad/s, m/s).
+        """
+        ta = self._check_time(t)
+        return self._spline(ta), self._spline(ta, 1)
+
+    def acceleration_at(self, t: float | np.ndarray) -> np.ndarray:
+        """Measured generalized accelerations at ``t`` (second derivative, see :meth:`state_at`)."""
+        return self._spline(self._check_time(t), 2)
+
+    def moments_at(self, t: float | np.ndarray) -> np.ndarray:
+        """Inverse-dynamics generalized forces at ``t`` (linear interpolation), pygait signs."""
+        ta = self._check_time(t)
+        return np.stack([np.interp(ta, self.time, c) for c in self.moments.T], axis=-1)
+
+    # ------------------------------------------------------------------ events and phases
+    def detect_events(self, threshold: float | None = None) -> list[GaitEvent]:
+        """Heel strikes and toe offs from the vertical GRF.
+
+        Parameters
+        ----------
+        threshold : float, optional
+            Contact threshold on the vertical force (N); default :attr:`event_threshold`.
+
+        Returns
+        -------
+        list of GaitEvent
+            Sorted by time. A foot is in contact while its vertical force exceeds the
+            threshold; an event's time is the first GRF sample in the new state. A contact
+            state at the trial's start or end is not an event.
+        """
+        thr = self.event_threshold if threshold is None else float(threshold)
+        events = []
+        for side in SIDES:
+            g = self.grf[side]
+            for tt, kind in _crossings(g.time, g.force[:, 2], thr):
+                events.append(GaitEvent(tt, side, kind))
+        return sorted(events)
+
+    @property
+    def events(self) -> list[GaitEvent]:
+        """Gait events at the default threshold (cached), sorted by time."""
+        if self._events is None:
+            self._events = self.detect_events()
+        return list(self._events)
+
+    def in_contact(self, side: str, t: float, threshold: float | None = None) -> bool:
+        """Whether ``side``'s foot is in contact (vertical GRF above threshold) at ``t``."""
+        thr = self.event_threshold if threshold is None else float(threshold)
+        g = self.grf[side]
+        return bool(np.interp(t, g.time, g.force[:, 2]) > thr)
+
+    def phases(self, threshold: float | None = None) -> list[Phase]:
+        """Complete single and double support phases, in time order.
+
+        Each phase lies between two consecutive detected events; intervals that touch the
+        trial's start or end, and flight intervals (no contact), are left out.
+
+        Parameters
+        ----------
+        threshold : float, optional
+            Contact threshold (N); default :attr:`event_threshold`.
+
+        Returns
+        -------
+        list of Phase
+        """
+        thr = self.event_threshold if threshold is None else float(threshold)
+        events = self.events if threshold is None else self.detect_events(thr)
+        contact = {s: bool(self.grf[s].force[0, 2] > thr) for s in SIDES}
+        out = []
+        for e0, e1 in zip(events, events[1:], strict=False):
+            contact[e0.side] = e0.kind == "on"
+            if e1.time <= e0.time:
+                continue
+            n = int(contact["right"]) + int(contact["left"])
+            if n == 2:
+                # Both down: entered by a heel strike, so e0's side is the leading foot.
+                lead = e0.side if e0.kind == "on" else _other(e0.side)
+                out.append(Phase("dsp", e0.time, e1.time, leading_side=lead,
+                                 trailing_side=_other(lead)))
+            elif n == 1:
+                stance = "right" if contact["right"] else "left"
+                out.append(Phase("ssp", e0.time, e1.time, stance_side=stance,
+                                 swing_side=_other(stance)))
+        return out
+
+    def first_ssp_dsp(self, threshold: float | None = None) -> tuple[Phase, Phase]:
+        """The first complete single support and the double support that follows it.
+
+        Returns
+        -------
+        ssp, dsp : Phase
+            ``dsp.start == ssp.end``; ``dsp.trailing_side == ssp.stance_side``.
+
+        Raises
+        ------
+        DataError
+            If the trial has no such pair.
+        """
+        ph = self.phases(threshold)
+        for a, b in zip(ph, ph[1:], strict=False):
+            if a.kind == "ssp" and b.kind == "dsp" and b.start == a.end:
+                return a, b
+        raise DataError(
+            f"no complete single support phase followed by a double support in {self.name}"
+        )
