@@ -1,0 +1,244 @@
+"""Passive parameters of the plant: joint springs/dampers and ground-contact springs/dampers.
+
+One typed structure, :class:`PlantParameters`, in SI units (N m/rad, N m s/rad, N/m, N s/m).
+The dissertation's Table 2.3 gives the joint values in N m/deg and N m/(deg/s); the
+conversions live here (:func:`table_2_3`), nowhere else.
+
+Joint law (Fig. 2.2), per joint with angle q, rate dq and range of motion [lo, hi]::
+
+    tau_passive = -K (q - q_eq) - B dq - tau_limit
+    tau_limit   = K_rom (exp(d / w) - 1) + B_rom (exp(d / w) - 1) dq     (d > 0)
+
+where ``d = q - hi`` above the range (and mirrored, ``d = lo - q`` with opposite sign, below
+it). Inside the range the spring and damper are linear; beyond it both stiffen
+exponentially and smoothly (value and slope continuous at the limit). ``q_eq = 0`` is the
+upright standing pose (Sec. 2.1). The defaults ``K_rom = 2 N m``, ``w = 5 deg`` follow the
+common passive-moment fits of the literature (exponential coefficient of about 0.2/deg,
+e.g. Riener & Edrich 1999); ``B_rom = 0.5 N m s/rad`` damps limit impacts.
+
+Contact law (Eqs. 2.1-2.2) at each heel/toe point with depth ``z < 0``::
+
+    Fz = max(0, -Kz z - Bz dz)                       (no adhesion: the ground only pushes)
+    Fx = Kx (x0 - x) - Bx dx, clipped to |Fx| <= mu Fz  (the anchor x0 slides when clipped)
+
+``x0`` is where the point touched down (the anchor); it is released at lift-off. The
+dissertation leaves open adhesion and friction; we forbid the first (a pulling ground is not
+physical) and add Coulomb friction with ``mu = 0.8`` (shoe on floor) so that a foot that is
+pulled too hard slides instead of anchoring with unbounded force.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
+           "ParameterError"]
+
+DEG = math.pi / 180.0
+JOINTS = ("hip", "knee", "ankle")
+SIDES = ("r", "l")
+
+
+class ParameterError(ValueError):
+    """Invalid plant parameters."""
+
+
+def _check(name: str, value: float, allow_zero: bool = True) -> float:
+    value = float(value)
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise ParameterError(f"{name} must be a finite non-negative number, got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class JointParameters:
+    """Spring-damper of one joint (SI units)."""
+
+    stiffness: float  # N m / rad
+    damping: float  # N m s / rad
+    equilibrium: float = 0.0  # rad
+
+    def __post_init__(self) -> None:
+        _check("joint stiffness", self.stiffness)
+        _check("joint damping", self.damping)
+        if not math.isfinite(self.equilibrium):
+            raise ParameterError("joint equilibrium must be finite")
+
+
+@dataclass(frozen=True)
+class ContactParameters:
+    """Penalty ground contact of one point (SI units), Eqs. 2.1-2.2."""
+
+    vertical_stiffness: float  # N/m
+    vertical_damping: float  # N s/m
+    horizontal_stiffness: float  # N/m
+    horizontal_damping: float  # N s/m
+    friction: float = 0.8
+
+    def __post_init__(self) -> None:
+        _check("vertical contact stiffness", self.vertical_stiffness, allow_zero=False)
+        _check("vertical contact damping", self.vertical_damping)
+        _check("horizontal contact stiffness", self.horizontal_stiffness, allow_zero=False)
+        _check("horizontal contact damping", self.horizontal_damping)
+        _check("friction coefficient", self.friction, allow_zero=False)
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """All passive parameters of the plant.
+
+    ``joints`` maps ``"hip"|"knee"|"ankle"`` to the parameters used on both sides;
+    ``side_overrides`` maps e.g. ``"ankle_l"`` to parameters for that side only (a prosthesis).
+    ``heel`` and ``toe`` are the contact parameters of the two points of each foot.
+    """
+
+    joints: dict = field(default_factory=dict)
+    heel: ContactParameters | None = None
+    toe: ContactParameters | None = None
+    side_overrides: dict = field(default_factory=dict)
+    limit_stiffness: float = 2.0  # N m, K_rom
+    limit_damping: float = 0.5  # N m s / rad, B_rom
+    limit_width: float = 5.0 * DEG  # rad, w
+    joint_springs: bool = True  # False: no joint springs/dampers (energy checks)
+    joint_limits: bool = True  # False: no range-of-motion stiffening
+    contact: bool = True  # False: no ground
+
+    def __post_init__(self) -> None:
+        for joint in JOINTS:
+            if joint not in self.joints:
+                raise ParameterError(f"parameters for the {joint} are missing")
+        for key in self.side_overrides:
+            joint, _, side = key.partition("_")
+            if joint not in JOINTS or side not in SIDES:
+                raise ParameterError(f"side override {key!r} must be like 'ankle_l'")
+        if self.heel is None or self.toe is None:
+            raise ParameterError("heel and toe contact parameters are required")
+        _check("limit stiffness", self.limit_stiffness)
+        _check("limit damping", self.limit_damping)
+        _check("limit width", self.limit_width, allow_zero=False)
+
+    # ------------------------------------------------------------------ derived arrays
+    def joint(self, joint: str, side: str) -> JointParameters:
+        """Parameters of ``joint`` (hip/knee/ankle) on ``side`` (r/l)."""
+        return self.side_overrides.get(f"{joint}_{side}", self.joints[joint])
+
+    def joint_arrays(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(stiffness, damping, equilibrium) arrays for joints named like ``hip_flexion_r``."""
+        K, B, Q = [], [], []
+        for name in names:
+            joint = name.split("_")[0]
+            side = name[-1]
+            p = self.joint(joint, side)
+            K.append(p.stiffness)
+            B.append(p.damping)
+            Q.append(p.equilibrium)
+        scale = 1.0 if self.joint_springs else 0.0
+        return np.array(K) * scale, np.array(B) * scale, np.array(Q)
+
+    def contact_arrays(self) -> dict[str, np.ndarray]:
+        """Contact parameters per point in CONTACT_POINTS order (heel_r, toe_r, heel_l, toe_l)."""
+        points = (self.heel, self.toe, self.heel, self.toe)
+        return {
+            "kz": np.array([p.vertical_stiffness for p in points]),
+            "bz": np.array([p.vertical_damping for p in points]),
+            "kx": np.array([p.horizontal_stiffness for p in points]),
+            "bx": np.array([p.horizontal_damping for p in points]),
+            "mu": np.array([p.friction for p in points]),
+        }
+
+    # ------------------------------------------------------------------ variants
+    def with_joint(self, joint: str, side: str | None = None, **changes) -> PlantParameters:
+        """A copy with one joint's parameters changed (on one side when ``side`` is given)."""
+        if side is None:
+            joints = dict(self.joints)
+            joints[joint] = replace(self.joints[joint], **changes)
+            return replace(self, joints=joints)
+        overrides = dict(self.side_overrides)
+        overrides[f"{joint}_{side}"] = replace(self.joint(joint, side), **changes)
+        return replace(self, side_overrides=overrides)
+
+    def passive_off(self) -> PlantParameters:
+        """No joint springs/dampers, no joint limits, no contact (energy-conservation checks)."""
+        return replace(self, joint_springs=False, joint_limits=False, contact=False)
+
+    # ------------------------------------------------------------------ I/O
+    def to_dict(self) -> dict:
+        """JSON-ready dict (SI units); :meth:`from_dict` reads it back exactly."""
+        out = asdict(self)
+        out["units"] = {"stiffness": "N m/rad", "damping": "N m s/rad", "contact_stiffness":
+                        "N/m", "contact_damping": "N s/m", "limit_width": "rad"}
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlantParameters:
+        """Inverse of :meth:`to_dict`; also accepts ``{"params": {...}}`` wrappers."""
+        if "params" in data and "joints" not in data:
+            data = data["params"]
+        try:
+            joints = {k: JointParameters(**v) for k, v in data["joints"].items()}
+            overrides = {k: JointParameters(**v)
+                         for k, v in data.get("side_overrides", {}).items()}
+            heel = ContactParameters(**data["heel"])
+            toe = ContactParameters(**data["toe"])
+        except (KeyError, TypeError) as exc:
+            raise ParameterError(f"malformed plant parameters: {exc}") from None
+        scalars = {k: data[k] for k in ("limit_stiffness", "limit_damping", "limit_width",
+                                        "joint_springs", "joint_limits", "contact") if k in data}
+        return cls(joints=joints, heel=heel, toe=toe, side_overrides=overrides, **scalars)
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> PlantParameters:
+        """Read a JSON file written by :meth:`save` or by ``pygait identify``."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise ParameterError(f"parameter file not found: {path}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ParameterError(f"parameter file {path} is not valid JSON: {exc}") from None
+        if not isinstance(data, dict):
+            raise ParameterError(f"parameter file {path} must hold a JSON object")
+        return cls.from_dict(data)
+
+
+def table_2_3(phase: str = "ssp") -> PlantParameters:
+    """The dissertation's Table 2.3 as plant parameters (SI units).
+
+    Table 2.3 has stance and swing values per joint and one set per phase; pygait uses one set
+    per joint for both legs and both phases, so the stance and swing values of the chosen
+    ``phase`` column (``"ssp"`` or ``"dsp"``) are averaged. The GRF values apply to heel and
+    toe alike, as in the dissertation. This is a *starting point* for identification
+    (``pygait identify``), not an identified set for our subject.
+    """
+    # (stance K, swing K) N m/deg, (stance B, swing B) N m/(deg/s)
+    table = {
+        "ssp": {"ankle": ((0.3903, 0.7055), (2.205, 0.0643)),
+                "knee": ((0.1669, 0.3002), (0.8772, 0.0832)),
+                "hip": ((2.0244, 0.741), (0.0242, 0.0012)),
+                "grf": (117650.0, 197.8251, 129480.0, 16587.0)},
+        "dsp": {"ankle": ((0.1054, 0.136), (0.0988, 0.1403)),
+                "knee": ((0.0278, 0.0549), (0.0595, 0.052)),
+                "hip": ((0.0607, 0.0502), (0.0439, 0.0000049)),
+                "grf": (10182.0, 1720.1, 31795.0, 7619.4)},
+    }
+    if phase not in table:
+        raise ParameterError(f"Table 2.3 phase must be 'ssp' or 'dsp', got {phase!r}")
+    col = table[phase]
+    joints = {}
+    for joint in JOINTS:
+        (k_st, k_sw), (b_st, b_sw) = col[joint]
+        joints[joint] = JointParameters(stiffness=0.5 * (k_st + k_sw) / DEG,
+                                        damping=0.5 * (b_st + b_sw) / DEG)
+    kx, bx, kz, bz = col["grf"]
+    contact = ContactParameters(vertical_stiffness=kz, vertical_damping=bz,
+                                horizontal_stiffness=kx, horizontal_damping=bx)
+    return PlantParameters(joints=joints, heel=contact, toe=contact)
