@@ -88,7 +88,7 @@ class Simulator:
         RK4 step, s (default 1e-4 s; the dissertation's Simulink model used 1e-5 s).
     """
 
-    def __init__(self, plant: Plant, step: float = 1.0 / 1200.0, tolerance: float = 1e-5,
+    def __init__(self, plant: Plant, step: float = 1.0 / 1200.0, tolerance: float = 1e-6,
                  min_step: float = 1e-7) -> None:
         if not (step > 0 and np.isfinite(step)):
             raise ValueError(f"integration step must be positive, got {step}")
@@ -220,9 +220,15 @@ class Simulator:
         new_q = q + h * (1.5 * k1q + 0.5 * k2q)
         new_v = v + h * (1.5 * k1v + 0.5 * k2v)
         ev_end = plant.evaluate(new_q, new_v, torque_fn(t + h, new_q, new_v), anchors)
-        # embedded first-order solution y + h k1; scaled max norm of the difference
-        err_q = np.abs(0.5 * h * (k1q + k2q)) / (self.atol_q + self.rtol * np.abs(new_q))
-        err_v = np.abs(0.5 * h * (k1v + k2v)) / (self.atol_v + self.rtol * np.abs(new_v))
+        # embedded first-order solution y + h k1; the difference is filtered through W^-1
+        # (Shampine's device for stiff problems: it removes the stiff components, which the
+        # raw estimate overstates by orders of magnitude), then a scaled max norm
+        eq = 0.5 * h * (k1q + k2q)
+        ev = 0.5 * h * (k1v + k2v)
+        ev = W_inv @ (M @ ev - gh * (K @ eq))
+        eq = eq + gh * ev
+        err_q = np.abs(eq) / (self.atol_q + self.rtol * np.abs(new_q))
+        err_v = np.abs(ev) / (self.atol_v + self.rtol * np.abs(new_v))
         err = float(max(err_q.max(), err_v.max()))
         return new_q, new_v, ev_end, err
 

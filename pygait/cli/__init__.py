@@ -1,0 +1,138 @@
+"""The ``pygait`` command (see DESIGN.md, "Command-line contract").
+
+Each subcommand lives in its own module with ``register(subparsers)``; this module owns the
+shared behaviour: one-line error messages, exit codes (0 ok, 2 bad input, 3 the simulation ran
+but failed its task), and JSON outputs written atomically (never partially).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "InputError", "TaskFailed", "write_json"]
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+EXIT_TASK_FAILED = 3
+
+
+class InputError(Exception):
+    """Bad command-line input (exit code 2)."""
+
+
+class TaskFailed(Exception):
+    """The computation ran but did not meet its task (exit code 3); JSON already written."""
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def _check_finite(obj, where: str = "") -> None:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        raise ValueError(f"non-finite number in output at {where or 'top level'}")
+    if isinstance(obj, dict):
+        for key, value in obj.items():
+            _check_finite(value, f"{where}.{key}" if where else str(key))
+    elif isinstance(obj, (list, tuple)):
+        for i, value in enumerate(obj):
+            _check_finite(value, f"{where}[{i}]")
+
+
+def write_json(path: str | Path, payload: dict) -> None:
+    """Write ``payload`` to ``path`` atomically (temporary file + rename), refusing NaN."""
+    text = json.dumps(payload, indent=2, default=_json_default, allow_nan=False)
+    _check_finite(json.loads(text))
+    write_text_atomic(path, text + "\n")
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write text so that ``path`` is either the old file or the complete new one."""
+    path = Path(path)
+    if path.parent and not path.parent.exists():
+        raise InputError(f"output folder does not exist: {path.parent}")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _parser() -> argparse.ArgumentParser:
+    from pygait.cli import model as model_cmd
+
+    parser = argparse.ArgumentParser(
+        prog="pygait",
+        description="Predictive human gait simulation: a Pinocchio plant with penalty ground "
+                    "contact, driven by end-point nonlinear MPC.",
+        epilog="Run 'pygait COMMAND --help' for a command's options and examples.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in (model_cmd, *_optional_commands()):
+        module.register(sub)
+    return parser
+
+
+def _optional_commands():
+    """Subcommand modules beyond ``model`` (present as the project grows)."""
+    import importlib
+
+    for name in ("openloop", "identify", "walk", "animate", "plot", "study", "sweep", "info"):
+        try:
+            yield importlib.import_module(f"pygait.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"pygait.cli.{name}":
+                raise
+
+
+def _known_input_errors() -> tuple[type[BaseException], ...]:
+    from pygait.anthropometry import SubjectError
+    from pygait.data.errors import DataError
+    from pygait.plant.parameters import ParameterError
+
+    return (InputError, SubjectError, DataError, ParameterError)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``pygait`` console script."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return int(args.run(args) or EXIT_OK)
+    except TaskFailed as exc:
+        print(f"pygait {args.command}: {exc}", file=sys.stderr)
+        return EXIT_TASK_FAILED
+    except _known_input_errors() as exc:
+        print(f"pygait {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"pygait {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,5 @@
+import sys
+
+from pygait.cli import main
+
+sys.exit(main())

@@ -1,0 +1,166 @@
+"""Physics checks of the plant (issue 2): energy, standing equilibrium, step convergence,
+contact events, against Pinocchio."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pygait.model import HumanModel
+from pygait.plant.contact import contact_forces
+from pygait.plant.dynamics import Plant
+from pygait.plant.feedback import JointPD
+from pygait.plant.integrator import Simulator, Trajectory
+from pygait.plant.parameters import PlantParameters, table_2_3
+from pygait.plant.passive import passive_joint_torque
+
+
+@pytest.fixture(scope="module")
+def human():
+    return HumanModel.from_subject()
+
+
+def _bent_pose(human, height=1.5):
+    q = human.standing_configuration(height)
+    q[human.actuated] = [0.4, 0.6, 0.1, -0.3, 0.2, -0.1]
+    q[human.index("pelvis_tilt")] = 0.1
+    return q
+
+
+def test_free_flight_energy_conserved(human):
+    params = table_2_3().passive_off()
+    sim = Simulator(Plant(human, params), tolerance=1e-8)
+    q = _bent_pose(human, 3.0)
+    v = np.array([0.5, 2.0, 1.0, -2.0, 3.0, 1.0, 2.0, -1.0, 0.5])
+    state = sim.initial_state(q, human.from_coordinates(v))
+    e0 = sim.plant.total_energy(state.q, state.v)
+    state = sim.advance(state, 1.0, np.zeros(6))
+    e1 = sim.plant.total_energy(state.q, state.v)
+    assert abs(e1 - e0) / abs(e0) < 1e-6
+    assert state.q[human.index("pelvis_ty")] < q[human.index("pelvis_ty")]  # it did fall
+
+
+def test_dynamics_match_pinocchio_equations(human):
+    """M a + h = tau + J^T F at a random contact state: our evaluation vs Pinocchio's RNEA."""
+    plant = Plant(human, table_2_3())
+    rng = np.random.default_rng(1)
+    q = human.standing_configuration(-0.003)
+    q[human.actuated] = rng.uniform(-0.1, 0.1, 6)
+    v = rng.uniform(-0.2, 0.2, 9)
+    tau = rng.uniform(-20, 20, 6)
+    anchors = plant.initial_anchors(q) + 0.001
+    ev = plant.evaluate(q, v, tau, anchors)
+    gen = np.zeros(9)
+    gen[human.actuated] = tau + ev.tau_passive
+    data = human.model.createData()
+    for i, frame in enumerate(human.contact_frames):
+        J = pin.computeFrameJacobian(human.model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
+        gen += J[0] * ev.fx[i] + J[2] * ev.fz[i]
+    residual = pin.rnea(human.model, data, q, v, ev.a) - gen
+    assert np.max(np.abs(residual)) < 1e-8
+    assert ev.fz.sum() > 0  # the state really is in contact
+
+
+def test_passive_law_is_continuous_and_stiffens():
+    lower, upper = np.array([-0.5]), np.array([0.5])
+    args = (np.array([10.0]), np.array([1.0]), np.zeros(1), lower, upper, 2.0, 0.5,
+            np.radians(5))
+    inside = passive_joint_torque(np.array([0.5 - 1e-9]), np.zeros(1), *args)
+    outside = passive_joint_torque(np.array([0.5 + 1e-9]), np.zeros(1), *args)
+    assert abs(inside - outside) < 1e-6
+    far = passive_joint_torque(np.array([0.5 + np.radians(20)]), np.zeros(1), *args)
+    assert far < -5.0 - 2.0 * (np.exp(4) - 1) + 1e-9  # spring plus exponential limit term
+
+
+def test_contact_law_no_adhesion_and_friction():
+    kz = np.full(1, 1e5)
+    bz = np.full(1, 1e3)
+    kx = np.full(1, 1e5)
+    bx = np.full(1, 10.0)
+    mu = np.full(1, 0.5)
+    # pulled out of the ground fast: no pulling force
+    fx, fz = contact_forces(np.zeros(1), np.array([-0.001]), np.zeros(1), np.array([1.0]),
+                            np.zeros(1), kz, bz, kx, bx, mu)
+    assert fz[0] == 0.0 and fx[0] == 0.0
+    # pushed 1 mm, dragged 1 cm from its anchor: friction-limited
+    fx, fz = contact_forces(np.array([0.01]), np.array([-0.001]), np.zeros(1), np.zeros(1),
+                            np.zeros(1), kz, bz, kx, bx, mu)
+    assert fz[0] == pytest.approx(100.0) and fx[0] == pytest.approx(-50.0)
+    # not anchored: no force at all
+    fx, fz = contact_forces(np.zeros(1), np.array([-0.001]), np.zeros(1), np.zeros(1),
+                            np.full(1, np.nan), kz, bz, kx, bx, mu)
+    assert fz[0] == 0.0 and fx[0] == 0.0
+
+
+def test_standing_settles_at_body_weight(human):
+    plant = Plant(human, table_2_3())
+    sim = Simulator(plant)
+    pd = JointPD(human.actuated, kp=1500.0, kd=100.0)
+    state = sim.initial_state(human.standing_configuration(0.0), np.zeros(9))
+    record = Trajectory()
+    state = sim.advance(state, 3.0, pd, record, record_every=0.01)
+    grf = record.arrays()["grf"]
+    weight = human.total_mass * 9.81
+    assert abs(grf[-1][:, 1].sum() - weight) / weight < 0.005
+    # feet at rest: contact points neither sliding nor sinking
+    ev = plant.evaluate(state.q, state.v, pd(state.t, state.q, state.v), state.anchors)
+    assert np.max(np.abs(ev.point_velocities)) < 1e-3
+    assert np.all(~np.isnan(state.anchors))
+
+
+def _drop_and_tumble(human, tolerance):
+    """0.5 s of contact-rich motion: the walker, joints bent and held by a PD, drops 2 cm
+    while moving forward at 0.5 m/s, so heels and toes touch down, slide, stick and rock."""
+    params = table_2_3()
+    sim = Simulator(Plant(human, params), tolerance=tolerance)
+    q = human.standing_configuration(0.02)
+    q[human.actuated] = [0.3, 0.2, 0.05, -0.2, 0.1, -0.05]
+    v = np.zeros(9)
+    v[human.index("pelvis_tx")] = 0.5
+    pd = JointPD(human.actuated, kp=1500.0, kd=100.0)
+    state = sim.initial_state(q, v)
+    state = sim.advance(state, 0.5, pd)
+    return state, sim
+
+
+def test_tightening_tolerance_converges(human):
+    coarse, sim_coarse = _drop_and_tumble(human, 1e-6)  # the default tolerance
+    fine, _ = _drop_and_tumble(human, 1e-7)
+    assert sim_coarse.events >= 1  # the motion really has touch-downs
+    assert np.any(~np.isnan(coarse.anchors))
+    assert np.max(np.abs(coarse.q - fine.q)) < 1e-4
+
+
+def _first_anchors(human, tolerance):
+    sim = Simulator(Plant(human, table_2_3()), tolerance=tolerance)
+    q = human.standing_configuration(0.01)
+    q[human.index("pelvis_tilt")] = -0.05  # toes first
+    v = np.zeros(9)
+    v[human.index("pelvis_tx")] = 0.7  # moving forward while falling
+    state = sim.initial_state(q, v)
+    while np.all(np.isnan(state.anchors)):
+        state = sim.advance(state, 1e-3, np.zeros(6))
+    return state.anchors
+
+
+def test_touchdown_anchor_is_exact(human):
+    """The anchor is the touch-down position: the same to 1e-8 m at a 100x finer tolerance,
+    though the point moves 0.7 mm per millisecond horizontally
+    (a fixed-step scheme without event location would be off by up to h * 0.7 m/s)."""
+    coarse = _first_anchors(human, 1e-6)
+    fine = _first_anchors(human, 1e-8)
+    hit = ~np.isnan(coarse)
+    assert hit.any() and np.array_equal(hit, ~np.isnan(fine))
+    assert np.max(np.abs(coarse[hit] - fine[hit])) < 1e-8
+
+
+def test_parameters_round_trip(tmp_path):
+    params = table_2_3().with_joint("ankle", "l", stiffness=300.0)
+    path = tmp_path / "p.json"
+    params.save(path)
+    assert PlantParameters.load(path) == params
+    assert params.joint("ankle", "l").stiffness == 300.0
+    assert params.joint("ankle", "r").stiffness != 300.0
