@@ -1,0 +1,229 @@
+"""Single-support internal model (Sec. 4.2): stance-leg pendulum with a 3-segment swing leg.
+
+State ``x = [s; ds]`` with the four coordinates (:data:`SSP_COORDINATES`), all plant joint
+angles with clinical signs:
+
+* ``stance_ankle``: the stance ankle angle of a flat stance foot, i.e. minus the pitch of
+  the (straight) stance leg; positive when the hip is ahead of the ankle (dorsiflexion);
+* ``swing_hip``: swing hip flexion relative to the upright HAT, i.e. the swing thigh's
+  absolute pitch (as the dissertation's absolute angle theta_2);
+* ``swing_knee``, ``swing_ankle``: the swing knee and ankle angles (relative).
+
+Inputs ``u``: the plant's moments at the stance ankle, swing hip, swing knee and swing
+ankle (N m, plant signs). With the HAT held upright the swing-hip moment does work only on
+the thigh's absolute angle, so each input is exactly the generalised force of its
+coordinate. The tree of :func:`~pygait.internal.urdf_models.ssp_urdf` uses the swing hip
+*relative to the stance leg* (``t = T s``); the equations of motion are taken to ``s`` by
+the constant map ``T``: ``T^T M(Ts) T dds + T^T h(Ts, T ds) = u + tau_passive(s, ds)``.
+
+Outputs (origin at the stance ankle, x forward, z up): step length = swing heel x minus
+stance heel x with the stance foot flat (the heel-to-heel distance that DESIGN.md defines
+for the data), swing heel and toe heights above the ground (the ground lies
+:attr:`SSPModel.ankle_height` below the stance ankle), whole-body COM position and velocity
+(the stance foot counted as a fixed mass on the ground).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cached_property
+
+import casadi as cs
+import numpy as np
+
+from pygait.anthropometry import Subject
+from pygait.internal.backend import GRAVITY, AdamBackend, SymbolicBackend
+from pygait.internal.common import METHODS, MPC_SAMPLE, PassiveJoints, integrator_step, rk4
+from pygait.internal.urdf_models import SSP_JOINTS, sagittal, ssp_urdf
+from pygait.plant.parameters import PlantParameters, table_2_3
+
+__all__ = ["SSPModel", "SSP_COORDINATES", "SIDE_LETTER"]
+
+SSP_COORDINATES = ("stance_ankle", "swing_hip", "swing_knee", "swing_ankle")
+SIDE_LETTER = {"right": "r", "left": "l"}
+
+BackendFactory = Callable[[str, tuple[str, ...]], SymbolicBackend]
+
+
+def _other(side: str) -> str:
+    if side not in SIDE_LETTER:
+        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+    return "left" if side == "right" else "right"
+
+
+class SSPModel:
+    """Single-support internal model of a subject, for one stance side.
+
+    Parameters
+    ----------
+    subject
+        The walker (the same one the plant is built from).
+    params
+        Plant passive parameters; the joint springs/dampers of the four modelled joints are
+        taken from them (default: :func:`~pygait.plant.parameters.table_2_3`).
+    stance_side
+        ``"right"`` or ``"left"``: which plant leg is the stance leg (it selects the
+        passive parameters; geometry is symmetric).
+    stance_foot
+        ``"ground"`` (default, Eqs. 4.1/4.11) or ``"folded"``; see
+        :func:`~pygait.internal.urdf_models.ssp_urdf`.
+    passive
+        Override of the passive joint law (e.g. ``model.passive.without_damping()``).
+    backend
+        Factory ``(urdf, joint_names) -> SymbolicBackend``; :class:`AdamBackend` by default.
+    """
+
+    nq = 4
+
+    def __init__(self, subject: Subject, params: PlantParameters | None = None,
+                 stance_side: str = "left", stance_foot: str = "ground",
+                 passive: PassiveJoints | None = None,
+                 backend: BackendFactory = AdamBackend) -> None:
+        self.subject = subject
+        self.stance_side = stance_side
+        self.swing_side = _other(stance_side)
+        self.stance_foot = stance_foot
+        st, sw = SIDE_LETTER[stance_side], SIDE_LETTER[self.swing_side]
+        #: the plant joints the four coordinates stand for
+        self.plant_joints = (f"ankle_angle_{st}", f"hip_flexion_{sw}", f"knee_angle_{sw}",
+                             f"ankle_angle_{sw}")
+        params = params or table_2_3("ssp")
+        self.passive = passive or PassiveJoints.from_parameters(params, subject,
+                                                                self.plant_joints)
+        self.urdf = ssp_urdf(subject, stance_foot)
+        self.backend = backend(self.urdf, SSP_JOINTS)
+        #: tree coordinates t = T s: the tree's swing hip is the thigh's angle relative to the
+        #: stance leg, whose pitch is -stance_ankle.
+        self.T = np.array([[1.0, 0, 0, 0], [1.0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+        heel, toe = sagittal(subject.heel), sagittal(subject.toe)
+        #: height of the stance ankle above the ground with the stance foot flat (m)
+        self.ankle_height = float(-0.5 * (heel[2] + toe[2]))
+        #: stance heel x relative to the stance ankle, foot flat (m)
+        self.stance_heel_x = float(heel[0])
+        foot = subject.foot
+        self._fixed_mass = foot.mass if stance_foot == "ground" else 0.0
+        self._fixed_com = sagittal(foot.com)
+        self.total_mass = self.backend.total_mass + self._fixed_mass
+
+    def with_passive(self, passive: PassiveJoints) -> SSPModel:
+        """A copy with another passive law (the symbolic backend is shared)."""
+        new = object.__new__(SSPModel)
+        new.__dict__.update({k: v for k, v in self.__dict__.items()
+                             if k not in _CACHED})
+        new.passive = passive
+        return new
+
+    # ------------------------------------------------------------------ symbols
+    @cached_property
+    def _sym(self) -> dict:
+        s = cs.SX.sym("s", 4)
+        ds = cs.SX.sym("ds", 4)
+        u = cs.SX.sym("u", 4)
+        T = cs.DM(self.T)
+        t, dt_ = T @ s, T @ ds
+        M = T.T @ self.backend.mass_matrix()(t) @ T
+        h = T.T @ self.backend.bias()(t, dt_)
+        return {"s": s, "ds": ds, "u": u, "t": t, "dt": dt_, "M": M, "h": h}
+
+    def _point(self, frame: str) -> cs.SX:
+        return self.backend.frame_position(frame)(self._sym["t"])
+
+    @cached_property
+    def _com(self) -> cs.SX:
+        tree = self.backend.com_position()(self._sym["t"])
+        m_tree = self.backend.total_mass
+        return (m_tree * tree + self._fixed_mass * cs.DM(self._fixed_com)) / self.total_mass
+
+    # ------------------------------------------------------------------ functions
+    @cached_property
+    def dynamics(self) -> cs.Function:
+        """``ssp_ode(x, u) -> dx/dt``, the continuous-time model (Eq. 4.15)."""
+        S = self._sym
+        x = cs.vertcat(S["s"], S["ds"])
+        tau = S["u"] + self.passive.torque(S["s"], S["ds"])
+        dds = cs.solve(S["M"], tau - S["h"])
+        return cs.Function("ssp_ode", [x, S["u"]], [cs.vertcat(S["ds"], dds)],
+                           ["x", "u"], ["xdot"])
+
+    def predictor(self, substeps: int = 1, method: str = "semi-implicit",
+                  expand: bool = True) -> cs.Function:
+        """Discrete-time model ``ssp_step(x, u, dt) -> x_next``.
+
+        ``u`` is held constant over the sample (zero-order hold, as the MPC applies it).
+        ``dt`` is an input (the MPC sample is :data:`~pygait.internal.common.MPC_SAMPLE`);
+        ``substeps`` integrator steps per call; ``method`` one of
+        :data:`~pygait.internal.common.METHODS`. The result is an SX function, ready for
+        ``.map(N)`` over a horizon.
+        """
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        x = cs.SX.sym("x", 8)
+        u = cs.SX.sym("u", 4)
+        dt = cs.SX.sym("dt")
+        if method == "rk4":
+            f = self.dynamics
+            x_next = integrator_step(lambda z, h: rk4(lambda y: f(y, u), z, h), x, dt,
+                                     substeps)
+        else:
+            g = self._semi_implicit
+            x_next = integrator_step(lambda z, h: g(z, u, h), x, dt, substeps)
+        F = cs.Function("ssp_step", [x, u, dt], [x_next], ["x", "u", "dt"], ["x_next"])
+        return F.expand() if expand else F
+
+    @cached_property
+    def _semi_implicit(self) -> cs.Function:
+        S = self._sym
+        h = cs.SX.sym("h")
+        x = cs.vertcat(S["s"], S["ds"])
+        tau = S["u"] + self.passive.torque(S["s"], S["ds"], linear_damping=False)
+        D = cs.diag(cs.DM(self.passive.damping))
+        v_next = cs.solve(S["M"] + h * D, S["M"] @ S["ds"] + h * (tau - S["h"]))
+        return cs.Function("ssp_semi_implicit", [x, S["u"], h],
+                           [cs.vertcat(S["s"] + h * v_next, v_next)])
+
+    @cached_property
+    def outputs(self) -> cs.Function:
+        """``ssp_outputs(x) -> (step_length, heel_height, toe_height, com, vcom)``.
+
+        ``com`` and ``vcom`` are (x, z) in the stance-ankle frame (m, m/s).
+        """
+        S = self._sym
+        x = cs.vertcat(S["s"], S["ds"])
+        heel, toe = self._point("swing_heel"), self._point("swing_toe")
+        com = self._com[[0, 2]]
+        vcom = cs.jtimes(com, S["s"], S["ds"])
+        return cs.Function(
+            "ssp_outputs", [x],
+            [heel[0] - self.stance_heel_x, heel[2] + self.ankle_height,
+             toe[2] + self.ankle_height, com, vcom],
+            ["x"], ["step_length", "heel_height", "toe_height", "com", "vcom"])
+
+    @cached_property
+    def energy(self) -> cs.Function:
+        """``ssp_energy(x) -> (kinetic, potential)`` (J); potential = gravity + linear springs.
+
+        Conserved when the passive law has no damping and no limits
+        (:meth:`PassiveJoints.without_damping`) and ``u = 0``.
+        """
+        S = self._sym
+        x = cs.vertcat(S["s"], S["ds"])
+        kinetic = 0.5 * S["ds"].T @ S["M"] @ S["ds"]
+        z_tree = self.backend.com_position()(S["t"])[2]
+        potential = -GRAVITY[2] * self.backend.total_mass * z_tree + \
+            self.passive.energy(S["s"])
+        return cs.Function("ssp_energy", [x], [kinetic, potential], ["x"],
+                           ["kinetic", "potential"])
+
+    def point(self, frame: str) -> cs.Function:
+        """World position (x, z) of a tree frame (e.g. ``"hip_point"``) as ``f(x)``."""
+        S = self._sym
+        x = cs.vertcat(S["s"], S["ds"])
+        return cs.Function(f"ssp_{frame}", [x], [self._point(frame)[[0, 2]]], ["x"], ["p"])
+
+    @property
+    def sample(self) -> float:
+        """The MPC sample time (s)."""
+        return MPC_SAMPLE
+
+
+_CACHED = {"_sym", "_com", "dynamics", "outputs", "energy", "_semi_implicit"}

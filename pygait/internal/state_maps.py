@@ -1,0 +1,218 @@
+"""State maps between the plant's 9-DOF state and the internal models' states.
+
+The MPC is re-initialised from the measured plant state every sample, so these maps are
+the MPC's view of the plant. Plant vectors ``q``, ``v`` are in Pinocchio order and always
+read through :class:`~pygait.model.HumanModel` names; "stance/swing" and
+"leading/trailing" are roles given per call, not sides.
+
+Plant -> SSP (:func:`plant_to_ssp`)
+    ``stance_ankle = -(pitch of the stance ankle -> hip line, relative to its standing
+    direction)``: the straight model leg is laid along the measured ankle-hip line, which
+    puts the HAT point mass on the measured hip direction (a bent stance knee shortens the
+    real line; the model's is the straight-leg length). ``swing_hip = pelvis_tilt +
+    hip_flexion_swing`` (the swing thigh's absolute pitch, exact), ``swing_knee``,
+    ``swing_ankle`` as measured. Rates by differentiating the same expressions.
+SSP -> plant (:func:`ssp_to_plant`)
+    The plant pose the model stands for: HAT upright (``pelvis_tilt = 0``), stance knee
+    straight, stance foot flat (``ankle = stance_ankle``, ``hip = -stance_ankle``), swing leg
+    as in the model, pelvis placed so that the stance ankle is at ``anchor``. Plant -> SSP
+    of that state returns the SSP state exactly.
+Plant -> DSP (:func:`plant_to_dsp`)
+    The four coordinates from the measured angles (``trail_ankle = -(trailing shank pitch)``,
+    ``hip = hip_lead - hip_trail``), ``p`` = measured leading-ankle position relative to the
+    trailing ankle (so the loop closes exactly: the plant has the same segment geometry).
+    The measured velocity generally moves the leading ankle (the foot rolls); it is
+    projected onto the constraint (``J v = 0``) in the kinetic-energy metric, the
+    velocity change a perfectly plastic impact at the ankle would cause.
+DSP -> plant (:func:`dsp_to_plant`)
+    HAT upright, both feet flat, pelvis placed so that the trailing ankle is at ``anchor``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pygait.internal.dsp import DSPModel
+from pygait.internal.ssp import SIDE_LETTER, _other
+from pygait.internal.urdf_models import sagittal
+from pygait.model import HumanModel
+
+__all__ = ["InternalState", "plant_to_ssp", "ssp_to_plant", "plant_to_dsp", "dsp_to_plant"]
+
+
+@dataclass(frozen=True)
+class InternalState:
+    """An internal model's state and where its origin is in the plant's world.
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        ``(8,)`` ``[coordinates; rates]`` of the internal model.
+    anchor : numpy.ndarray
+        ``(3,)`` world position of the model's origin (the stance / trailing ankle).
+    p : numpy.ndarray or None
+        DSP only: leading-ankle position (x, z) relative to the trailing ankle.
+    """
+
+    x: np.ndarray
+    anchor: np.ndarray
+    p: np.ndarray | None = None
+
+
+def _frame_state(human: HumanModel, q: np.ndarray, v: np.ndarray, frames: list[str]
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
+    model, data = human.model, human.model.createData()
+    pin.forwardKinematics(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    out = []
+    for name in frames:
+        fid = model.getFrameId(name)
+        out.append((data.oMf[fid].translation.copy(),
+                    pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear.copy()))
+    return out
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def plant_to_ssp(human: HumanModel, q: np.ndarray, v: np.ndarray,
+                 stance: str = "left") -> InternalState:
+    """SSP state of a plant state with ``stance`` (``"right"``/``"left"``) as stance leg.
+
+    Parameters
+    ----------
+    human
+        The plant model.
+    q, v
+        Plant state, Pinocchio order.
+    stance
+        The stance side.
+
+    Returns
+    -------
+    InternalState
+        ``x`` in :data:`~pygait.internal.ssp.SSP_COORDINATES` order (+ rates) and the
+        stance ankle's world position as ``anchor``.
+    """
+    st, sw = SIDE_LETTER[stance], SIDE_LETTER[_other(stance)]
+    (ankle, dankle), (hip, dhip) = _frame_state(human, q, v, [f"foot_{st}", f"thigh_{st}"])
+    s = human.subject
+    r = -(sagittal(s.knee_offset) + sagittal(s.ankle_offset))  # standing ankle -> hip
+    d, dd = hip - ankle, dhip - dankle
+    pitch = math.atan2(d[2], d[0]) - math.atan2(r[2], r[0])
+    dpitch = (d[0] * dd[2] - d[2] * dd[0]) / (d[0] ** 2 + d[2] ** 2)
+    i = human.index
+    x = np.array([
+        -_wrap(pitch),
+        q[i("pelvis_tilt")] + q[i(f"hip_flexion_{sw}")],
+        q[i(f"knee_angle_{sw}")],
+        q[i(f"ankle_angle_{sw}")],
+        -dpitch,
+        v[i("pelvis_tilt")] + v[i(f"hip_flexion_{sw}")],
+        v[i(f"knee_angle_{sw}")],
+        v[i(f"ankle_angle_{sw}")],
+    ])
+    return InternalState(x, ankle)
+
+
+def _place(human: HumanModel, angles: dict[str, float], rates: dict[str, float],
+           frame: str, anchor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Plant (q, v) with the given joint angles/rates, HAT upright, ``frame`` at ``anchor``
+    and at rest (the pelvis translation absorbs the frame's position and velocity)."""
+    zeros = dict.fromkeys(("pelvis_tx", "pelvis_ty", "pelvis_tilt"), 0.0)
+    q = human.from_coordinates({**zeros, **angles})
+    v = human.from_coordinates({**zeros, **rates})
+    [(p, dp)] = _frame_state(human, q, v, [frame])
+    # with the tilt fixed, the base translation moves every frame rigidly
+    q[human.index("pelvis_tx")] = anchor[0] - p[0]
+    q[human.index("pelvis_ty")] = anchor[2] - p[2]
+    v[human.index("pelvis_tx")] = -dp[0]
+    v[human.index("pelvis_ty")] = -dp[2]
+    return q, v
+
+
+def ssp_to_plant(human: HumanModel, x: np.ndarray, stance: str = "left",
+                 anchor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Plant state (Pinocchio order) that an SSP state stands for (see module docstring)."""
+    st, sw = SIDE_LETTER[stance], SIDE_LETTER[_other(stance)]
+    x = np.asarray(x, float)
+    a, hip, knee, ankle = x[:4]
+    da, dhip, dknee, dankle = x[4:]
+    angles = {f"ankle_angle_{st}": a, f"hip_flexion_{st}": -a, f"knee_angle_{st}": 0.0,
+              f"hip_flexion_{sw}": hip, f"knee_angle_{sw}": knee, f"ankle_angle_{sw}": ankle}
+    rates = {f"ankle_angle_{st}": da, f"hip_flexion_{st}": -da, f"knee_angle_{st}": 0.0,
+             f"hip_flexion_{sw}": dhip, f"knee_angle_{sw}": dknee,
+             f"ankle_angle_{sw}": dankle}
+    anchor = np.zeros(3) if anchor is None else np.asarray(anchor, float)
+    return _place(human, angles, rates, f"foot_{st}", anchor)
+
+
+def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str = "right",
+                 model: DSPModel | None = None) -> InternalState:
+    """DSP state of a plant state with ``leading`` as the leading leg.
+
+    Parameters
+    ----------
+    human
+        The plant model.
+    q, v
+        Plant state, Pinocchio order.
+    leading
+        The leading side.
+    model
+        When given, the velocities are projected onto the loop constraint (``J v = 0``) in
+        its kinetic-energy metric; otherwise they are the measured ones.
+
+    Returns
+    -------
+    InternalState
+        ``x`` in :data:`~pygait.internal.dsp.DSP_COORDINATES` order (+ rates), the trailing
+        ankle's world position as ``anchor`` and the leading ankle's relative position ``p``.
+    """
+    ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
+    i = human.index
+
+    def get(vec: np.ndarray, name: str) -> float:
+        return float(vec[i(name)])
+
+    def coords(vec: np.ndarray) -> np.ndarray:
+        shank = get(vec, "pelvis_tilt") + get(vec, f"hip_flexion_{tr}") - \
+            get(vec, f"knee_angle_{tr}")
+        return np.array([-shank, get(vec, f"knee_angle_{tr}"),
+                         get(vec, f"hip_flexion_{ld}") - get(vec, f"hip_flexion_{tr}"),
+                         get(vec, f"knee_angle_{ld}")])
+
+    (a_tr, _), (a_ld, _) = _frame_state(human, q, v, [f"foot_{tr}", f"foot_{ld}"])
+    s, ds = coords(q), coords(v)
+    p = (a_ld - a_tr)[[0, 2]]
+    if model is not None:
+        M = np.array(model.mass_matrix(s))
+        _, J = model.constraint(s)
+        J = np.array(J)
+        # minimise (ds' - ds)^T M (ds' - ds) subject to J ds' = 0
+        Minv_Jt = np.linalg.solve(M, J.T)
+        ds = ds - Minv_Jt @ np.linalg.solve(J @ Minv_Jt, J @ ds)
+    return InternalState(np.concatenate([s, ds]), a_tr, p)
+
+
+def dsp_to_plant(human: HumanModel, x: np.ndarray, leading: str = "right",
+                 anchor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Plant state (Pinocchio order) that a DSP state stands for: HAT upright, feet flat."""
+    ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
+    x = np.asarray(x, float)
+
+    def angles(c: np.ndarray) -> dict[str, float]:
+        hip_tr = -c[0] + c[1]  # trailing thigh pitch = shank pitch + knee
+        hip_ld = hip_tr + c[2]
+        shank_ld = hip_ld - c[3]
+        return {f"ankle_angle_{tr}": c[0], f"knee_angle_{tr}": c[1],
+                f"hip_flexion_{tr}": hip_tr, f"hip_flexion_{ld}": hip_ld,
+                f"knee_angle_{ld}": c[3], f"ankle_angle_{ld}": -shank_ld}
+
+    anchor = np.zeros(3) if anchor is None else np.asarray(anchor, float)
+    return _place(human, angles(x[:4]), angles(x[4:]), f"foot_{tr}", anchor)

@@ -1,0 +1,309 @@
+"""Internal MPC models (issue 4): symbolic dynamics vs Pinocchio, DSP multipliers vs
+Pinocchio's constraint dynamics, loop closure, energy conservation, state maps."""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pygait.internal import (
+    DSP_JOINTS,
+    SSP_JOINTS,
+    AdamBackend,
+    DSPModel,
+    SSPModel,
+    SymbolicBackend,
+    dsp_to_plant,
+    plant_to_dsp,
+    plant_to_ssp,
+    ssp_to_plant,
+)
+from pygait.model import HumanModel, default_subject
+
+N_STATES = 100
+
+
+@pytest.fixture(scope="module")
+def subject():
+    return default_subject()
+
+
+@pytest.fixture(scope="module")
+def human(subject):
+    return HumanModel.from_subject(subject)
+
+
+@pytest.fixture(scope="module")
+def ssp(subject):
+    return SSPModel(subject, stance_side="left")
+
+
+@pytest.fixture(scope="module")
+def dsp(subject):
+    return DSPModel(subject, leading_side="right")
+
+
+def _pin_model(urdf: str, joints: tuple[str, ...]) -> pin.Model:
+    model = pin.buildModelFromXML(urdf)
+    # the symbolic q is in `joints` order; the comparison goes through names
+    assert [model.names[i] for i in range(1, model.njoints)] == list(joints)
+    return model
+
+
+@pytest.mark.parametrize("which", ["ssp", "ssp_folded", "dsp"])
+def test_symbolic_equals_pinocchio(which, subject):
+    """M, h, frame positions/velocities/Jacobians and COM equal Pinocchio's to 1e-9."""
+    if which == "dsp":
+        model = DSPModel(subject)
+        joints, frames = DSP_JOINTS, ["hip_point", "lead_ankle", "lead_shank"]
+    else:
+        model = SSPModel(subject, stance_foot="folded" if which == "ssp_folded" else "ground")
+        joints, frames = SSP_JOINTS, ["hip_point", "swing_heel", "swing_toe", "swing_foot"]
+    backend = model.backend
+    assert isinstance(backend, SymbolicBackend)
+    pm = _pin_model(model.urdf, joints)
+    pd = pm.createData()
+    rng = np.random.default_rng(4)
+    Q = rng.uniform(-np.pi, np.pi, (N_STATES, 4))
+    V = rng.uniform(-5, 5, (N_STATES, 4))
+    Mf = backend.mass_matrix().map(N_STATES)
+    hf = backend.bias().map(N_STATES)
+    M_all = np.array(Mf(Q.T)).reshape(4, N_STATES, 4)
+    h_all = np.array(hf(Q.T, V.T))
+    com_all = np.array(backend.com_position().map(N_STATES)(Q.T))
+    frame_fns = {f: (backend.frame_position(f).map(N_STATES),
+                     backend.frame_velocity(f).map(N_STATES),
+                     backend.frame_jacobian(f).map(N_STATES)) for f in frames}
+    frame_vals = {f: (np.array(p(Q.T)), np.array(v(Q.T, V.T)),
+                      np.array(J(Q.T)).reshape(6, N_STATES, 4))
+                  for f, (p, v, J) in frame_fns.items()}
+    assert abs(backend.total_mass - sum(i.mass for i in pm.inertias)) < 1e-12
+    worst = 0.0
+    for k in range(N_STATES):
+        q, v = Q[k], V[k]
+        M = pin.crba(pm, pd, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.rnea(pm, pd, q, v, np.zeros(4))
+        worst = max(worst, np.abs(M - M_all[:, k, :]).max(), np.abs(h - h_all[:, k]).max())
+        pin.forwardKinematics(pm, pd, q, v)
+        pin.updateFramePlacements(pm, pd)
+        pin.computeJointJacobians(pm, pd, q)
+        for f in frames:
+            fid = pm.getFrameId(f)
+            p_s, v_s, J_s = frame_vals[f]
+            worst = max(
+                worst,
+                np.abs(pd.oMf[fid].translation - p_s[:, k]).max(),
+                np.abs(pin.getFrameVelocity(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED).linear
+                       - v_s[:, k]).max(),
+                np.abs(pin.getFrameJacobian(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED)
+                       - J_s[:, k, :]).max(),
+            )
+        worst = max(worst, np.abs(pin.centerOfMass(pm, pd, q) - com_all[:, k]).max())
+    assert worst < 1e-9, worst
+
+
+def test_ssp_tree_mass_and_hat(subject, ssp):
+    """The SSP tree carries every segment but the stance foot; the HAT is at the hip."""
+    s = subject
+    assert ssp.backend.total_mass == pytest.approx(s.mass - s.foot.mass, rel=1e-12)
+    assert ssp.total_mass == pytest.approx(s.mass, rel=1e-12)
+    folded = SSPModel(s, stance_foot="folded")
+    assert folded.backend.total_mass == pytest.approx(s.mass, rel=1e-12)
+    hip = np.array(ssp.point("hip_point")(np.zeros(8))).ravel()
+    leg = -(s.knee_offset + s.ankle_offset)
+    assert hip == pytest.approx(leg[[0, 2]], abs=1e-12)
+
+
+def _random_dsp_state(dsp: DSPModel, rng: np.random.Generator):
+    """A consistent DSP configuration: random pose, p from its own leading ankle, J v = 0."""
+    q = np.array([rng.uniform(-0.3, 0.3), rng.uniform(0.0, 0.6), rng.uniform(0.2, 0.8),
+                  rng.uniform(0.0, 0.6)])
+    p, J = dsp.constraint(q)
+    p, J = np.array(p).ravel(), np.array(J)
+    null = np.linalg.svd(J)[2][2:].T
+    v = null @ rng.normal(0, 1.0, 2)
+    return q, v, p
+
+
+def _pin_closed_chain(dsp: DSPModel, p: np.ndarray):
+    pm = pin.buildModelFromXML(dsp.urdf)
+    frame = pm.frames[pm.getFrameId("lead_ankle")]
+    # the leading ankle (a point on the leading shank) pinned to the world point p
+    cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, pm, frame.parentJoint,
+                                  frame.placement, 0,
+                                  pin.SE3(np.eye(3), np.array([p[0], 0.0, p[1]])),
+                                  pin.LOCAL_WORLD_ALIGNED)
+    models = pin.StdVec_RigidConstraintModel()
+    models.append(cm)
+    datas = pin.StdVec_RigidConstraintData()
+    datas.append(cm.createData())
+    return pm, models, datas
+
+
+def test_dsp_multipliers_equal_pinocchio_constraint_dynamics(dsp):
+    """lambda and accelerations equal pin.constraintDynamics on the same chain to 1e-6."""
+    rng = np.random.default_rng(7)
+    model = dsp.with_passive(dsp.passive.off())  # generalised forces are then S u exactly
+    worst_lam = worst_a = 0.0
+    for _ in range(20):
+        q, v, p = _random_dsp_state(dsp, rng)
+        u = rng.normal(0, 30, 4)
+        xdot, lam = model.dynamics(np.r_[q, v], u, p)
+        pm, models, datas = _pin_closed_chain(dsp, p)
+        pd = pm.createData()
+        pin.initConstraintDynamics(pm, pd, models, datas)
+        prox = pin.ProximalSettings(1e-14, 1e-12, 200)
+        a = pin.constraintDynamics(pm, pd, q, v, dsp.S @ u, models, datas, prox)
+        lam_pin = pd.lambda_c[[0, 2]]  # world-aligned (x, y, z); y is idle in the plane
+        worst_lam = max(worst_lam, np.abs(lam_pin - np.array(lam).ravel()).max())
+        worst_a = max(worst_a, np.abs(a - np.array(xdot).ravel()[4:]).max())
+    assert worst_lam < 1e-6, worst_lam
+    assert worst_a < 1e-6, worst_a
+
+
+def test_dsp_leading_ankle_row_is_constant(dsp):
+    """c (leading ankle angle = c q) is the angular row of the Jacobian at every q."""
+    rng = np.random.default_rng(3)
+    assert dsp.c == pytest.approx([1.0, -1.0, -1.0, 1.0])
+    for _ in range(5):
+        J = np.array(dsp.backend.frame_jacobian("lead_ankle")(rng.uniform(-1, 1, 4)))
+        assert J[4] == pytest.approx(dsp.c, abs=1e-14)
+
+
+@pytest.mark.parametrize("method,substeps", [("semi-implicit", 1), ("rk4", 8)])
+def test_dsp_constraint_drift_passive(dsp, method, substeps):
+    """Loop-closure error stays < 1e-6 m over 0.3 s of passive motion at the MPC sample."""
+    rng = np.random.default_rng(11)
+    F = dsp.predictor(substeps=substeps, method=method)
+    q, v, p = _random_dsp_state(dsp, rng)
+    x = np.r_[q, v]
+    worst = 0.0
+    for _ in range(36):  # 0.3 s
+        x = np.array(F(x, np.zeros(4), dsp.sample, p)[0]).ravel()
+        phi = np.array(dsp.outputs(x, p)[2]).ravel()
+        worst = max(worst, np.abs(phi).max())
+    assert worst < 1e-6, worst
+
+
+def _energy(model, x) -> float:
+    kin, pot = model.energy(x)
+    return float(kin) + float(pot)
+
+
+def test_dsp_energy_conserved_without_damping(dsp):
+    """Springs on, dampers and limits off, u = 0: |dE|/E < 1e-6 over 0.3 s (RK4, 1 ms)."""
+    model = dsp.with_passive(dsp.passive.without_damping())
+    rng = np.random.default_rng(5)
+    q, v, p = _random_dsp_state(dsp, rng)
+    F = model.predictor(substeps=1, method="rk4")
+    x = np.r_[q, v]
+    E0 = _energy(model, x)
+    worst = 0.0
+    for _ in range(300):
+        x = np.array(F(x, np.zeros(4), 1e-3, p)[0]).ravel()
+        worst = max(worst, abs(_energy(model, x) - E0) / abs(E0))
+    assert worst < 1e-6, worst
+
+
+def test_ssp_energy_conserved_without_damping(ssp):
+    """Springs on, dampers and limits off, u = 0: |dE|/E < 1e-6 over 0.4 s (RK4, 1 ms)."""
+    model = ssp.with_passive(ssp.passive.without_damping())
+    F = model.predictor(substeps=1, method="rk4")
+    x = np.array([0.05, 0.3, 0.4, 0.0, -1.0, 1.5, 2.0, 0.5])
+    E0 = _energy(model, x)
+    worst = 0.0
+    for _ in range(400):
+        x = np.array(F(x, np.zeros(4), 1e-3)).ravel()
+        worst = max(worst, abs(_energy(model, x) - E0) / abs(E0))
+    assert worst < 1e-6, worst
+
+
+def test_ssp_outputs(ssp, subject):
+    """Standing pose: step length 0 (heels level), heel on the ground, COM over the foot."""
+    step, heel, toe, com, vcom = ssp.outputs(np.zeros(8))
+    assert float(step) == pytest.approx(0.0, abs=1e-12)
+    heel_z, toe_z = subject.heel[2], subject.toe[2]
+    assert float(heel) == pytest.approx(0.5 * (heel_z - toe_z), abs=1e-12)
+    assert float(toe) == pytest.approx(0.5 * (toe_z - heel_z), abs=1e-12)
+    assert np.array(vcom).ravel() == pytest.approx([0.0, 0.0])
+    # swinging the stance leg forward moves the COM forward at the rate of its Jacobian
+    x = np.zeros(8)
+    x[4] = 1.0
+    assert float(ssp.outputs(x)[4][0]) > 0.5
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_ssp_state_map_round_trip(human, stance):
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        x = np.r_[rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.7), rng.uniform(0, 1),
+                  rng.uniform(-0.3, 0.3), rng.normal(0, 1, 4)]
+        anchor = rng.normal(0, 1, 3)
+        q, v = ssp_to_plant(human, x, stance, anchor)
+        back = plant_to_ssp(human, q, v, stance)
+        assert back.x == pytest.approx(x, abs=1e-12)
+        assert back.anchor[[0, 2]] == pytest.approx(anchor[[0, 2]], abs=1e-12)
+
+
+def test_ssp_map_matches_plant_kinematics(human, subject):
+    """Mapped into the SSP model, a plant pose with HAT upright and the stance knee straight
+    has the swing heel where the plant has it (relative to the stance ankle)."""
+    ssp = SSPModel(subject, stance_side="right")
+    q = human.from_coordinates({"pelvis_tx": 0.2, "pelvis_ty": 0.9, "pelvis_tilt": 0.0,
+                                "hip_flexion_r": -0.2, "knee_angle_r": 0.0,
+                                "ankle_angle_r": 0.1, "hip_flexion_l": 0.4,
+                                "knee_angle_l": 0.3, "ankle_angle_l": -0.1})
+    v = np.zeros(9)
+    st = plant_to_ssp(human, q, v, "right")
+    heel = human.frame_position(q, "heel_l") - st.anchor
+    p = np.array(ssp.point("swing_heel")(st.x)).ravel()
+    assert p == pytest.approx(heel[[0, 2]], abs=1e-12)
+
+
+@pytest.mark.parametrize("leading", ["right", "left"])
+def test_dsp_state_map(human, subject, leading):
+    """Plant -> DSP closes the loop exactly; DSP -> plant -> DSP is the identity; the
+    projected velocity satisfies J v = 0."""
+    dsp = DSPModel(subject, leading_side=leading)
+    q = human.from_coordinates([0.5, 0.92, 0.1, -0.2, 0.15, 0.05, 0.3, 0.1, -0.1])
+    v = human.from_coordinates([1.1, 0.0, 0.2, 0.6, 0.3, -0.2, -0.8, 0.4, 0.5])
+    if leading == "left":
+        q = human.from_coordinates(human.to_coordinates(q)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
+        v = human.from_coordinates(human.to_coordinates(v)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
+    st = plant_to_dsp(human, q, v, leading, model=dsp)
+    com, vcom, phi, dphi = dsp.outputs(st.x, st.p)
+    assert np.abs(np.array(phi)).max() < 1e-12
+    assert np.abs(np.array(dphi)).max() < 1e-12
+    q2, v2 = dsp_to_plant(human, st.x, leading, st.anchor)
+    back = plant_to_dsp(human, q2, v2, leading)
+    assert back.x == pytest.approx(st.x, abs=1e-12)
+    assert back.p == pytest.approx(st.p, abs=1e-12)
+
+
+def test_predictors_map_and_jacobian(ssp, dsp):
+    """The predictors are SX functions that map over a horizon and differentiate."""
+    F = ssp.predictor()
+    assert isinstance(F, cs.Function) and F.is_a("SXFunction")
+    N = 5
+    X = np.tile(np.array([0.05, 0.3, 0.4, 0.0, -1.0, 1.5, 2.0, 0.5])[:, None], (1, N))
+    out = np.array(F.map(N)(X, np.zeros((4, N)), ssp.sample))
+    assert out.shape == (8, N) and np.all(np.isfinite(out))
+    G = dsp.predictor()
+    x, u, dt, p = (cs.SX.sym(n, k) for n, k in (("x", 8), ("u", 4), ("dt", 1), ("p", 2)))
+    dx = cs.jacobian(G(x, u, dt, p)[0], cs.vertcat(x, u))
+    jac = cs.Function("step_jacobian", [x, u, dt, p], [dx])
+    J = np.array(jac(np.r_[0.2, 0.1, 0.5, 0.2, np.zeros(4)], np.zeros(4), dsp.sample,
+                     [0.4, 0.0]))
+    assert J.shape == (8, 12) and np.all(np.isfinite(J))
+
+
+def test_backend_protocol_is_small():
+    """AdamBackend satisfies the Protocol a pinocchio.casadi backend would implement."""
+    from pygait.internal.urdf_models import dsp_urdf
+
+    backend = AdamBackend(dsp_urdf(default_subject()), DSP_JOINTS)
+    assert isinstance(backend, SymbolicBackend)
+    assert backend.nq == 4 and backend.joint_names == DSP_JOINTS
