@@ -40,10 +40,9 @@ def _setup(trial_dir: Path | None):
         q[human.index("pelvis_ty")] -= human.contact_positions(q)[:, 2].min()
         t0 = ssp.start
 
-        def torque(t, q_, v_, _trial=trial, _t0=t0):
-            moments = _trial.moments_at(min(t, _trial.time[-1]))
-            return moments[3:]  # ACTUATED_JOINTS order = COORDINATES[3:]
+        from pygait.plant.feedback import RecordedMoments
 
+        torque = RecordedMoments(trial.time, trial.moments[:, 3:])  # ACTUATED_JOINTS order
         label = f"{trial.name}: recorded moments from t={t0:.3f} s"
         return human, params, q, v, t0, torque, label
     human = HumanModel.from_subject()

@@ -123,10 +123,11 @@ class Plant:
         D = np.zeros((nv, nv))
         if self._contact:
             z = ev.points[:, 2]
-            # every anchored point counts, even at zero force (it may be pushed within the step)
-            in_contact = anchors == anchors
+            # only points that are pushed: a zero-force (lifting) point has no stiffness, and a
+            # W with stiffness the dynamics lack spoils the step's error estimate
+            in_contact = (anchors == anchors) & (ev.fz > 0.0)
             if in_contact.any():
-                sticking = in_contact & ((np.abs(ev.fx) < self._mu * ev.fz) | (ev.fz == 0.0))
+                sticking = in_contact & (np.abs(ev.fx) < self._mu * ev.fz)
                 row_k = np.zeros(2 * len(z))
                 row_b = np.zeros(2 * len(z))
                 row_k[0::2] = self._kx * sticking

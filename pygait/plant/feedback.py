@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["JointPD"]
+__all__ = ["JointPD", "RecordedMoments"]
 
 
 class JointPD:
@@ -34,3 +34,43 @@ class JointPD:
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         idx = self.actuated
         return self.feedforward + self.kp * (self.target - q[idx]) - self.kd * v[idx]
+
+
+class RecordedMoments:
+    """Joint moments played back from a recording (open-loop drive), linear in time.
+
+    Called once per integrator stage, so it avoids per-call spline or ``np.interp`` overhead:
+    samples must be uniformly spaced (as OpenSim's inverse dynamics output is); outside the
+    recording the end values are held.
+
+    Parameters
+    ----------
+    times
+        Sample times, s, uniformly spaced.
+    moments
+        Moments (n x 6), ACTUATED_JOINTS order, N m.
+    """
+
+    def __init__(self, times: np.ndarray, moments: np.ndarray) -> None:
+        times = np.asarray(times, float)
+        moments = np.asarray(moments, float)
+        if moments.shape != (len(times), 6) or len(times) < 2:
+            raise ValueError("moments must be an (n, 6) array matching n >= 2 sample times")
+        steps = np.diff(times)
+        if np.ptp(steps) > 1e-6 * steps.mean():
+            raise ValueError("recorded moments must be uniformly sampled")
+        self.t0 = float(times[0])
+        self.dt = float(steps.mean())
+        self.moments = moments
+        self._last = len(times) - 1
+
+    def __call__(self, t: float, q: np.ndarray | None = None,
+                 v: np.ndarray | None = None) -> np.ndarray:
+        s = (t - self.t0) / self.dt
+        if s <= 0.0:
+            return self.moments[0]
+        i = int(s)
+        if i >= self._last:
+            return self.moments[self._last]
+        f = s - i
+        return self.moments[i] * (1.0 - f) + self.moments[i + 1] * f
