@@ -3,8 +3,6 @@ contact events, against Pinocchio."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pinocchio as pin
 import pytest

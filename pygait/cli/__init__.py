@@ -28,7 +28,7 @@ class InputError(Exception):
     """Bad command-line input (exit code 2)."""
 
 
-class TaskFailed(Exception):
+class TaskFailed(Exception):  # noqa: N818 (a status, not a programming error)
     """The computation ran but did not meet its task (exit code 3); JSON already written."""
 
 
