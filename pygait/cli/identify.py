@@ -1,0 +1,138 @@
+"""``pygait identify``: identify the plant's passive parameters from a trial (Sec. 2.2)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from pygait.cli import InputError, write_json
+
+EXAMPLES = """examples:
+  pygait identify --trial ../shared/data/gait10dof18musc-subject01 --out params.json --json id.json
+  pygait identify --trial DIR --out params.json --max-sims 20          # a quick, partial run
+  pygait identify --trial DIR --out per_phase.json --per-phase         # fallback: SSP and DSP sets
+
+Minimises Eq. 2.6 (stance joints weighted 2, swing joints 1) over one continuous open-loop
+run through the first complete single support and the double support after it, with one
+parameter set for both phases, within Table 2.2's bounds (scipy least_squares, trust-region
+reflective, on log-scaled variables). Progress goes to stderr. The --out file is what
+'pygait openloop --params' and 'pygait walk --params' read.
+"""
+
+
+def register(sub) -> None:
+    p = sub.add_parser("identify", help="identify passive joint and contact parameters",
+                       description="Identify the joint springs/dampers and the heel and toe "
+                                   "contact springs/dampers so that the plant, driven open "
+                                   "loop by the measured moments, follows the measured "
+                                   "kinematics (Eq. 2.6, Tables 2.1-2.2).",
+                       epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--trial", type=Path, required=True, help="trial folder or trial.toml")
+    p.add_argument("--out", type=Path, required=True, help="parameter file (JSON) to write")
+    p.add_argument("--json", type=Path, help="write a JSON summary here")
+    p.add_argument("--max-sims", type=int, default=400,
+                   help="budget of plant simulations (default 400)")
+    p.add_argument("--start-params", default="table2.3",
+                   help="starting values: 'table2.3' (default), 'subject01' or a JSON file")
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="processes for the Jacobian's simulations (default: min(2, cores))")
+    p.add_argument("--start", type=float, help="window start (s)")
+    p.add_argument("--end", type=float, help="window end (s)")
+    p.add_argument("--per-phase", action="store_true",
+                   help="fallback: identify one set for the SSP and one for the DSP, each "
+                        "simulated from its own measured start")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from pygait.analysis.identify import WEIGHTS, identify, table_units
+    from pygait.analysis.openloop import (
+        load_parameter_sets,
+        merged_rmse,
+        run_openloop,
+        select_window,
+    )
+    from pygait.cli.model import subject_from_trial
+    from pygait.cli.openloop import format_table
+    from pygait.data import Trial
+    from pygait.model import HumanModel
+    from pygait.plant.parameters import PlantParameters
+
+    wall = time.perf_counter()
+    if args.max_sims < 1:
+        raise InputError(f"--max-sims must be at least 1, got {args.max_sims}")
+    if args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    if not args.out.parent.exists():
+        raise InputError(f"output folder does not exist: {args.out.parent}")
+    trial = Trial.load(args.trial)
+    ssp, dsp = select_window(trial, args.start, args.end)
+    start, source = load_parameter_sets(args.start_params)
+    if not isinstance(start, PlantParameters):
+        raise InputError("--start-params must hold one parameter set, not per-phase sets")
+    human = HumanModel(subject_from_trial(trial))
+
+    phases = ("ssp", "dsp") if args.per_phase else ("both",)
+    budget = args.max_sims // len(phases)
+    results = {ph: identify(trial, human, ssp, dsp, start, max_sims=budget,
+                            workers=args.workers, phase=ph) for ph in phases}
+    if args.per_phase:
+        identified = {ph: r.params for ph, r in results.items()}
+    else:
+        identified = results["both"].params
+    # same protocol before and after: one continuous run, or each phase from its own start
+    start_sets = {"ssp": start, "dsp": start} if args.per_phase else start
+    before = merged_rmse(run_openloop(trial, human, start_sets, ssp, dsp))
+    after_runs = run_openloop(trial, human, identified, ssp, dsp)
+    after = merged_rmse(after_runs)
+    sims = sum(r.simulations for r in results.values())
+    ident_wall = sum(r.wall_time_s for r in results.values())
+    meta = {
+        "trial": trial.name,
+        "window": {"ssp": [ssp.start, ssp.end], "dsp": [dsp.start, dsp.end]},
+        "start_params": source,
+        "weights": WEIGHTS,
+        "simulations": sims,
+        "wall_time_s": ident_wall,
+        "cost_before": {ph: r.cost_start for ph, r in results.items()},
+        "cost_after": {ph: r.cost for ph, r in results.items()},
+        "message": {ph: r.message for ph, r in results.items()},
+        "rmse_deg_after": after,
+    }
+    if args.per_phase:
+        file_payload = {"per_phase": {ph: p.to_dict() for ph, p in identified.items()},
+                        "identification": meta}
+        params_json = file_payload["per_phase"]
+        units = {ph: table_units(p) for ph, p in identified.items()}
+    else:
+        file_payload = {**identified.to_dict(), "identification": meta}
+        params_json = identified.to_dict()
+        units = table_units(identified)
+    write_json(args.out, file_payload)
+    if args.json:
+        write_json(args.json, {
+            "params": params_json,
+            "params_table_units": units,
+            "start_params": start.to_dict(),
+            "rmse_deg_before": before,
+            "rmse_deg_after": after,
+            "rmse_deg": after,
+            "max_rmse_deg_after": max(r.max_rmse_deg for r in after_runs),
+            "cost_before": meta["cost_before"],
+            "cost_after": meta["cost_after"],
+            "simulations": sims,
+            "identification_wall_time_s": ident_wall,
+            "wall_time_s": time.perf_counter() - wall,
+            "weights": WEIGHTS,
+            "per_phase": args.per_phase,
+            "message": meta["message"],
+            "out": str(args.out),
+        })
+    print("before (start values):")
+    print(format_table(before))
+    print("after (identified):")
+    print(format_table(after))
+    print(f"{sims} simulations, {ident_wall:.0f} s; wrote {args.out}")
+    return 0
