@@ -273,10 +273,15 @@ def test_dsp_state_map(human, subject, leading):
     if leading == "left":
         q = human.from_coordinates(human.to_coordinates(q)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
         v = human.from_coordinates(human.to_coordinates(v)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
-    st = plant_to_dsp(human, q, v, leading, model=dsp)
-    com, vcom, phi, dphi = dsp.outputs(st.x, st.p)
-    assert np.abs(np.array(phi)).max() < 1e-12
-    assert np.abs(np.array(dphi)).max() < 1e-12
+    for velocity in ("com", "energy"):
+        st = plant_to_dsp(human, q, v, leading, model=dsp, velocity=velocity)
+        com, vcom, phi, dphi = dsp.outputs(st.x, st.p)
+        assert np.abs(np.array(phi)).max() < 1e-12
+        assert np.abs(np.array(dphi)).max() < 1e-12
+    # the default rate map keeps the plant's whole-body COM velocity
+    st = plant_to_dsp(human, q, v, leading, model=dsp, velocity="com")
+    assert np.array(dsp.outputs(st.x, st.p)[1]).ravel() == pytest.approx(
+        human.com(q, v)[1][[0, 2]], abs=1e-12)
     q2, v2 = dsp_to_plant(human, st.x, leading, st.anchor)
     back = plant_to_dsp(human, q2, v2, leading)
     assert back.x == pytest.approx(st.x, abs=1e-12)

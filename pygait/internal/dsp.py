@@ -254,6 +254,14 @@ class DSPModel:
         return cs.Function("dsp_constraint", [S["q"]], [p, S["J"]], ["q"], ["p", "J"])
 
     @cached_property
+    def com_jacobian(self) -> cs.Function:
+        """``dsp_com_jacobian(q) -> J_com`` (2 x 4): whole-body COM velocity = J_com v."""
+        S = self._sym
+        tree = self.backend.com_position()(S["q"])[[0, 2]]
+        J = cs.jacobian(tree, S["q"]) * (self.backend.total_mass / self.total_mass)
+        return cs.Function("dsp_com_jacobian", [S["q"]], [J], ["q"], ["J_com"])
+
+    @cached_property
     def mass_matrix(self) -> cs.Function:
         """``M(q)`` of the open chain."""
         return self.backend.mass_matrix()

@@ -21,9 +21,14 @@ Plant -> DSP (:func:`plant_to_dsp`)
     The four coordinates from the measured angles (``trail_ankle = -(trailing shank pitch)``,
     ``hip = hip_lead - hip_trail``), ``p`` = measured leading-ankle position relative to the
     trailing ankle (so the loop closes exactly: the plant has the same segment geometry).
-    The measured velocity generally moves the leading ankle (the foot rolls); it is
-    projected onto the constraint (``J v = 0``) in the kinetic-energy metric, the
-    velocity change a perfectly plastic impact at the ankle would cause.
+    The measured velocity generally moves the ankles (at the heel-strike event the leading
+    ankle still moves forward at ~0.8 m/s in subject01; the trailing foot rolls over its
+    toes), so it cannot satisfy the model's ``J v = 0``. ``velocity="com"`` (default)
+    chooses the chain velocity that satisfies ``J v = 0`` *and* has the measured
+    whole-body COM velocity (x, z) -- the quantity the DSP MPC controls; ``"energy"``
+    projects in the kinetic-energy metric (the velocity a perfectly plastic impact at the
+    ankle would leave: it loses most of the forward momentum at heel strike); ``"raw"``
+    keeps the measured coordinate rates.
 DSP -> plant (:func:`dsp_to_plant`)
     HAT upright, both feet flat, pelvis placed so that the trailing ankle is at ``anchor``.
 """
@@ -153,7 +158,7 @@ def ssp_to_plant(human: HumanModel, x: np.ndarray, stance: str = "left",
 
 
 def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str = "right",
-                 model: DSPModel | None = None) -> InternalState:
+                 model: DSPModel | None = None, velocity: str = "com") -> InternalState:
     """DSP state of a plant state with ``leading`` as the leading leg.
 
     Parameters
@@ -165,8 +170,11 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
     leading
         The leading side.
     model
-        When given, the velocities are projected onto the loop constraint (``J v = 0``) in
-        its kinetic-energy metric; otherwise they are the measured ones.
+        The DSP model, needed for ``velocity="com"`` or ``"energy"`` (without it the rates
+        are the measured ones).
+    velocity
+        ``"com"``, ``"energy"`` or ``"raw"``: how the rates are made consistent with the
+        loop (module docstring).
 
     Returns
     -------
@@ -190,13 +198,19 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
     (a_tr, _), (a_ld, _) = _frame_state(human, q, v, [f"foot_{tr}", f"foot_{ld}"])
     s, ds = coords(q), coords(v)
     p = (a_ld - a_tr)[[0, 2]]
-    if model is not None:
-        M = np.array(model.mass_matrix(s))
-        _, J = model.constraint(s)
-        J = np.array(J)
-        # minimise (ds' - ds)^T M (ds' - ds) subject to J ds' = 0
-        Minv_Jt = np.linalg.solve(M, J.T)
-        ds = ds - Minv_Jt @ np.linalg.solve(J @ Minv_Jt, J @ ds)
+    if velocity not in ("com", "energy", "raw"):
+        raise ValueError(f"velocity must be 'com', 'energy' or 'raw', got {velocity!r}")
+    if model is not None and velocity != "raw":
+        J = np.array(model.constraint(s)[1])
+        if velocity == "energy":
+            # minimise (ds' - ds)^T M (ds' - ds) subject to J ds' = 0
+            Minv_Jt = np.linalg.solve(np.array(model.mass_matrix(s)), J.T)
+            ds = ds - Minv_Jt @ np.linalg.solve(J @ Minv_Jt, J @ ds)
+        else:
+            # J ds' = 0 and J_com ds' = measured COM velocity: four equations, four rates
+            vcom = human.com(q, v)[1][[0, 2]]
+            A = np.vstack([J, np.array(model.com_jacobian(s))])
+            ds = np.linalg.lstsq(A, np.r_[0.0, 0.0, vcom], rcond=None)[0]
     return InternalState(np.concatenate([s, ds]), a_tr, p)
 
 
