@@ -61,6 +61,73 @@ def _cost(name: str, F: cs.Function, args: list, repeat: int) -> None:
           f"({amort_j:6.2f} us in map({n}))")
 
 
+def _checks(subject) -> None:
+    """Energy drift, loop closure, multipliers vs Pinocchio (the tests' scenarios)."""
+    import pinocchio as pin
+
+    sm = SSPModel(subject)
+    m = sm.with_passive(sm.passive.without_damping())
+    F = m.predictor(1, "rk4")
+    x = np.array([0.05, 0.3, 0.4, 0.0, -1.0, 1.5, 2.0, 0.5])
+    E0 = sum(float(e) for e in m.energy(x))
+    drift = 0.0
+    for _ in range(400):
+        x = np.array(F(x, np.zeros(4), 1e-3)).ravel()
+        drift = max(drift, abs(sum(float(e) for e in m.energy(x)) - E0) / abs(E0))
+    print(f"  SSP energy drift, springs on, no damping, RK4 1 ms, 0.4 s: {drift:.2e} relative")
+    dm = DSPModel(subject)
+    rng = np.random.default_rng(5)
+    q = np.array([0.1, 0.3, 0.5, 0.3])
+    p, J = (np.array(a) for a in dm.constraint(q))
+    p = p.ravel()
+    v = np.linalg.svd(J)[2][2:].T @ rng.normal(0, 1.0, 2)
+    m = dm.with_passive(dm.passive.without_damping())
+    F = m.predictor(1, "rk4")
+    x = np.r_[q, v]
+    E0 = sum(float(e) for e in m.energy(x))
+    drift = 0.0
+    for _ in range(300):
+        x = np.array(F(x, np.zeros(4), 1e-3, p)[0]).ravel()
+        drift = max(drift, abs(sum(float(e) for e in m.energy(x)) - E0) / abs(E0))
+    print(f"  DSP energy drift, springs on, no damping, RK4 1 ms, 0.3 s: {drift:.2e} relative")
+    for method, sub in (("semi-implicit", 1), ("rk4", 8)):
+        F = dm.predictor(sub, method)
+        x = np.r_[q, v]
+        worst = 0.0
+        for _ in range(36):
+            x = np.array(F(x, np.zeros(4), dm.sample, p)[0]).ravel()
+            worst = max(worst, float(np.abs(np.array(dm.outputs(x, p)[2])).max()))
+        print(f"  DSP loop closure, passive, 0.3 s at 1/120 s, {method} x{sub}: "
+              f"max |phi| {worst:.2e} m")
+    off = dm.with_passive(dm.passive.off())
+    pm = pin.buildModelFromXML(dm.urdf)
+    frame = pm.frames[pm.getFrameId("lead_ankle")]
+    worst = 0.0
+    for _ in range(20):
+        qq = np.array([rng.uniform(-0.3, 0.3), rng.uniform(0, 0.6), rng.uniform(0.2, 0.8),
+                       rng.uniform(0, 0.6)])
+        pp, JJ = (np.array(a) for a in dm.constraint(qq))
+        pp = pp.ravel()
+        vv = np.linalg.svd(JJ)[2][2:].T @ rng.normal(0, 1.0, 2)
+        u = rng.normal(0, 30, 4)
+        cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, pm, frame.parentJoint,
+                                      frame.placement, 0,
+                                      pin.SE3(np.eye(3), np.array([pp[0], 0, pp[1]])),
+                                      pin.LOCAL_WORLD_ALIGNED)
+        models = pin.StdVec_RigidConstraintModel()
+        models.append(cm)
+        datas = pin.StdVec_RigidConstraintData()
+        datas.append(cm.createData())
+        pd = pm.createData()
+        pin.initConstraintDynamics(pm, pd, models, datas)
+        pin.constraintDynamics(pm, pd, qq, vv, dm.S @ u, models, datas,
+                               pin.ProximalSettings(1e-14, 1e-12, 200))
+        lam = np.array(off.dynamics(np.r_[qq, vv], u, pp)[1]).ravel()
+        worst = max(worst, float(np.abs(pd.lambda_c[[0, 2]] - lam).max()))
+    print(f"  DSP multipliers vs pin.constraintDynamics, 20 random consistent states: "
+          f"max error {worst:.2e} N")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trial", type=Path, default=DEFAULT_TRIAL)
@@ -98,6 +165,9 @@ def main() -> None:
                   f"error {f.error:+.4f} m/s")
     f = dsp_fidelity(trial, human, dsp, method="rk4", substeps=40)
     print(f"  rate map com    moments measured, RK4 x40: predicted {f.predicted:+.4f}")
+
+    print("\nChecks:")
+    _checks(subject)
 
     print("\nCost (median over calls, this machine):")
     sm = SSPModel(subject, stance_side=ssp.stance_side)
