@@ -1,0 +1,84 @@
+"""Passive-parameter identification (Sec. 2.2, Eq. 2.6)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pygait.cli import main
+
+TRIAL = "gait10dof18musc-subject01"
+
+
+def test_vector_roundtrip_and_bounds():
+    from pygait.analysis.identify import VARIABLES, X_LOWER, from_vector, to_vector
+    from pygait.plant.parameters import DEG, table_2_3
+
+    start = table_2_3()
+    x = to_vector(start)
+    assert x.shape == (len(VARIABLES),) and np.all((x >= X_LOWER) & (x <= 0.0))
+    back = from_vector(x, start)
+    assert back.joints["ankle"].stiffness == pytest.approx(start.joints["ankle"].stiffness)
+    assert back.toe.vertical_damping == pytest.approx(start.toe.vertical_damping)
+    top = from_vector(np.zeros(len(VARIABLES)), start)  # Table 2.2 upper bounds
+    assert top.joints["hip"].stiffness * DEG == pytest.approx(5.0)
+    assert top.joints["knee"].damping * DEG == pytest.approx(3.0)
+    assert top.heel.vertical_stiffness == pytest.approx(130000.0)
+    assert top.toe.horizontal_damping == pytest.approx(50000.0)
+    # out-of-range requests are clipped into the box, never rejected
+    assert from_vector(np.full(len(VARIABLES), 3.0), start).heel.vertical_damping == 50000.0
+
+
+def test_fall_gives_large_finite_cost(shared_data):
+    """A parameter set that collapses the walker must cost much more, and stay finite."""
+    from pygait.analysis.identify import VARIABLES, X_LOWER, Identification, to_vector
+    from pygait.analysis.openloop import select_window
+    from pygait.cli.model import subject_from_trial
+    from pygait.data import Trial
+    from pygait.model import HumanModel
+    from pygait.plant.parameters import table_2_3
+
+    trial = Trial.load(shared_data / TRIAL)
+    human = HumanModel(subject_from_trial(trial))
+    ssp, dsp = select_window(trial)
+    problem = Identification(trial, human, ssp, dsp, table_2_3(), progress=lambda m: None)
+    x_soft = np.full(len(VARIABLES), X_LOWER)  # no joint springs, a ground like a sponge
+    r_soft = problem.residuals(x_soft)
+    r_start = problem.residuals(to_vector(table_2_3()))
+    assert np.all(np.isfinite(r_soft))
+    assert r_soft @ r_soft > 2.0 * (r_start @ r_start)
+    assert problem.sims == 2
+
+
+@pytest.mark.slow
+def test_identify_short_run_decreases_cost(shared_data, tmp_path):
+    """A real, short identification (one Gauss-Newton step) lowers Eq. 2.6."""
+    out = tmp_path / "params.json"
+    summary = tmp_path / "id.json"
+    rc = main(["identify", "--trial", str(shared_data / TRIAL), "--out", str(out),
+               "--json", str(summary), "--max-sims", "16"])
+    assert rc == 0
+    s = json.loads(summary.read_text())
+    assert s["simulations"] <= 16
+    assert s["cost_after"]["both"] < s["cost_before"]["both"]
+    for key in ("params", "rmse_deg_before", "rmse_deg_after", "wall_time_s", "simulations"):
+        assert key in s
+    # the written file is what openloop --params reads
+    from pygait.analysis.openloop import load_parameter_sets
+    from pygait.plant.parameters import PlantParameters
+
+    sets, _ = load_parameter_sets(str(out))
+    assert isinstance(sets, PlantParameters)
+    assert json.loads(out.read_text())["identification"]["simulations"] == s["simulations"]
+
+
+def test_identify_bad_input_exits_2(shared_data, tmp_path, capsys):
+    rc = main(["identify", "--trial", str(shared_data / TRIAL), "--out",
+               str(tmp_path / "p.json"), "--start", "0.2", "--end", "0.7"])
+    assert rc == 2
+    assert "no complete single support" in capsys.readouterr().err
+    rc = main(["identify", "--trial", str(shared_data / TRIAL), "--out",
+               str(tmp_path / "missing" / "p.json")])
+    assert rc == 2
