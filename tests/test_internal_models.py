@@ -20,6 +20,7 @@ from pygait.internal import (
     plant_to_ssp,
     ssp_to_plant,
 )
+from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, DSP_TOE_JOINTS, SSP_PIVOT_JOINTS
 from pygait.model import HumanModel, default_subject
 
@@ -388,3 +389,47 @@ def test_ssp_pivot_state_map_is_exact(human, subject, stance):
         p_plant = (human.frame_position(q, point) - st.anchor)[[0, 2]]
         assert p_model == pytest.approx(p_plant, abs=1e-12), frame
     assert model.B[:2, 1] == pytest.approx([1.0, 1.0])
+
+
+@pytest.mark.parametrize("stance_foot", ["ground", "pivot"])
+def test_ssp_com_velocity_map(human, subject, stance_foot):
+    """``velocity="com"``: the model's horizontal COM velocity is the plant's, the swing-leg
+    (and heel-rise) rates are the measured ones, the coordinates are unchanged."""
+    model = SSPModel(subject, stance_side="left", stance_foot=stance_foot)
+    # a bent stance knee and a pitching HAT: the geometric map's COM velocity is off
+    q = human.from_coordinates([0.5, 0.9, 0.1, -0.2, 0.25, 0.05, 0.3, 0.4, -0.1])
+    v = human.from_coordinates([1.1, -0.1, 0.4, 0.6, -1.5, -0.2, -0.8, 2.0, 0.5])
+    geometric = plant_to_ssp(human, q, v, "left", model)
+    matched = plant_to_ssp(human, q, v, "left", model, velocity="com")
+    n = model.nq
+    measured = human.com(q, v)[1][0]
+    vx_geometric = float(np.array(model.outputs(geometric.x)[4])[0, 0])
+    vx_matched = float(np.array(model.outputs(matched.x)[4])[0, 0])
+    assert abs(vx_geometric - measured) > 0.01  # the case the map exists for
+    assert vx_matched == pytest.approx(measured, abs=1e-9)
+    ankle = n - 4
+    same = [i for i in range(2 * n) if i != n + ankle]
+    assert matched.x[same] == pytest.approx(geometric.x[same], abs=1e-15)
+    with pytest.raises(ValueError, match="velocity"):
+        plant_to_ssp(human, q, v, "left", model, velocity="fast")
+    with pytest.raises(ValueError, match="needs the SSP model"):
+        plant_to_ssp(human, q, v, "left", velocity="com")
+
+
+def test_ssp_pivot_loaded_heel_one_sample():
+    """A heel pressed into the ground (the plant's heel pad compresses ~15 mrad of foot
+    pitch under load) is taken implicitly: one 1/120 s semi-implicit sample of the COM
+    velocity agrees with a fine RK4 reference to 3 cm/s (2.1 measured). Taken explicitly,
+    the stiff pad kicked the predicted COM up by 0.095 m/s more than RK4 in this state,
+    which a walk visits (sample 9 of subject01's first single support)."""
+    from pygait.plant.parameters import table_2_3
+
+    model = SSPModel(default_subject(), table_2_3("ssp"), stance_side="left",
+                     stance_foot="pivot", hip_reaction=1.0)
+    x = np.array([-0.017, -0.078, 0.091, 1.004, -0.058, -0.053, 1.234, 2.963, 2.567, 1.013])
+    u = np.array([22.2, -8.5, 64.0, 80.0])
+    coarse = np.array(model.predictor()(x, u, MPC_SAMPLE)).ravel()
+    fine = np.array(model.predictor(substeps=200, method="rk4")(x, u, MPC_SAMPLE)).ravel()
+    v_coarse = np.array(model.outputs(coarse)[4]).ravel()
+    v_fine = np.array(model.outputs(fine)[4]).ravel()
+    assert v_coarse == pytest.approx(v_fine, abs=0.03)

@@ -156,9 +156,17 @@ class WalkSettings:
         dissertation's).
     dsp_velocity_map : str
         How the measured plant velocity becomes a loop-consistent DSP velocity
-        (:func:`~pygait.internal.state_maps.plant_to_dsp`): ``"energy"`` (default: the
-        kinetic-energy projection, i.e. what a plastic impact at the anchored feet leaves,
-        which is what the plant's stiff contact does) or ``"com"``.
+        (:func:`~pygait.internal.state_maps.plant_to_dsp`): ``"com"`` (default: the loop
+        velocity with the measured COM velocity, the quantity the DSP MPC controls) or
+        ``"energy"`` (the kinetic-energy projection, what a plastic impact at the anchored
+        feet leaves; the model's COM velocity then differs from the plant's by up to
+        0.1 m/s from sample to sample, docs/mpc.md).
+    ssp_velocity_map : str
+        How the measured velocity becomes the SSP model's
+        (:func:`~pygait.internal.state_maps.plant_to_ssp`): ``"com"`` (default: the
+        stance-ankle rate that gives the measured horizontal COM velocity) or
+        ``"geometric"`` (the rate of the measured ankle-hip line, which moves with the
+        plant's stance knee and HAT).
     knee_ramp : float
         Time constant (s) with which the stance-knee reference moves from the knee angle at
         the phase start to :attr:`GaitPlan.knee_reference` (a step change would jerk the
@@ -181,7 +189,8 @@ class WalkSettings:
     dsp_trailing_foot: str = "toe"
     dsp_leading_foot: str = "heel"
     ssp_stance_foot: str = "pivot"
-    dsp_velocity_map: str = "energy"
+    dsp_velocity_map: str = "com"
+    ssp_velocity_map: str = "com"
 
     def to_dict(self) -> dict:
         return {"gains": self.gains.to_dict(),
@@ -193,6 +202,7 @@ class WalkSettings:
                 "reference_tolerance_pct": self.reference_tolerance_pct,
                 "knee_ramp": self.knee_ramp, "dsp_trailing_foot": self.dsp_trailing_foot,
                 "dsp_velocity_map": self.dsp_velocity_map,
+                "ssp_velocity_map": self.ssp_velocity_map,
                 "ssp_stance_foot": self.ssp_stance_foot,
                 "sample_s": MPC_SAMPLE}
 
@@ -409,7 +419,8 @@ class Walker:
                 first_coefficients = None
                 knee0 = float(state.q[human.index(f"knee_angle_{LETTER[stance]}")])
                 for j in range(n_max):
-                    x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model).x
+                    x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model,
+                                     velocity=s.ssp_velocity_map).x
                     left = max(n_planned - j, 1)
                     plan_ = ctrl.solve(x, left, ref["step_length"], u_prev,
                                        context=ctrl.heights(x),

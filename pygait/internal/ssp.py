@@ -164,7 +164,11 @@ class SSPModel:
         return (m_tree * tree + self._fixed_mass * cs.DM(self._fixed_com)) / self.total_mass
 
     def _forces(self, linear_damping: bool = True) -> cs.SX:
-        """Generalised forces: inputs, passive joint moments and (pivot) the heel contact."""
+        """Generalised forces: inputs, passive joint moments and (pivot) the heel contact.
+
+        ``linear_damping=False`` leaves out what the semi-implicit step takes implicitly:
+        the joints' linear damping and the heel contact's damping.
+        """
         S = self._sym
         o = self.nq - 4
         s, ds = S["s"], S["ds"]
@@ -174,8 +178,29 @@ class SSPModel:
             k, b, w = self.heel
             theta, rate = s[0], ds[0]
             push = w * cs.log1p(cs.exp(-theta / w))  # softplus(-theta): heel below ground
-            tau[0] += k * push - b * rate / (1 + cs.exp(theta / w))
+            tau[0] += k * push
+            if linear_damping:
+                tau[0] -= b * rate / (1 + cs.exp(theta / w))
         return tau
+
+    def _implicit_terms(self) -> tuple[cs.SX, cs.SX]:
+        """``(D, K)``: damping and stiffness the semi-implicit step takes implicitly.
+
+        The joints' linear damping and, on a pivot model's heel rise, the heel contact's
+        damping and the slope of its spring. The heel pad (2e4 N m/rad) under the whole
+        body is too stiff for an explicit force at the 1/120 s sample: taken explicitly,
+        a heel pressed 8-17 mrad into the ground (where a walk puts it) made one sample
+        predict up to 0.19 m/s more vertical COM velocity than a fine RK4 (docs/mpc.md).
+        """
+        o = self.nq - 4
+        D = cs.SX(cs.diag(cs.DM(self._damping)))
+        K = cs.SX.zeros(self.nq, self.nq)
+        if o:
+            k, b, w = self.heel
+            down = 1 / (1 + cs.exp(self._sym["s"][0] / w))  # sigmoid(-theta)
+            D[0, 0] = b * down
+            K[0, 0] = k * down
+        return D, K
 
     @property
     def _damping(self) -> np.ndarray:
@@ -224,8 +249,10 @@ class SSPModel:
         h = cs.SX.sym("h")
         x = cs.vertcat(S["s"], S["ds"])
         tau = self._forces(linear_damping=False)
-        D = cs.diag(cs.DM(self._damping))
-        v_next = cs.solve(S["M"] + h * D, S["M"] @ S["ds"] + h * (tau - S["h"]))
+        D, K = self._implicit_terms()
+        # linearly implicit: f(s + h v+) ~ f(s) - K h v+, damping at v+
+        v_next = cs.solve(S["M"] + h * D + h * h * K,
+                          S["M"] @ S["ds"] + h * (tau - S["h"]))
         return cs.Function("ssp_semi_implicit", [x, S["u"], h],
                            [cs.vertcat(S["s"] + h * v_next, v_next)])
 
@@ -246,6 +273,13 @@ class SSPModel:
             [heel[0] - stance_heel, heel[2] + self.ankle_height,
              toe[2] + self.ankle_height, com, vcom],
             ["x"], ["step_length", "heel_height", "toe_height", "com", "vcom"])
+
+    @cached_property
+    def com_jacobian(self) -> cs.Function:
+        """``ssp_com_jacobian(s) -> d(com x, z)/ds`` (2 x nq): ``vcom = J ds``."""
+        S = self._sym
+        return cs.Function("ssp_com_jacobian", [S["s"]],
+                           [cs.jacobian(self._com[[0, 2]], S["s"])], ["s"], ["J"])
 
     @cached_property
     def energy(self) -> cs.Function:
@@ -275,4 +309,5 @@ class SSPModel:
         return MPC_SAMPLE
 
 
-_CACHED = {"_sym", "_com", "dynamics", "outputs", "energy", "_semi_implicit"}
+_CACHED = {"_sym", "_com", "dynamics", "outputs", "energy", "_semi_implicit",
+           "com_jacobian"}

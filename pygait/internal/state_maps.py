@@ -86,7 +86,8 @@ def _wrap(angle: float) -> float:
 
 
 def plant_to_ssp(human: HumanModel, q: np.ndarray, v: np.ndarray,
-                 stance: str = "left", model=None) -> InternalState:
+                 stance: str = "left", model=None, velocity: str = "geometric"
+                 ) -> InternalState:
     """SSP state of a plant state with ``stance`` (``"right"``/``"left"``) as stance leg.
 
     Parameters
@@ -98,8 +99,15 @@ def plant_to_ssp(human: HumanModel, q: np.ndarray, v: np.ndarray,
     stance
         The stance side.
     model
-        The SSP model; needed only for ``stance_foot="pivot"`` models (five coordinates,
-        origin at the stance toe).
+        The SSP model; needed for ``stance_foot="pivot"`` models (five coordinates,
+        origin at the stance toe) and for ``velocity="com"``.
+    velocity
+        ``"geometric"``: every rate by differentiating the coordinate map. ``"com"``: the
+        swing-leg (and heel-rise) rates as measured, the stance-ankle rate chosen so that
+        the model's horizontal COM velocity is the measured one. The plant's stance knee
+        flexes and its HAT pitches, so the geometric rate of the ankle-hip line moves with
+        them, sample by sample, and the model's COM velocity jitters by several cm/s
+        around the plant's (docs/mpc.md).
 
     Returns
     -------
@@ -123,9 +131,14 @@ def plant_to_ssp(human: HumanModel, q: np.ndarray, v: np.ndarray,
              q[i(f"ankle_angle_{sw}")]]
     dswing = [v[i("pelvis_tilt")] + v[i(f"hip_flexion_{sw}")], v[i(f"knee_angle_{sw}")],
               v[i(f"ankle_angle_{sw}")]]
+    if velocity not in ("geometric", "com"):
+        raise ValueError(f"velocity must be 'geometric' or 'com', got {velocity!r}")
+    if velocity == "com" and model is None:
+        raise ValueError("velocity='com' needs the SSP model")
     if not pivot:
         x = np.array([-_wrap(pitch), *swing, -dpitch, *dswing])
-        return InternalState(x, ankle)
+        return InternalState(_match_com(human, q, v, model, x) if velocity == "com" else x,
+                             ankle)
     # foot rotation about +y (heel up) = -(shank pitch) - ankle angle; the leg line's
     # rotation is heel_rise + stance_ankle
     shank = q[i("pelvis_tilt")] + q[i(f"hip_flexion_{st}")] - q[i(f"knee_angle_{st}")]
@@ -133,7 +146,20 @@ def plant_to_ssp(human: HumanModel, q: np.ndarray, v: np.ndarray,
     heel = -shank - q[i(f"ankle_angle_{st}")]
     dheel = -dshank - v[i(f"ankle_angle_{st}")]
     x = np.array([heel, -_wrap(pitch) - heel, *swing, dheel, -dpitch - dheel, *dswing])
-    return InternalState(x, states[2][0])
+    return InternalState(_match_com(human, q, v, model, x) if velocity == "com" else x,
+                         states[2][0])
+
+
+def _match_com(human: HumanModel, q: np.ndarray, v: np.ndarray, model, x: np.ndarray
+               ) -> np.ndarray:
+    """``x`` with the stance-ankle rate that gives the measured horizontal COM velocity."""
+    n = model.nq
+    ankle = n - 4  # the stance-ankle coordinate (after a pivot model's heel rise)
+    jac = np.array(model.com_jacobian(x[:n]))
+    measured = float(human.com(q, v)[1][0])
+    out = x.copy()
+    out[n + ankle] += (measured - float(jac[0] @ x[n:])) / jac[0, ankle]
+    return out
 
 
 def _place(human: HumanModel, angles: dict[str, float], rates: dict[str, float],
