@@ -92,3 +92,29 @@ def test_bounds_hold_for_an_unreachable_reference(start_state):
     assert np.all(np.isfinite(sol.moments))
     assert np.all(np.abs(sol.moments) <= [lim.max_moment for lim in ctrl.limits])
     assert sol.predicted["step_length"] < 1.5
+
+
+def test_walker_switches_parameter_sets_per_phase_and_role():
+    """``--params table2.3-phases``: the walker's plant and internal models take Table 2.3's
+    column of the phase and the role of each leg, and the result records all four sets."""
+    from pygait.control.walker import Walker
+    from pygait.plant.parameters import table_2_3_roles
+
+    walker = Walker(default_subject(), table_2_3_roles("ssp", "left"),
+                    phase_params=table_2_3_roles)
+    for kind in ("ssp", "dsp"):
+        for stance in ("left", "right"):
+            expected = table_2_3_roles(kind, stance)
+            assert walker._params(kind, stance) == expected
+            assert walker._plant_for(kind, stance).params == expected
+    # the stance knee's damping differs by role in the SSP column (Table 2.3: 50 vs 4.8)
+    ssp_left = walker._plant_for("ssp", "left").params
+    assert ssp_left.joint("knee", "l").damping != ssp_left.joint("knee", "r").damping
+    assert walker._plant_for("ssp", "left") is walker._plant_for("ssp", "left")  # cached
+    record = walker._params_record()["per_phase_role"]
+    assert set(record) == {"ssp_left", "ssp_right", "dsp_left", "dsp_right"}
+    # the SSP model of a left stance is built from the same set
+    model = walker.ssp_controller("left").model
+    assert model.passive.damping == pytest.approx(
+        [ssp_left.joint(j, s).damping for j, s in (("ankle", "l"), ("hip", "r"),
+                                                    ("knee", "r"), ("ankle", "r"))])
