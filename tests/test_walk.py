@@ -79,3 +79,22 @@ def test_bad_input_exits_2(argv, capsys):
     assert main(["walk", "--quiet", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in err[0]
+
+
+def test_energy_audit_balances(default_walk):
+    """``tools/energy_audit.py`` on a real walk: the actuators' and passive joints' work
+    account for the plant's energy change up to the contacts' share (a few J against the
+    ~100 J each side moves per phase), so the moment and rate bookkeeping is consistent."""
+    import importlib.util
+
+    _, out = default_walk
+    path = Path(__file__).resolve().parents[1] / "tools" / "energy_audit.py"
+    spec = importlib.util.spec_from_file_location("energy_audit", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    rows = module.audit(out / "w.npz")
+    assert [r["kind"] for r in rows][:1] == ["ssp"]
+    for row in rows:
+        assert row["active_work"] > 50.0  # the actuators drive the walk
+        assert row["passive_work"] < -50.0  # Table 2.3's dampers take most of it back
+        assert abs(row["contact_and_error"]) < 0.1 * row["active_work"]
