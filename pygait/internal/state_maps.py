@@ -11,7 +11,10 @@ Plant -> SSP (:func:`plant_to_ssp`)
     puts the HAT point mass on the measured hip direction (a bent stance knee shortens the
     real line; the model's is the straight-leg length). ``swing_hip = pelvis_tilt +
     hip_flexion_swing`` (the swing thigh's absolute pitch, exact), ``swing_knee``,
-    ``swing_ankle`` as measured. Rates by differentiating the same expressions.
+    ``swing_ankle`` as measured. Rates by differentiating the same expressions
+    (``velocity="geometric"``), or, with ``velocity="com"`` (the walker's choice), the same
+    but for the stance-ankle rate, chosen so that the model's horizontal COM velocity is
+    the measured one.
 SSP -> plant (:func:`ssp_to_plant`)
     The plant pose the model stands for: HAT upright (``pelvis_tilt = 0``), stance knee
     straight, stance foot flat (``ankle = stance_ankle``, ``hip = -stance_ankle``), swing leg
