@@ -98,3 +98,23 @@ def test_energy_audit_balances(default_walk):
         assert row["active_work"] > 50.0  # the actuators drive the walk
         assert row["passive_work"] < -50.0  # Table 2.3's dampers take most of it back
         assert abs(row["contact_and_error"]) < 0.1 * row["active_work"]
+
+
+def test_model_mismatch_tool(default_walk):
+    """``tools/model_mismatch.py`` on a real walk: one row per phase with every sample, and
+    one-step COM-velocity errors of the size docs/mpc.md reports (a few mm/s per sample in
+    the first step's phases, not tenths: the state maps and models are the walker's)."""
+    import importlib.util
+
+    _, out = default_walk
+    path = Path(__file__).resolve().parents[1] / "tools" / "model_mismatch.py"
+    spec = importlib.util.spec_from_file_location("model_mismatch", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    rows = module.mismatch(out / "w.npz")
+    result = WalkResult.load(out / "w.npz")
+    assert [r["kind"] for r in rows] == [p["kind"] for p in result.phases]
+    assert rows[0]["samples"] > 40
+    for row in rows:
+        assert np.all(np.isfinite(row["rms"]))
+        assert abs(row["mean"][0]) < 0.03 and row["rms"][0] < 0.05

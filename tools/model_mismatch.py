@@ -1,0 +1,100 @@
+"""One-step model mismatch of a walk: each internal model's prediction against the plant.
+
+    python tools/model_mismatch.py RESULT.npz [--trial DIR]
+
+For every recorded MPC sample of a saved walk (``pygait walk --out RESULT.npz``) it maps the
+plant state into the phase's internal model (as the walker does), predicts one sample ahead
+with the moments the plant received, maps the plant's next recorded state, and compares the
+two COM velocities. Per phase it prints the mean and RMS of ``predicted - plant`` (m/s, x
+and z). A mean that stays positive sample after sample is a model that is too optimistic;
+docs/mpc.md ("What limits it") quotes this tool. ``--trial`` rebuilds the trial's subject
+(the walk's models need its anthropometry); without it the default subject.
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+
+def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
+    """Per phase: ``kind``, ``step``, ``samples``, ``mean`` and ``rms`` (x, z) in m/s."""
+    from pygait.analysis.result import WalkResult
+    from pygait.control.walker import Walker, WalkSettings, _gather
+    from pygait.internal.common import MPC_SAMPLE
+    from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
+    from pygait.model import HumanModel, default_subject
+    from pygait.plant.parameters import PlantParameters
+
+    result = WalkResult.load(path)
+    if trial is not None:
+        from pygait.cli.model import subject_from_trial
+        from pygait.data import Trial
+
+        subject = subject_from_trial(Trial.load(trial))
+    else:
+        subject = default_subject()
+    if "per_phase_role" in result.params:
+        raise SystemExit("per-phase parameter sets are not supported by this tool")
+    settings = WalkSettings(**{k: result.settings[k] for k in (
+        "dsp_velocity_map", "ssp_velocity_map", "ssp_stance_foot", "dsp_trailing_foot")
+        if k in result.settings})
+    walker = Walker(subject, PlantParameters.from_dict(result.params), settings)
+    human = HumanModel(subject)
+    rows = []
+    for index, phase in enumerate(result.phases):
+        samples = np.where(result.phase_index == index)[0]
+        samples = samples[samples + 1 < len(result.time)]
+        if phase["kind"] == "ssp":
+            model = walker.ssp_controller(phase["stance_side"]).model
+
+            def velocity(i, model=model, stance=phase["stance_side"]):
+                x = plant_to_ssp(human, human.from_coordinates(result.q[i]),
+                                 human.from_coordinates(result.v[i]), stance, model,
+                                 velocity=settings.ssp_velocity_map).x
+                return x, None, np.array(model.outputs(x)[4]).ravel()
+        else:
+            model = walker.dsp_controller(phase["leading_side"]).model
+
+            def velocity(i, model=model, leading=phase["leading_side"]):
+                st = plant_to_dsp(human, human.from_coordinates(result.q[i]),
+                                  human.from_coordinates(result.v[i]), leading, model,
+                                  velocity=settings.dsp_velocity_map)
+                return st.x, st.p, np.array(model.outputs(st.x, st.p)[1]).ravel()
+        step = model.predictor()
+        errors = []
+        for i in samples:
+            x, p, _ = velocity(i)
+            u = _gather(model.plant_joints, result.tau[i])
+            if p is None:
+                x_next = np.array(step(x, u, MPC_SAMPLE)).ravel()
+                predicted = np.array(model.outputs(x_next)[4]).ravel()
+            else:
+                x_next = np.array(step(x, u, MPC_SAMPLE, p)[0]).ravel()
+                predicted = np.array(model.outputs(x_next, p)[1]).ravel()
+            errors.append(predicted - velocity(i + 1)[2])
+        errors = np.array(errors)
+        rows.append({"kind": phase["kind"], "step": phase["step"] + 1,
+                     "samples": len(errors), "mean": errors.mean(axis=0),
+                     "rms": np.sqrt(np.mean(errors ** 2, axis=0))})
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("result", type=Path, help="a walk result (.npz) from pygait walk --out")
+    parser.add_argument("--trial", type=Path, help="the trial the walk was made from")
+    args = parser.parse_args()
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
+    print(f"{'phase':<8}{'samples':>8}{'mean vx':>9}{'mean vz':>9}{'rms vx':>9}{'rms vz':>9}"
+          "   (predicted - plant, m/s per 1/120 s sample)")
+    for row in mismatch(args.result, args.trial):
+        print(f"{row['kind']} {row['step']:<4}{row['samples']:8d}"
+              + "".join(f"{v:9.4f}" for v in (*row["mean"], *row["rms"])))
+
+
+if __name__ == "__main__":
+    main()
