@@ -118,3 +118,33 @@ def test_walker_switches_parameter_sets_per_phase_and_role():
     assert model.passive.damping == pytest.approx(
         [ssp_left.joint(j, s).damping for j, s in (("ankle", "l"), ("hip", "r"),
                                                     ("knee", "r"), ("ankle", "r"))])
+
+
+def test_walker_shares_graphs_between_symmetric_sides():
+    """The left and right models of a symmetric walker are the same functions (checked at
+    random points), so the second side reuses the first side's NLPs; a prosthesis on one
+    side makes the models differ, and then nothing is shared."""
+    from pygait.control.walker import Walker
+    from pygait.plant.parameters import table_2_3
+
+    rng = np.random.default_rng(3)
+    walker = Walker(default_subject())
+    left, right = walker.ssp_controller("left"), walker.ssp_controller("right")
+    assert left.model.same_dynamics(right.model) and right._solvers is left._solvers
+    step_l, step_r = left.model.predictor(), right.model.predictor()
+    for _ in range(5):
+        x = rng.normal(0, 0.3, 2 * left.model.nq)
+        u = rng.normal(0, 50, 4)
+        assert np.array_equal(np.array(step_l(x, u, MPC_SAMPLE)),
+                              np.array(step_r(x, u, MPC_SAMPLE)))
+    lead_r, lead_l = walker.dsp_controller("right"), walker.dsp_controller("left")
+    assert lead_r.model.same_dynamics(lead_l.model) and lead_l._solvers is lead_r._solvers
+    assert left.stats is not right.stats  # warm starts and statistics stay per side
+
+    params = table_2_3().with_joint("ankle", "r", stiffness=540.0)
+    amputee = Walker(default_subject(), params, prosthesis_side="right")
+    a_left, a_right = amputee.ssp_controller("left"), amputee.ssp_controller("right")
+    assert not a_left.model.same_dynamics(a_right.model)
+    assert a_right._solvers is not a_left._solvers
+    d_right, d_left = amputee.dsp_controller("right"), amputee.dsp_controller("left")
+    assert d_left._solvers is not d_right._solvers

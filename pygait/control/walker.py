@@ -307,6 +307,7 @@ class Walker:
                                               self._limits(DEFAULT_SSP_LIMITS, model),
                                               effort_weight=s.effort_weight,
                                               max_iter=s.max_iter)
+            _share_graphs(self._ssp[stance], self._ssp.get(other_side(stance)))
         return self._ssp[stance]
 
     def dsp_controller(self, leading: str) -> DSPController:
@@ -321,6 +322,7 @@ class Walker:
                                                self._limits(DEFAULT_DSP_LIMITS, model),
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter)
+            _share_graphs(self._dsp[leading], self._dsp.get(other_side(leading)))
         return self._dsp[leading]
 
     def _limits(self, defaults: tuple[MomentLimits, ...], model) -> tuple[MomentLimits, ...]:
@@ -576,6 +578,18 @@ class Walker:
             if human.frame_position(q, frame)[2] < 0.02:
                 raise _Fell(f"{frame.replace('shank', 'knee').replace('thigh', 'hip')} "
                             "touched the ground")
+
+
+def _share_graphs(controller, other) -> None:
+    """Let ``controller`` use ``other``'s built NLPs when their models are the same.
+
+    Building a phase's NLPs (expanding the rolled predictor and its Jacobians) is about half
+    of a one-step walk's wall time. A symmetric walker's left and right models are the same
+    functions, so the second side reuses the first side's graphs. Moment limits, warm
+    starts and statistics stay per controller: they enter at solve time, not in the graphs.
+    """
+    if other is not None and controller.model.same_dynamics(other.model):
+        controller._solvers = other._solvers
 
 
 def _scatter(joints: tuple[str, ...], values: np.ndarray) -> np.ndarray:

@@ -59,6 +59,13 @@ class PassiveJoints:
         return cls(tuple(names), K, B, Q, lower, upper, params.limit_stiffness,
                    params.limit_damping, params.limit_width, params.joint_limits)
 
+    def same_law(self, other: PassiveJoints) -> bool:
+        """Whether ``other`` applies the same moments (joint names aside)."""
+        arrays = ("stiffness", "damping", "equilibrium", "lower", "upper")
+        scalars = ("limit_stiffness", "limit_damping", "limit_width", "limits")
+        return (all(np.array_equal(getattr(self, a), getattr(other, a)) for a in arrays)
+                and all(getattr(self, k) == getattr(other, k) for k in scalars))
+
     def without_damping(self) -> PassiveJoints:
         """Springs only: no linear damping and no range-of-motion stiffening (energy checks)."""
         zero = np.zeros_like(self.damping)

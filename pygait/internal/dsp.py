@@ -144,6 +144,14 @@ class DSPModel:
         self._fixed_feet = (trailing_foot == "flat") + (leading_foot == "flat")
         self.total_mass = self.backend.total_mass + self._fixed_feet * subject.foot.mass
 
+    def same_dynamics(self, other: DSPModel) -> bool:
+        """Whether ``other`` is the same model up to the plant joints it stands for (the two
+        leading sides of a symmetric walker): its MPC graphs can be shared."""
+        return (isinstance(other, DSPModel) and self.urdf == other.urdf
+                and self.passive.same_law(other.passive) and self.omega == other.omega
+                and self.toe_contact == other.toe_contact
+                and np.array_equal(self.S, other.S) and np.array_equal(self.c, other.c))
+
     def with_passive(self, passive: PassiveJoints) -> DSPModel:
         """A copy with another passive law (the symbolic backend is shared)."""
         new = object.__new__(DSPModel)

@@ -134,6 +134,14 @@ class SSPModel:
         self._fixed_com = sagittal(foot.com)
         self.total_mass = self.backend.total_mass + self._fixed_mass
 
+    def same_dynamics(self, other: SSPModel) -> bool:
+        """Whether ``other`` is the same model up to the plant joints it stands for (the
+        left and right stance models of a symmetric walker): its MPC graphs can be shared."""
+        return (isinstance(other, SSPModel) and self.urdf == other.urdf
+                and self.passive.same_law(other.passive) and self.heel == other.heel
+                and self.hip_reaction == other.hip_reaction
+                and np.array_equal(self.B, other.B))
+
     def with_passive(self, passive: PassiveJoints) -> SSPModel:
         """A copy with another passive law (the symbolic backend is shared)."""
         new = object.__new__(SSPModel)
