@@ -122,8 +122,9 @@ def test_walker_switches_parameter_sets_per_phase_and_role():
 
 def test_walker_shares_graphs_between_symmetric_sides():
     """The left and right models of a symmetric walker are the same functions (checked at
-    random points), so the second side reuses the first side's NLPs; a prosthesis on one
-    side makes the models differ, and then nothing is shared."""
+    random points), so the second side, and the next walker of the same subject and
+    parameters, reuse the first side's NLPs; a prosthesis on one side, or another subject,
+    makes the models differ, and then nothing is shared."""
     from pygait.control.walker import Walker
     from pygait.plant.parameters import table_2_3
 
@@ -141,6 +142,11 @@ def test_walker_shares_graphs_between_symmetric_sides():
     assert lead_r.model.same_dynamics(lead_l.model) and lead_l._solvers is lead_r._solvers
     assert left.stats is not right.stats  # warm starts and statistics stay per side
 
+    # a second walker of the same subject and parameters (the next walk of a study)
+    again = Walker(default_subject())
+    assert again.ssp_controller("right")._solvers is left._solvers
+    assert again.dsp_controller("left")._solvers is lead_r._solvers
+
     params = table_2_3().with_joint("ankle", "r", stiffness=540.0)
     amputee = Walker(default_subject(), params, prosthesis_side="right")
     a_left, a_right = amputee.ssp_controller("left"), amputee.ssp_controller("right")
@@ -148,3 +154,8 @@ def test_walker_shares_graphs_between_symmetric_sides():
     assert a_right._solvers is not a_left._solvers
     d_right, d_left = amputee.dsp_controller("right"), amputee.dsp_controller("left")
     assert d_left._solvers is not d_right._solvers
+    # another subject: nothing shared either
+    from pygait.anthropometry import Subject
+
+    tall = Walker(Subject.winter(80.0, 1.95, name="tall"))
+    assert tall.ssp_controller("left")._solvers is not left._solvers

@@ -102,6 +102,9 @@ class DSPController(EndPointMPC):
             path += [(toe.T, "lead_toe"), (self.foot_flat - toe[-1], "foot_flat")]
         return residual, path, {"com_velocity": vcom[0], "lead_force_z": lam[1, 0]}
 
+    def _graph_options(self) -> tuple:
+        return (self.substeps, self.foot_flat)
+
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":
             return np.full(size, -0.005)

@@ -218,6 +218,16 @@ class EndPointMPC:
         """Numeric lower bounds of a path-constraint block (every path row is ``g >= lo``)."""
         raise NotImplementedError
 
+    def _graph_options(self) -> tuple:
+        """The phase's own options that enter its NLP graphs (not only their bounds)."""
+        return ()
+
+    def graph_key(self) -> tuple:
+        """What, besides the internal model, the built NLPs depend on: two controllers with
+        equal keys and the same model dynamics can share them."""
+        return (type(self).__name__, tuple((b.a, b.order) for b in self.bases), self.sample,
+                self.n_state, self.n_param, self._graph_options())
+
     # --------------------------------------------------------------- the NLP
     def _basis_matrix(self, horizon: int) -> np.ndarray:
         """``(n_u * horizon, n_c)``: ``vec(U^T) = B c`` (joint-major)."""

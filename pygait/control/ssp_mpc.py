@@ -131,6 +131,9 @@ class SSPController(EndPointMPC):
         predicted = {"step_length": sl_end, "heel_height": heel_end, "com_velocity": vcom_end[0]}
         return residual, path, predicted
 
+    def _graph_options(self) -> tuple:
+        return (self.substeps, self.min_swing_knee, self.touchdown_speed)
+
     def _bounds(self, kind, size, active, context):
         if kind == "touchdown":
             return np.zeros(1)

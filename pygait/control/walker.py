@@ -21,6 +21,7 @@ non-finite plant state) ends the walk with status ``"fell"``.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -307,7 +308,7 @@ class Walker:
                                               self._limits(DEFAULT_SSP_LIMITS, model),
                                               effort_weight=s.effort_weight,
                                               max_iter=s.max_iter)
-            _share_graphs(self._ssp[stance], self._ssp.get(other_side(stance)))
+            _share_graphs(self._ssp[stance])
         return self._ssp[stance]
 
     def dsp_controller(self, leading: str) -> DSPController:
@@ -322,7 +323,7 @@ class Walker:
                                                self._limits(DEFAULT_DSP_LIMITS, model),
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter)
-            _share_graphs(self._dsp[leading], self._dsp.get(other_side(leading)))
+            _share_graphs(self._dsp[leading])
         return self._dsp[leading]
 
     def _limits(self, defaults: tuple[MomentLimits, ...], model) -> tuple[MomentLimits, ...]:
@@ -580,16 +581,32 @@ class Walker:
                             "touched the ground")
 
 
-def _share_graphs(controller, other) -> None:
-    """Let ``controller`` use ``other``'s built NLPs when their models are the same.
+#: built NLPs of recent controllers, per thread (a shared CasADi graph is only ever used
+#: by one thread): ``(graph key, model, solvers)``
+_GRAPHS = threading.local()
+_GRAPH_CACHE_SIZE = 8
+
+
+def _share_graphs(controller) -> None:
+    """Let ``controller`` use the built NLPs of an earlier one whose graphs are the same.
 
     Building a phase's NLPs (expanding the rolled predictor and its Jacobians) is about half
-    of a one-step walk's wall time. A symmetric walker's left and right models are the same
-    functions, so the second side reuses the first side's graphs. Moment limits, warm
+    of a one-step walk's wall time. The graphs depend only on the controller's class, its
+    in-graph options and bases, and its internal model; a symmetric walker's left and right
+    models, or the walks of a study with one subject and one parameter set, are the same
+    functions, so later controllers reuse the first one's graphs. Moment limits, warm
     starts and statistics stay per controller: they enter at solve time, not in the graphs.
     """
-    if other is not None and controller.model.same_dynamics(other.model):
-        controller._solvers = other._solvers
+    cache = getattr(_GRAPHS, "entries", None)
+    if cache is None:
+        cache = _GRAPHS.entries = []
+    key = controller.graph_key()
+    for other_key, model, solvers in cache:
+        if other_key == key and controller.model.same_dynamics(model):
+            controller._solvers = solvers
+            return
+    cache.append((key, controller.model, controller._solvers))
+    del cache[:-_GRAPH_CACHE_SIZE]
 
 
 def _scatter(joints: tuple[str, ...], values: np.ndarray) -> np.ndarray:

@@ -32,6 +32,7 @@ job (Sec. 4.1.3): the hip joint of the chain is passive and has no spring here.
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable
 from functools import cached_property
 
@@ -148,6 +149,7 @@ class DSPModel:
         """Whether ``other`` is the same model up to the plant joints it stands for (the two
         leading sides of a symmetric walker): its MPC graphs can be shared."""
         return (isinstance(other, DSPModel) and self.urdf == other.urdf
+                and pickle.dumps(self.subject) == pickle.dumps(other.subject)
                 and self.passive.same_law(other.passive) and self.omega == other.omega
                 and self.toe_contact == other.toe_contact
                 and np.array_equal(self.S, other.S) and np.array_equal(self.c, other.c))

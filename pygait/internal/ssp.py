@@ -25,6 +25,7 @@ for the data), swing heel and toe heights above the ground (the ground lies
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable
 from functools import cached_property
 
@@ -138,6 +139,7 @@ class SSPModel:
         """Whether ``other`` is the same model up to the plant joints it stands for (the
         left and right stance models of a symmetric walker): its MPC graphs can be shared."""
         return (isinstance(other, SSPModel) and self.urdf == other.urdf
+                and pickle.dumps(self.subject) == pickle.dumps(other.subject)
                 and self.passive.same_law(other.passive) and self.heel == other.heel
                 and self.hip_reaction == other.hip_reaction
                 and np.array_equal(self.B, other.B))
