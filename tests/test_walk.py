@@ -81,17 +81,23 @@ def test_bad_input_exits_2(argv, capsys):
     assert len(err) == 1 and "Traceback" not in err[0]
 
 
+def _tool(name: str):
+    """A script of ``tools/`` imported as a module (tools are not a package)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_energy_audit_balances(default_walk):
     """``tools/energy_audit.py`` on a real walk: the actuators' and passive joints' work
     account for the plant's energy change up to the contacts' share (a few J against the
     ~100 J each side moves per phase), so the moment and rate bookkeeping is consistent."""
-    import importlib.util
-
     _, out = default_walk
-    path = Path(__file__).resolve().parents[1] / "tools" / "energy_audit.py"
-    spec = importlib.util.spec_from_file_location("energy_audit", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _tool("energy_audit")
     rows = module.audit(out / "w.npz")
     assert [r["kind"] for r in rows][:1] == ["ssp"]
     for row in rows:
@@ -104,13 +110,8 @@ def test_model_mismatch_tool(default_walk):
     """``tools/model_mismatch.py`` on a real walk: one row per phase with every sample, and
     one-step COM-velocity errors of the size docs/mpc.md reports (a few mm/s per sample in
     the first step's phases, not tenths: the state maps and models are the walker's)."""
-    import importlib.util
-
     _, out = default_walk
-    path = Path(__file__).resolve().parents[1] / "tools" / "model_mismatch.py"
-    spec = importlib.util.spec_from_file_location("model_mismatch", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _tool("model_mismatch")
     rows = module.mismatch(out / "w.npz")
     result = WalkResult.load(out / "w.npz")
     assert [r["kind"] for r in rows] == [p["kind"] for p in result.phases]
