@@ -65,9 +65,11 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
                                   velocity=settings.dsp_velocity_map)
                 return st.x, st.p, np.array(model.outputs(st.x, st.p)[1]).ravel()
         step = model.predictor()
+        # every sample mapped once: it is the start of one prediction and the end of another
+        mapped = {i: velocity(i) for i in np.union1d(samples, samples + 1)}
         errors = []
         for i in samples:
-            x, p, _ = velocity(i)
+            x, p, _ = mapped[i]
             u = _gather(model.plant_joints, result.tau[i])
             if p is None:
                 x_next = np.array(step(x, u, MPC_SAMPLE)).ravel()
@@ -75,7 +77,7 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
             else:
                 x_next = np.array(step(x, u, MPC_SAMPLE, p)[0]).ravel()
                 predicted = np.array(model.outputs(x_next, p)[1]).ravel()
-            errors.append(predicted - velocity(i + 1)[2])
+            errors.append(predicted - mapped[i + 1][2])
         errors = np.array(errors)
         rows.append({"kind": phase["kind"], "step": phase["step"] + 1,
                      "samples": len(errors), "mean": errors.mean(axis=0),
