@@ -106,3 +106,21 @@ def test_bad_input_exits_2(argv, command, result_file, tmp_path, capsys):
     assert main(args) == 2
     _one_line_error(capsys, command)
     assert not (tmp_path / "a.html").exists()
+
+
+def test_closed_stdout_pipe_exits_quietly(tmp_path):
+    """``pygait info | head -1``: the reader leaves early; no traceback, exit 141."""
+    import subprocess
+    import sys
+
+    # a command whose output overflows any pipe buffer, read for one line only
+    code = ("import sys; from pygait import cli; import pygait.cli.info as info;"
+            "info.run = lambda args: [print('x' * 100) for _ in range(100000)] and 0;"
+            "sys.exit(cli.main(['info']))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141
+    assert "Traceback" not in err and "BrokenPipe" not in err

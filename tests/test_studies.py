@@ -287,3 +287,22 @@ def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
     write_sweep(outcome, tmp_path)
     assert len((tmp_path / "sweep.csv").read_text().splitlines()) == 3
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["bad0.json", "bad1.json"]
+
+
+def test_prosthesis_parameters_are_the_same_for_walk_study_and_sweep():
+    """One assembly (``analysis.sweep.prepare``): the prosthetic ankle gets the spring and
+    keeps the subject's ankle damping, with one set or with per-phase sets."""
+    from pygait.analysis.sweep import prepare
+    from pygait.plant.parameters import table_2_3, table_2_3_roles
+
+    damping = table_2_3().joints["ankle"].damping
+    setup = prepare(None, "table2.3", "spring:300:right")
+    ankle = setup.params.joint("ankle", "r")
+    assert ankle.stiffness == 300.0 and ankle.damping == damping > 0
+    assert setup.params.joint("ankle", "l") == table_2_3().joint("ankle", "l")
+    assert setup.phase_params is None
+    phases = prepare(None, "table2.3-phases", "passive:left")
+    for phase, stance in (("ssp", "left"), ("dsp", "right")):
+        got = phases.phase_params(phase, stance).joint("ankle", "l")
+        want = table_2_3_roles(phase, stance).joint("ankle", "l")
+        assert got.stiffness == 0.0 and got.damping == want.damping

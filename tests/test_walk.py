@@ -68,6 +68,11 @@ def test_impossible_step_length_exits_3_with_json(tmp_path, capsys):
     payload = json.loads((tmp_path / "imp.json").read_text())
     jsonschema.validate(payload, _schema())
     assert payload["status"] in ("infeasible", "fell")
+    if "did not touch down" in payload["message"]:
+        # no double support: the COM velocity reported is where the walk stopped, marked
+        step = payload["steps"][-1]
+        assert step["touched_down"] is False
+        assert step["com_velocity"]["at"] == "single_support_end"
     assert "Traceback" not in capsys.readouterr().err
 
 

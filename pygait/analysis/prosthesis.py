@@ -2,9 +2,12 @@
 
 The prosthetic ankle has no active moment (the MPC bound on it is zero in every role,
 :class:`pygait.control.walker.Walker` ``prosthesis_side``); its passive law is either nothing
-(``passive``: a pure revolute joint, stiffness 0) or a linear torsional spring about the
-neutral ankle (``spring:K``, K in N m/rad, no damper), set in the plant's and the internal
-models' parameters (``pygait walk --prosthesis``).
+(``passive``: a revolute joint without a spring) or a linear torsional spring about the
+neutral ankle (``spring:K``, K in N m/rad), set in the plant's and the internal models'
+parameters (``pygait walk --prosthesis``) by :func:`prosthetic_parameters`. The joint keeps
+the subject's passive ankle damping in both: bearing and foot-shell losses, and without any
+damping the free foot's range-of-motion stop makes the MPC's predictor unstable at the
+1/120 s sample.
 
 **Default spring stiffness.**
 The dissertation takes its spring from the prototype of B. J. Bergelin and P. A. Voglewede,
@@ -30,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_SPRING_STIFFNESS", "DEFAULT_SPRING_SOURCE", "DEFAULT_SIDE", "VARIANTS",
-           "ankle_quasi_stiffness", "prosthesis_spec", "prosthesis_rows", "prosthesis_checks",
-           "INTACT_TOLERANCE_PCT"]
+__all__ = ["prosthetic_parameters", "DEFAULT_SPRING_STIFFNESS", "DEFAULT_SPRING_SOURCE",
+           "DEFAULT_SIDE", "VARIANTS", "ankle_quasi_stiffness", "prosthesis_spec",
+           "prosthesis_rows", "prosthesis_checks", "INTACT_TOLERANCE_PCT"]
 
 #: Default torsional spring of ``--prosthesis spring`` (N m/rad); see the module docstring.
 DEFAULT_SPRING_STIFFNESS = 540.0
@@ -50,6 +53,23 @@ VARIANTS: dict[str, str] = {"none": "none", "passive": f"passive:{DEFAULT_SIDE}"
 #: "The intact side is barely affected": its COM velocity error moves less than this
 #: (percentage points) from the walk without a prosthesis.
 INTACT_TOLERANCE_PCT = 5.0
+
+
+def prosthetic_parameters(params, side: str, stiffness: float):
+    """``params`` with ``side``'s ankle a prosthesis: spring ``stiffness`` (N m/rad, 0 for
+    ``passive``), the ankle damping kept (module docstring).
+
+    ``params`` is a :class:`~pygait.plant.parameters.PlantParameters` or a per-phase
+    callable ``(phase, stance_side) -> PlantParameters`` (``--params table2.3-phases``); the
+    result is of the same kind.
+    """
+    if callable(params) and not hasattr(params, "joints"):
+        base = params
+
+        def per_phase(phase: str, stance: str):
+            return base(phase, stance).with_joint("ankle", side[0], stiffness=stiffness)
+        return per_phase
+    return params.with_joint("ankle", side[0], stiffness=stiffness)
 
 
 def ankle_quasi_stiffness(trial, side: str) -> list[float]:

@@ -2,10 +2,10 @@
 
 A :class:`WalkSpec` says everything a walk needs (trial folder or the default walker,
 passive parameters, references, prosthesis, number of steps) in plain values, so it can be
-sent to another process; :func:`run_walk` assembles and walks it exactly as ``pygait walk``
-does (``pygait/cli/walk.py`` ``run()``), and :func:`run_point` does the same in a worker and
-returns a plain ``dict`` row, never raising (an exception becomes a row with status
-``"error"`` and its message).
+sent to another process; :func:`run_walk` assembles and walks it (``pygait walk`` is
+:func:`run_walk` of the command line's specification), and :func:`run_point` does the
+same in a worker and returns a plain ``dict`` row, never raising (an exception becomes a
+row with status ``"error"`` and its message).
 
 :func:`run_sweep` runs a list of specifications on ``dask.distributed`` -- a
 :class:`~distributed.LocalCluster` over this machine's cores (worker processes, one thread
@@ -102,6 +102,7 @@ class WalkSetup:
     v0: np.ndarray
     trial: Any = None
     prosthesis: tuple[str, str, float] | None = None
+    phase_params: Any = None  # (phase, stance_side) -> params, for table2.3-phases
 
 
 def prepare(trial: str | os.PathLike | None = None, params: str = "table2.3",
@@ -114,18 +115,28 @@ def prepare(trial: str | os.PathLike | None = None, params: str = "table2.3",
         Bad parameters, prosthesis or trial (``pygait`` exit code 2).
     """
     from pygait.analysis.openloop import load_parameter_sets
+    from pygait.analysis.prosthesis import prosthetic_parameters
     from pygait.cli import InputError
     from pygait.cli.walk import parse_prosthesis
     from pygait.model import HumanModel
 
     parsed = parse_prosthesis(prosthesis)
-    sets, source = load_parameter_sets(params)
+    phase_params = None
+    if params == "table2.3-phases":
+        from pygait.plant.parameters import table_2_3_roles
+
+        phase_params = table_2_3_roles
+        sets, source = table_2_3_roles("ssp", "left"), "Table 2.3 per phase and role"
+    else:
+        sets, source = load_parameter_sets(params)
     if not hasattr(sets, "joints"):
         raise InputError("--params holds per-phase sets; walking needs one set for the "
                          "whole cycle")
     if parsed is not None:
         _, side, stiffness = parsed
-        sets = sets.with_joint("ankle", side[0], stiffness=stiffness, damping=0.0)
+        sets = prosthetic_parameters(sets, side, stiffness)
+        if phase_params is not None:
+            phase_params = prosthetic_parameters(phase_params, side, stiffness)
     if trial is not None:
         from pygait.cli.model import subject_from_trial
         from pygait.control.plans import initial_state_from_trial, plan_from_trial
@@ -145,7 +156,7 @@ def prepare(trial: str | os.PathLike | None = None, params: str = "table2.3",
         human = HumanModel(subject)
         plan, coordinates, rates = default_plan(human.total_mass)
         q0, v0 = initial_state_on_ground(human, coordinates, rates, sets, plan.first_stance)
-    return WalkSetup(subject, sets, source, plan, q0, v0, trial_obj, parsed)
+    return WalkSetup(subject, sets, source, plan, q0, v0, trial_obj, parsed, phase_params)
 
 
 def self_selected_references(trial: str | os.PathLike | None = None):
@@ -186,7 +197,8 @@ def run_walk(spec: WalkSpec, settings=None,
     setup = prepare(spec.trial, spec.params, spec.prosthesis)
     plan = setup.plan.with_references(spec.step_length, spec.com_velocity)
     walker = Walker(setup.subject, setup.params, settings,
-                    prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None)
+                    prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
+                    phase_params=setup.phase_params)
     result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress)
     summary = dict(result.summary)
     summary["params_source"] = setup.params_source

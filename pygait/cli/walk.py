@@ -125,8 +125,8 @@ class Progress:
 
 
 def run(args) -> int:
-    from pygait.analysis.openloop import load_parameter_sets
-    from pygait.control.walker import Walker, WalkSettings
+    from pygait.analysis.sweep import WalkSpec, run_walk
+    from pygait.control.walker import WalkSettings
 
     _positive(args.step_length, "--step-length")
     _positive(args.com_velocity, "--com-velocity")
@@ -137,69 +137,16 @@ def run(args) -> int:
     for path, flag in ((args.out, "--out"), (args.json, "--json")):
         if path is not None and not path.parent.exists():
             raise InputError(f"{flag}: output folder does not exist: {path.parent}")
-    prosthesis = parse_prosthesis(args.prosthesis)
-    phase_params = None
-    if args.params == "table2.3-phases":
-        from pygait.plant.parameters import table_2_3_roles
-
-        phase_params = table_2_3_roles
-        params, source = table_2_3_roles("ssp", "left"), "Table 2.3 per phase and role"
-    else:
-        params, source = load_parameter_sets(args.params)
-    if not hasattr(params, "joints"):
-        raise InputError("--params holds per-phase sets; walking needs one set for the "
-                         "whole cycle")
-    if prosthesis is not None:
-        # the prosthetic ankle has no active moment (the walker bounds it to zero) and its
-        # spring is the prosthesis's (none for "passive"); the joint keeps its passive
-        # damping (bearing and foot-shell losses; without any, the free foot's range-of-
-        # motion stop makes the MPC's predictor unstable at the 1/120 s sample)
-        kind, side, stiffness = prosthesis
-        params = params.with_joint("ankle", side[0], stiffness=stiffness)
-        if phase_params is not None:
-            base = phase_params
-
-            def phase_params(phase, stance, _base=base, _side=side[0], _k=stiffness):
-                return _base(phase, stance).with_joint("ankle", _side, stiffness=_k)
-    trial = None
-    if args.trial is not None:
-        from pygait.cli.model import subject_from_trial
-        from pygait.control.plans import initial_state_from_trial, plan_from_trial
-        from pygait.data import Trial
-        from pygait.model import HumanModel
-
-        trial = Trial.load(args.trial)
-        subject = subject_from_trial(trial)
-        human = HumanModel(subject)
-        plan = plan_from_trial(trial, human, params)
-        q0, v0, _ = initial_state_from_trial(trial, human, params)
-    else:
-        from pygait.control.plans import default_plan, initial_state_on_ground
-        from pygait.model import HumanModel, default_subject
-
-        subject = default_subject()
-        human = HumanModel(subject)
-        plan, coordinates, rates = default_plan(human.total_mass)
-        q0, v0 = initial_state_on_ground(human, coordinates, rates, params, plan.first_stance)
-    plan = plan.with_references(args.step_length, args.com_velocity)
+    parse_prosthesis(args.prosthesis)  # bad values fail before anything is loaded
+    # one assembly for the command line, the studies and the sweeps (analysis.sweep)
+    spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
+                    params=args.params, steps=args.steps, step_length=args.step_length,
+                    com_velocity=args.com_velocity, prosthesis=args.prosthesis)
     settings = WalkSettings() if args.max_iter is None else WalkSettings(max_iter=args.max_iter)
-    walker = Walker(subject, params, settings,
-                    prosthesis_side=prosthesis[1] if prosthesis else None,
-                    phase_params=phase_params)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
-    result = walker.walk(q0, v0, plan, steps=args.steps, progress=progress)
+    result = run_walk(spec, settings, progress=progress)
     progress.done()
-    summary = dict(result.summary)
-    summary["params_source"] = source
-    summary["prosthesis"] = args.prosthesis
-    summary["subject"] = subject.name
-    if trial is not None:
-        from pygait.analysis.compare import compare_with_trial
-
-        tables = compare_with_trial(result, trial)
-        summary.update(tables)
-        summary["trial"] = trial.name
-    result.summary = summary
+    summary = result.summary
     if args.out is not None:
         result.save(args.out)
     if args.json is not None:

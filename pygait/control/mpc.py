@@ -381,9 +381,15 @@ class EndPointMPC:
 
     def _merit(self, entry, c, p, lo_g, E, c_prior) -> tuple[float, float]:
         r, g = (np.asarray(v).ravel() for v in entry["values"](c, p))
-        violation = float(np.sum(np.maximum(0.0, lo_g - g)))
-        e = E @ (c - c_prior)
-        return 0.5 * float(r @ r + e @ e), violation
+        # a trial step far outside the model's range can overflow; it is then rejected by
+        # the line search (a non-finite merit), not reported as a warning
+        with np.errstate(over="ignore", invalid="ignore"):
+            violation = float(np.sum(np.maximum(0.0, lo_g - g)))
+            e = E @ (c - c_prior)
+            cost = 0.5 * float(r @ r + e @ e)
+        if not (np.isfinite(cost) and np.isfinite(violation)):
+            return np.inf, np.inf
+        return cost, violation
 
     def _sqp(self, entry, c, p, lo_g, B, R, E, hi_u, du, rate_offset, c_prior):
         """Gauss-Newton SQP with an elastic variable and a backtracking line search.

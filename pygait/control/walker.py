@@ -464,9 +464,13 @@ class Walker:
                     status = "infeasible"
                     message = (f"step {k + 1}: the swing foot did not touch down within "
                                f"{s.overrun:g} x the planned single support")
-                    step_report["com_velocity"] = _check(ref["com_velocity"],
-                                                         float(human.com(state.q,
-                                                                         state.v)[1][0]))
+                    # no double support followed: the contract still reports a COM
+                    # velocity, the one where the walk stopped, marked as such
+                    step_report["touched_down"] = False
+                    step_report["com_velocity"] = {
+                        **_check(ref["com_velocity"],
+                                 float(human.com(state.q, state.v)[1][0])),
+                        "at": "single_support_end"}
                     break
                 # ------------------------------------------------ double support
                 sim.plant = self._plant_for("dsp", stance)
@@ -495,7 +499,9 @@ class Walker:
                     report(state.t)
                 phases[-1]["end"] = state.t
                 vcom = float(human.com(state.q, state.v)[1][0])
-                step_report["com_velocity"] = _check(ref["com_velocity"], vcom)
+                step_report["touched_down"] = True
+                step_report["com_velocity"] = {**_check(ref["com_velocity"], vcom),
+                                               "at": "double_support_end"}
                 step_report["dsp_duration"] = ref["dsp_duration"]
         except _Fell as exc:
             status, message = "fell", str(exc)
