@@ -5,6 +5,8 @@
 Runs ``--runs`` walks (subject01 from its first single support when the shared data is
 there, else the embedded default walker) and prints, per run and as median / spread: wall
 time per simulated step, median and max MPC solve time, solves and failures, plant steps.
+Each run is a cold walk (no NLP built yet in the process) followed by a warm one (the NLPs
+reused, as a study's or sweep worker's later walks do).
 The machines are shared and noisy: one run means nothing.
 """
 
@@ -56,24 +58,41 @@ def main() -> None:
         plan, coords, rates = default_plan(human.total_mass)
         q0, v0 = initial_state_on_ground(human, coords, rates, params, plan.first_stance)
         label = "default walker"
-    per_step, medians, maxima = [], [], []
-    for run in range(args.runs):
-        walker = Walker(subject, params)  # fresh: includes building the NLPs
+    from pygait.control import walker as walker_module
+
+    def one_walk(label_run: str) -> tuple[float, dict]:
+        walker = Walker(subject, params)
         start = time.perf_counter()
         result = walker.walk(q0, v0, plan, steps=args.steps)
         wall = time.perf_counter() - start
         s = result.summary
         done = max(1, len(s["steps"]))
-        per_step.append(wall / done)
-        medians.append(s["mpc"]["median_solve_ms"])
-        maxima.append(s["mpc"]["max_solve_ms"])
-        print(f"run {run + 1}: {wall:.1f} s wall for {s['simulated_time_s']:.3f} s simulated "
+        print(f"{label_run}: {wall:.1f} s wall for {s['simulated_time_s']:.3f} s simulated "
               f"({done} step(s), status {s['status']}); MPC {s['mpc']['solves']} solves, "
               f"median {s['mpc']['median_solve_ms']:.1f} ms, max {s['mpc']['max_solve_ms']:.1f}"
               f" ms, {s['mpc']['failures']} failures; plant {s['plant']['steps']} steps")
-    print(f"{label}: wall per step median {statistics.median(per_step):.1f} s "
-          f"(min {min(per_step):.1f}, max {max(per_step):.1f}) over {args.runs} runs; "
-          f"MPC solve median {statistics.median(medians):.1f} ms, max {max(maxima):.1f} ms")
+        return wall / done, s["mpc"]
+
+    cold, warm, medians, maxima = [], [], [], []
+    for run in range(args.runs):
+        # cold: no NLP built yet in this process (a first walk, or a new subject)
+        walker_module._GRAPHS.entries = []
+        per_step, mpc = one_walk(f"run {run + 1} cold")
+        cold.append(per_step)
+        medians.append(mpc["median_solve_ms"])
+        maxima.append(mpc["max_solve_ms"])
+        # warm: the next walk of the same subject and parameters reuses those NLPs (a study's
+        # or a sweep worker's later walks)
+        per_step, _ = one_walk(f"run {run + 1} warm")
+        warm.append(per_step)
+
+    def spread(values):
+        return (f"median {statistics.median(values):.1f} s (min {min(values):.1f}, "
+                f"max {max(values):.1f})")
+
+    print(f"{label}: wall per step, cold (building the NLPs) {spread(cold)}, warm (NLPs "
+          f"reused) {spread(warm)} over {args.runs} runs; MPC solve median "
+          f"{statistics.median(medians):.1f} ms, max {max(maxima):.1f} ms")
 
 
 if __name__ == "__main__":
