@@ -124,3 +124,8 @@ def test_model_mismatch_tool(default_walk):
     for row in rows:
         assert np.all(np.isfinite(row["rms"]))
         assert abs(row["mean"][0]) < 0.03 and row["rms"][0] < 0.05
+        # a double support also compares the leading foot's force, sample by sample
+        assert ("forces" in row) == (row["kind"] == "dsp")
+        if row["kind"] == "dsp":
+            assert row["forces"].shape == (row["samples"], 5)
+            assert np.all(np.isfinite(row["forces"])) and np.all(row["forces"][:, 4] >= 0)

@@ -1,6 +1,6 @@
 """One-step model mismatch of a walk: each internal model's prediction against the plant.
 
-    python tools/model_mismatch.py RESULT.npz [--trial DIR]
+    python tools/model_mismatch.py RESULT.npz [--trial DIR] [--forces]
 
 For every recorded MPC sample of a saved walk (``pygait walk --out RESULT.npz``) it maps the
 plant state into the phase's internal model (as the walker does), predicts one sample ahead
@@ -8,7 +8,10 @@ with the moments the plant received, maps the plant's next recorded state, and c
 two COM velocities. Per phase it prints the mean and RMS of ``predicted - plant`` (m/s, x
 and z). A mean that stays positive sample after sample is a model that is too optimistic;
 docs/mpc.md ("What limits it") quotes this tool. ``--trial`` rebuilds the trial's subject
-(the walk's models need its anthropometry); without it the default subject.
+(the walk's models need its anthropometry); without it the default subject. ``--forces``
+also prints, per double-support sample, the DSP model's leading-foot force (its multiplier,
+x and z) beside the plant's leading-foot ground force: where the plant's foot carries nothing
+the model still draws a horizontal force from its pinned heel (docs/mpc.md).
 """
 
 from __future__ import annotations
@@ -21,12 +24,14 @@ import numpy as np
 
 
 def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
-    """Per phase: ``kind``, ``step``, ``samples``, ``mean`` and ``rms`` (x, z) in m/s."""
+    """Per phase: ``kind``, ``step``, ``samples``, ``mean`` and ``rms`` (x, z) in m/s; a
+    double support also has ``forces``: per sample ``(time, model lambda_x, lambda_z,
+    plant F_x, plant F_z)`` of the leading foot (N)."""
     from pygait.analysis.result import WalkResult
     from pygait.control.walker import Walker, WalkSettings, _gather
     from pygait.internal.common import MPC_SAMPLE
     from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
-    from pygait.model import HumanModel, default_subject
+    from pygait.model import CONTACT_POINTS, HumanModel, default_subject
     from pygait.plant.parameters import PlantParameters
 
     result = WalkResult.load(path)
@@ -67,7 +72,10 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
         step = model.predictor()
         # every sample mapped once: it is the start of one prediction and the end of another
         mapped = {i: velocity(i) for i in np.union1d(samples, samples + 1)}
-        errors = []
+        errors, forces = [], []
+        if phase["kind"] == "dsp":
+            letter = phase["leading_side"][0]
+            feet = [CONTACT_POINTS.index(f"{point}_{letter}") for point in ("heel", "toe")]
         for i in samples:
             x, p, _ = mapped[i]
             u = _gather(model.plant_joints, result.tau[i])
@@ -75,13 +83,18 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
                 x_next = np.array(step(x, u, MPC_SAMPLE)).ravel()
                 predicted = np.array(model.outputs(x_next)[4]).ravel()
             else:
-                x_next = np.array(step(x, u, MPC_SAMPLE, p)[0]).ravel()
+                x_next, lam = (np.array(v).ravel() for v in step(x, u, MPC_SAMPLE, p))
                 predicted = np.array(model.outputs(x_next, p)[1]).ravel()
+                plant = result.grf[i][feet].sum(axis=0)  # (F_x, F_z) on the leading foot
+                forces.append((float(result.time[i]), *lam, *plant))
             errors.append(predicted - mapped[i + 1][2])
         errors = np.array(errors)
-        rows.append({"kind": phase["kind"], "step": phase["step"] + 1,
-                     "samples": len(errors), "mean": errors.mean(axis=0),
-                     "rms": np.sqrt(np.mean(errors ** 2, axis=0))})
+        row = {"kind": phase["kind"], "step": phase["step"] + 1,
+               "samples": len(errors), "mean": errors.mean(axis=0),
+               "rms": np.sqrt(np.mean(errors ** 2, axis=0))}
+        if forces:
+            row["forces"] = np.array(forces)
+        rows.append(row)
     return rows
 
 
@@ -89,13 +102,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("result", type=Path, help="a walk result (.npz) from pygait walk --out")
     parser.add_argument("--trial", type=Path, help="the trial the walk was made from")
+    parser.add_argument("--forces", action="store_true",
+                        help="also print the DSP model's leading-foot force beside the plant's")
     args = parser.parse_args()
     warnings.filterwarnings("ignore", category=DeprecationWarning)
     print(f"{'phase':<8}{'samples':>8}{'mean vx':>9}{'mean vz':>9}{'rms vx':>9}{'rms vz':>9}"
           "   (predicted - plant, m/s per 1/120 s sample)")
-    for row in mismatch(args.result, args.trial):
+    rows = mismatch(args.result, args.trial)
+    for row in rows:
         print(f"{row['kind']} {row['step']:<4}{row['samples']:8d}"
               + "".join(f"{v:9.4f}" for v in (*row["mean"], *row["rms"])))
+    if args.forces:
+        for row in rows:
+            if "forces" not in row:
+                continue
+            print(f"\ndsp {row['step']}: leading-foot force, N  (t s, model lambda_x, "
+                  "lambda_z | plant F_x, F_z)")
+            for t, lx, lz, fx, fz in row["forces"]:
+                print(f"  {t:7.3f} {lx:8.0f} {lz:8.0f} | {fx:8.0f} {fz:8.0f}")
 
 
 if __name__ == "__main__":
