@@ -20,8 +20,6 @@ from pathlib import Path
 
 from _paths import default_trial
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def main() -> None:
     default = default_trial()
@@ -58,7 +56,7 @@ def main() -> None:
         plan, coords, rates = default_plan(human.total_mass)
         q0, v0 = initial_state_on_ground(human, coords, rates, params, plan.first_stance)
         label = "default walker"
-    from pygait.control import walker as walker_module
+    from pygait.control.walker import clear_shared_graphs
 
     def one_walk(label_run: str) -> tuple[float, dict]:
         walker = Walker(subject, params)
@@ -76,7 +74,7 @@ def main() -> None:
     cold, warm, medians, maxima = [], [], [], []
     for run in range(args.runs):
         # cold: no NLP built yet in this process (a first walk, or a new subject)
-        walker_module._GRAPHS.entries = []
+        clear_shared_graphs()
         per_step, mpc = one_walk(f"run {run + 1} cold")
         cold.append(per_step)
         medians.append(mpc["median_solve_ms"])

@@ -63,7 +63,7 @@ def prosthetic_parameters(params, side: str, stiffness: float):
     callable ``(phase, stance_side) -> PlantParameters`` (``--params table2.3-phases``); the
     result is of the same kind.
     """
-    if callable(params) and not hasattr(params, "joints"):
+    if callable(params):
         base = params
 
         def per_phase(phase: str, stance: str):

@@ -137,7 +137,6 @@ def run(args) -> int:
     for path, flag in ((args.out, "--out"), (args.json, "--json")):
         if path is not None and not path.parent.exists():
             raise InputError(f"{flag}: output folder does not exist: {path.parent}")
-    parse_prosthesis(args.prosthesis)  # bad values fail before anything is loaded
     # one assembly for the command line, the studies and the sweeps (analysis.sweep)
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps, step_length=args.step_length,

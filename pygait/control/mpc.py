@@ -416,10 +416,11 @@ class EndPointMPC:
         A[n_g + B.shape[0]:, :n] = R
         EtE, tiny = E.T @ E, 1e-9 * np.eye(n)
         # an unactuated joint (zero bound) is fixed through its coefficients' bounds; its
-        # moment and rate rows would be redundant equalities (degenerate QPs)
+        # moment and rate rows would be redundant equalities (degenerate QPs), so they are
+        # left unbounded
         fixed = self._fixed
-        free_rows = np.concatenate([np.zeros(n_g, bool), self._fixed_rows(B.shape[0]),
-                                    self._fixed_rows(R.shape[0])])
+        unbounded_rows = np.concatenate([np.zeros(n_g, bool), self._fixed_rows(B.shape[0]),
+                                         self._fixed_rows(R.shape[0])])
         for iterations in range(1, self.max_iter + 1):
             r, g, Jr, Jg = (np.asarray(v) for v in entry["terms"](c, p))
             r, g = r.ravel(), g.ravel()
@@ -437,7 +438,7 @@ class EndPointMPC:
             lbx = np.concatenate([np.full(n, -np.inf), [0.0]])
             ubx = np.full(n + 1, np.inf)
             lbx[:n][fixed] = ubx[:n][fixed] = -c[fixed]
-            lba[free_rows], uba[free_rows] = -np.inf, np.inf
+            lba[unbounded_rows], uba[unbounded_rows] = -np.inf, np.inf
             sol = qp(h=H, g=grad, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
             step = np.asarray(sol["x"]).ravel()[:n]
             if not np.all(np.isfinite(step)):

@@ -45,7 +45,7 @@ from pygait.plant.integrator import Simulator
 from pygait.plant.parameters import PlantParameters, table_2_3
 from pygait.urdf import plant_urdf
 
-__all__ = ["GaitPlan", "WalkSettings", "Walker", "other_side"]
+__all__ = ["GaitPlan", "WalkSettings", "Walker", "other_side", "clear_shared_graphs"]
 
 LETTER = {"right": "r", "left": "l"}
 
@@ -467,10 +467,9 @@ class Walker:
                     # no double support followed: the contract still reports a COM
                     # velocity, the one where the walk stopped, marked as such
                     step_report["touched_down"] = False
-                    step_report["com_velocity"] = {
-                        **_check(ref["com_velocity"],
-                                 float(human.com(state.q, state.v)[1][0])),
-                        "at": "single_support_end"}
+                    step_report["com_velocity"] = _check(
+                        ref["com_velocity"], float(human.com(state.q, state.v)[1][0]),
+                        at="single_support_end")
                     break
                 # ------------------------------------------------ double support
                 sim.plant = self._plant_for("dsp", stance)
@@ -500,8 +499,8 @@ class Walker:
                 phases[-1]["end"] = state.t
                 vcom = float(human.com(state.q, state.v)[1][0])
                 step_report["touched_down"] = True
-                step_report["com_velocity"] = {**_check(ref["com_velocity"], vcom),
-                                               "at": "double_support_end"}
+                step_report["com_velocity"] = _check(ref["com_velocity"], vcom,
+                                                     at="double_support_end")
                 step_report["dsp_duration"] = ref["dsp_duration"]
         except _Fell as exc:
             status, message = "fell", str(exc)
@@ -593,6 +592,12 @@ _GRAPHS = threading.local()
 _GRAPH_CACHE_SIZE = 8
 
 
+def clear_shared_graphs() -> None:
+    """Forget this thread's built NLPs: the next controllers build their own (a cold
+    start, as ``tools/bench_walk.py`` times it)."""
+    _GRAPHS.entries = []
+
+
 def _share_graphs(controller) -> None:
     """Let ``controller`` use the built NLPs of an earlier one whose graphs are the same.
 
@@ -628,7 +633,8 @@ def _gather(joints: tuple[str, ...], tau: np.ndarray) -> np.ndarray:
     return np.array([tau[ACTUATED_JOINTS.index(name)] for name in joints])
 
 
-def _check(reference: float, achieved: float) -> dict:
+def _check(reference: float, achieved: float, **labels: str) -> dict:
+    """A step report entry: reference, achieved, error in %, and any ``labels``."""
     error = 100.0 * (achieved - reference) / reference if reference else float("nan")
     return {"reference": float(reference), "achieved": float(achieved),
-            "error_pct": float(error)}
+            "error_pct": float(error), **labels}
