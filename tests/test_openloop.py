@@ -19,13 +19,13 @@ TRIAL = "gait10dof18musc-subject01"
 #: Measured RMSE (deg) of the committed subject01 parameters, one continuous SSP + DSP run.
 #: The issue's target is <= 5 deg everywhere; it is NOT met (see docs/openloop.md), so these
 #: assert that the committed set keeps (at least) its measured quality.
-MEASURED_IDENTIFIED = {
-    "stance_ankle": {"ssp": 4.01, "dsp": 10.18},
-    "stance_knee": {"ssp": 9.86, "dsp": 13.68},
-    "stance_hip": {"ssp": 2.26, "dsp": 3.53},
-    "swing_ankle": {"ssp": 2.92, "dsp": 2.70},
-    "swing_knee": {"ssp": 22.82, "dsp": 11.73},
-    "swing_hip": {"ssp": 11.11, "dsp": 14.58},
+MEASURED_IDENTIFIED = {  # the packaged load-dependent set (docs/openloop.md)
+    "stance_ankle": {"ssp": 1.67, "dsp": 7.15},
+    "stance_knee": {"ssp": 4.72, "dsp": 6.36},
+    "stance_hip": {"ssp": 4.12, "dsp": 5.65},
+    "swing_ankle": {"ssp": 3.68, "dsp": 1.38},
+    "swing_knee": {"ssp": 2.52, "dsp": 6.97},
+    "swing_hip": {"ssp": 0.78, "dsp": 9.46},
 }
 MARGIN_DEG = 0.5
 TARGET_DEG = 5.0
@@ -101,6 +101,21 @@ def test_openloop_identified_params(shared_data, tmp_path):
                 misses[f"{key}.{phase}"] = round(value, 2)
     # the 5 deg target is missed (reported in docs/openloop.md); keep the miss visible
     print(f"entries above the {TARGET_DEG} deg target: {misses}")
+
+
+def test_openloop_per_phase_fallback_meets_target(shared_data, tmp_path):
+    """The issue's target, asserted: the packaged per-phase sets (load-dependent joints, one
+    set per phase, each phase from its own measured start) are within 5 deg everywhere."""
+    out = tmp_path / "ol.json"
+    rc = main(["openloop", "--trial", str(shared_data / TRIAL), "--params",
+               "subject01-per-phase", "--json", str(out)])
+    assert rc == 0
+    payload = json.loads(out.read_text())
+    jsonschema.validate(payload, _schema())
+    assert payload["per_phase_params"] is True
+    values = {f"{k}.{p}": v for k, per in payload["rmse_deg"].items() for p, v in per.items()}
+    assert len(values) == 12
+    assert max(values.values()) <= TARGET_DEG, values
 
 
 @pytest.mark.slow

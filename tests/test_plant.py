@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pygait.model import HumanModel
+from pygait.model import ACTUATED_JOINTS, HumanModel
 from pygait.plant.contact import contact_forces, point_force
 from pygait.plant.dynamics import Plant
 from pygait.plant.feedback import JointPD
@@ -222,8 +222,9 @@ def test_touchdown_anchor_is_exact(human):
 
 
 def test_landing_anchor_converges_with_identified_contact(shared_data):
-    """subject01's right toe lands at 4 m/s under the identified contact (Bx/Kx = 1.6 s), so it
-    lands sliding and stops within a millisecond; its anchor is where it stopped. The anchor
+    """subject01's right toe lands at 4 m/s under the contact identified with fixed joints
+    (Bx/Kx = 1.6 s, ``subject01_fixed_params.json``), so it lands sliding and stops within a
+    millisecond; its anchor is where it stopped. The anchor
     must converge with the tolerance (moved only at the end of the first step after the
     touch-down, it was 17 mm apart between these two tolerances)."""
     from pygait.cli.model import subject_from_trial
@@ -236,7 +237,7 @@ def test_landing_anchor_converges_with_identified_contact(shared_data):
     q, v = (human.from_coordinates(x) for x in trial.state_at(ssp.start))
     q[human.index("pelvis_ty")] -= human.contact_positions(q)[:, 2].min()
     params = PlantParameters.load(Path(__file__).resolve().parents[1] / "pygait" / "resources" /
-                                  "subject01_params.json")
+                                  "subject01_fixed_params.json")
     torque = RecordedMoments(trial.time, trial.moments[:, 3:])
     ends = []
     for tolerance in (1e-6, 1e-8):
@@ -256,3 +257,60 @@ def test_parameters_round_trip(tmp_path):
     assert PlantParameters.load(path) == params
     assert params.joint("ankle", "l").stiffness == 300.0
     assert params.joint("ankle", "r").stiffness != 300.0
+
+
+def test_load_dependent_impedance_blends_by_foot_load(human):
+    """Unloaded values with the feet in the air, loaded ones at full load, linear between;
+    a set whose unloaded values equal the loaded ones is the load-independent plant."""
+    from pygait.plant.parameters import table_2_3_load_dependent
+
+    params = table_2_3_load_dependent()
+    plant = Plant(human, params)
+    loaded = params.with_loads(("right", "left"))
+    free = params.with_loads(())
+    K_loaded, B_loaded, _ = loaded.joint_arrays(ACTUATED_JOINTS)
+    K_free, B_free, _ = free.joint_arrays(ACTUATED_JOINTS)
+    assert not np.allclose(K_loaded, K_free)
+    K, B = plant.joint_impedance(None)
+    assert np.allclose(K, K_free) and np.allclose(B, B_free)
+    full = params.full_load * human.total_mass * 9.81
+    # right foot carries full load on its heel, the left half of it on its toe
+    K, B = plant.joint_impedance([full, 0.0, 0.0, 0.5 * full])
+    right = np.array([name.endswith("_r") for name in ACTUATED_JOINTS])
+    assert np.allclose(K[right], K_loaded[right]) and np.allclose(B[right], B_loaded[right])
+    assert np.allclose(K[~right], 0.5 * (K_free + K_loaded)[~right])
+    K, _ = plant.joint_impedance([3.0 * full, 0.0, 0.0, 0.0])  # capped at full load
+    assert np.allclose(K[right], K_loaded[right])
+
+    same = PlantParameters(joints=params.joints, heel=params.heel, toe=params.toe,
+                           unloaded=dict(params.joints))
+    reference = Plant(human, loaded)
+    blended = Plant(human, same)
+    for q, v, tau, anchors in _contact_states(human, reference):
+        assert np.allclose(blended.acceleration(q, v, tau, anchors),
+                           reference.acceleration(q, v, tau, anchors), rtol=1e-12, atol=1e-9)
+        ev = blended.evaluate(q, v, tau, anchors)
+        assert np.array_equal(blended.acceleration(q, v, tau, anchors), ev.a)
+
+
+def test_load_dependent_parameters_round_trip_and_validate(tmp_path):
+    from pygait.plant.parameters import ParameterError, table_2_3_load_dependent
+
+    params = table_2_3_load_dependent().with_joint("ankle", "l", stiffness=300.0)
+    path = tmp_path / "p.json"
+    params.save(path)
+    back = PlantParameters.load(path)
+    assert back == params and back.load_dependent
+    # a prosthesis (side override) is a device: the same at any load
+    assert params.unloaded_joint("ankle", "l").stiffness == 300.0
+    assert params.unloaded_joint("ankle", "r") == params.unloaded["ankle"]
+    swing_right = params.with_loads(("left",))
+    assert not swing_right.load_dependent
+    assert swing_right.joint("knee", "r") == params.unloaded["knee"]
+    assert swing_right.joint("knee", "l") == params.joints["knee"]
+    with pytest.raises(ParameterError, match="hip, knee and ankle"):
+        PlantParameters(joints=params.joints, heel=params.heel, toe=params.toe,
+                        unloaded={"knee": params.joints["knee"]})
+    with pytest.raises(ParameterError, match="full load"):
+        PlantParameters(joints=params.joints, heel=params.heel, toe=params.toe,
+                        unloaded=params.unloaded, full_load=0.0)

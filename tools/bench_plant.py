@@ -5,7 +5,7 @@
 The walker starts from subject01's measured state at the start of its first single support
 (pelvis height shifted so that the lowest contact point touches the ground) and is driven open
 loop by the measured inverse-dynamics moments with Table 2.3 passive parameters (or those of
-``--params``, e.g. ``pygait/resources/subject01_params.json``). Without the
+``--params``, e.g. ``pygait/resources/subject01_fixed_params.json``). Without the
 shared data it uses the embedded default subject standing under a PD hold. Prints the median
 and the spread over ``--runs`` runs (the machines are shared and noisy: one run means
 nothing; the CPU time per run shows how much of a slow run was the machine), plus steps,

@@ -8,14 +8,21 @@ Problem
     ``w = 1`` for the swing leg's (the dissertation weights the stance side higher without
     giving numbers). Samples are the 120 Hz evaluation grid of the open-loop run.
 
-Design variables (14)
+Design variables (20, or 14 with a load-independent impedance)
     Joint spring and damper of hip, knee, ankle (one value per joint for both legs, as
     :class:`~pygait.plant.parameters.PlantParameters`), and vertical/horizontal spring and
     damper of the heel and, separately, of the toe (Sec. 2.3 suggests a softer forefoot).
+    With a load-dependent impedance (``unloaded``, the default of ``pygait identify``) the
+    joint values are those of a loaded leg, and six more variables give the spring and
+    damper of an unloaded leg; the plant blends them by the foot's vertical force, so one
+    set serves stance and swing (Table 2.3's two roles) without switching.
 
 Bounds (Table 2.2)
     Ankle, knee: 0-3 N m/deg and 0-3 N m/(deg/s); hip 0-5 and 0-5; GRF springs 0-130000 N/m,
-    dampers 0-50000 N s/m.
+    dampers 0-50000 N s/m. One bound is raised, for a stated reason: a vertical contact
+    spring must carry half the body weight within 1 cm of sinking (35.6 kN/m for subject01).
+    Without it the optimiser made the heel a pure damper (77 N/m, 50 000 N s/m), which fits
+    0.6 s of open loop but sinks without end under a standing or walking load.
 
 Scaling
     The values span five decades (Table 2.3: hip damper 5e-6 to ankle damper 2.2), so the
@@ -61,14 +68,16 @@ from pygait.analysis.openloop import (
 from pygait.data import Phase, Trial
 from pygait.model import HumanModel
 from pygait.plant.parameters import (
+    _TABLE_2_3,
     DEG,
     ContactParameters,
     JointParameters,
     PlantParameters,
 )
 
-__all__ = ["VARIABLES", "WEIGHTS", "IdentificationResult", "Identification", "identify",
-           "to_vector", "from_vector"]
+__all__ = ["VARIABLES", "UNLOADED_VARIABLES", "MAX_STATIC_SINK", "lower_bounds", "WEIGHTS",
+           "IdentificationResult", "Identification", "identify", "to_vector", "from_vector",
+           "variables", "load_dependent_start", "identify_staged"]
 
 #: Eq. 2.6 weights per joint role.
 WEIGHTS = {"stance": 2.0, "swing": 1.0}
@@ -82,31 +91,78 @@ VARIABLES: tuple[tuple[str, float], ...] = (
     ("toe.vertical_stiffness", 130000.0), ("toe.vertical_damping", 50000.0),
     ("toe.horizontal_stiffness", 130000.0), ("toe.horizontal_damping", 50000.0),
 )
-_UPPER = np.array([u for _, u in VARIABLES])
+#: With a load-dependent impedance (the default of ``pygait identify``), six more: the
+#: joints' spring and damper when the leg carries no load (same bounds).
+UNLOADED_VARIABLES: tuple[tuple[str, float], ...] = tuple(
+    (f"unloaded.{name}", upper) for name, upper in VARIABLES[:6])
 X_LOWER = -4.0  # decades below the upper bound (see "Scaling")
 DIFF_STEP = 0.02  # decades
 FAIL_PENALTY = 1.0  # rad per unsimulated sample and joint
 
 
+def variables(load_dependent: bool) -> tuple[tuple[str, float], ...]:
+    """The design variables: :data:`VARIABLES`, plus :data:`UNLOADED_VARIABLES` for a
+    load-dependent impedance."""
+    return VARIABLES + UNLOADED_VARIABLES if load_dependent else VARIABLES
+
+
+#: Deepest static sinking (m) of one contact point carrying half the body weight: the lower
+#: bound of the vertical contact springs (see "Bounds").
+MAX_STATIC_SINK = 0.01
+
+
+def lower_bounds(load_dependent: bool, body_weight: float) -> np.ndarray:
+    """Scaled lower bounds: :data:`X_LOWER`, except the vertical contact springs, which must
+    carry half of ``body_weight`` (N) within :data:`MAX_STATIC_SINK`."""
+    names = variables(load_dependent)
+    lower = np.full(len(names), X_LOWER)
+    kz_min = 0.5 * body_weight / MAX_STATIC_SINK
+    for i, (name, upper) in enumerate(names):
+        if name.endswith(".vertical_stiffness"):
+            lower[i] = max(X_LOWER, min(0.0, math.log10(kz_min / upper)))
+    return lower
+
+
+def _upper(load_dependent: bool) -> np.ndarray:
+    return np.array([u for _, u in variables(load_dependent)])
+
+
+def _value(params: PlantParameters, name: str) -> float:
+    parts = name.split(".")
+    if parts[0] == "unloaded":
+        return getattr(params.unloaded[parts[1]], parts[2])
+    group, attr = parts
+    obj = getattr(params, group) if group in ("heel", "toe") else params.joints[group]
+    return getattr(obj, attr)
+
+
 def to_vector(params: PlantParameters) -> np.ndarray:
-    """Scaled design vector ``log10(p / p_max)`` of ``params`` (clipped into the bounds)."""
-    values = []
-    for name, _ in VARIABLES:
-        group, attr = name.split(".")
-        obj = getattr(params, group) if group in ("heel", "toe") else params.joints[group]
-        values.append(getattr(obj, attr))
-    p = np.maximum(np.array(values, dtype=float), _UPPER * 10.0**X_LOWER)
-    return np.clip(np.log10(p / _UPPER), X_LOWER, 0.0)
+    """Scaled design vector ``log10(p / p_max)`` of ``params`` (clipped into the bounds); 20
+    entries for a load-dependent set, 14 otherwise."""
+    names = variables(params.load_dependent)
+    upper = _upper(params.load_dependent)
+    p = np.maximum(np.array([_value(params, n) for n, _ in names], dtype=float),
+                   upper * 10.0**X_LOWER)
+    return np.clip(np.log10(p / upper), X_LOWER, 0.0)
 
 
 def from_vector(x: np.ndarray, base: PlantParameters) -> PlantParameters:
-    """Plant parameters from a scaled design vector; other fields are taken from ``base``."""
-    p = _UPPER * 10.0 ** np.clip(np.asarray(x, dtype=float), X_LOWER, 0.0)
-    values = {name: float(v) for (name, _), v in zip(VARIABLES, p, strict=True)}
-    joints = {j: JointParameters(stiffness=values[f"{j}.stiffness"],
-                                 damping=values[f"{j}.damping"],
-                                 equilibrium=base.joints[j].equilibrium)
-              for j in ("hip", "knee", "ankle")}
+    """Plant parameters from a scaled design vector (14 entries: load-independent joints; 20:
+    load-dependent); other fields (equilibria, limits, friction, full load) from ``base``."""
+    x = np.asarray(x, dtype=float)
+    load_dependent = x.size == len(VARIABLES) + len(UNLOADED_VARIABLES)
+    if not load_dependent and x.size != len(VARIABLES):
+        raise ValueError(f"a design vector has {len(VARIABLES)} or "
+                         f"{len(VARIABLES) + len(UNLOADED_VARIABLES)} entries, got {x.size}")
+    p = _upper(load_dependent) * 10.0 ** np.clip(x, X_LOWER, 0.0)
+    values = {name: float(v) for (name, _), v in zip(variables(load_dependent), p,
+                                                       strict=True)}
+
+    def joints_from(prefix: str) -> dict:
+        return {j: JointParameters(stiffness=values[f"{prefix}{j}.stiffness"],
+                                   damping=values[f"{prefix}{j}.damping"],
+                                   equilibrium=base.joints[j].equilibrium)
+                for j in ("hip", "knee", "ankle")}
 
     def contact(point: str, old: ContactParameters) -> ContactParameters:
         return ContactParameters(
@@ -116,8 +172,22 @@ def from_vector(x: np.ndarray, base: PlantParameters) -> PlantParameters:
             horizontal_damping=values[f"{point}.horizontal_damping"],
             friction=old.friction)
 
-    return replace(base, joints=joints, heel=contact("heel", base.heel),
-                   toe=contact("toe", base.toe))
+    return replace(base, joints=joints_from(""),
+                   unloaded=joints_from("unloaded.") if load_dependent else {},
+                   heel=contact("heel", base.heel), toe=contact("toe", base.toe))
+
+
+def load_dependent_start(params: PlantParameters) -> PlantParameters:
+    """``params`` made load-dependent for identification: a load-independent set keeps its
+    joint values as the loaded ones and takes Table 2.3's single-support *swing* values as
+    the unloaded ones (the dissertation's swing leg); a load-dependent set is unchanged."""
+    if params.load_dependent:
+        return params
+    swing = _TABLE_2_3["ssp"]
+    unloaded = {j: JointParameters(stiffness=swing[j][0][1] / DEG, damping=swing[j][1][1] / DEG,
+                                   equilibrium=params.joints[j].equilibrium)
+                for j in ("hip", "knee", "ankle")}
+    return replace(params, unloaded=unloaded)
 
 
 def table_units(params: PlantParameters) -> dict:
@@ -127,6 +197,9 @@ def table_units(params: PlantParameters) -> dict:
         jp = params.joints[j]
         out[j] = {"spring_nm_per_deg": jp.stiffness * DEG,
                   "damper_nm_per_deg_s": jp.damping * DEG}
+    for j, jp in params.unloaded.items():
+        out[f"unloaded_{j}"] = {"spring_nm_per_deg": jp.stiffness * DEG,
+                                "damper_nm_per_deg_s": jp.damping * DEG}
     for point in ("heel", "toe"):
         c = getattr(params, point)
         out[point] = {"vertical_spring_n_per_m": c.vertical_stiffness,
@@ -176,6 +249,8 @@ class Identification:
         self.best_x: np.ndarray | None = None
         self.best_cost = math.inf
         self.history: list[float] = []
+        #: mask of the variables identified (None: all); the others keep their values
+        self.free: np.ndarray | None = None
         self.started = time.perf_counter()
         # which COORDINATES columns enter, with which weight, on which samples
         self._terms = []
@@ -229,11 +304,13 @@ class Identification:
         return r
 
     def jacobian(self, x: np.ndarray, pool: ProcessPoolExecutor | None = None) -> np.ndarray:
-        """Forward-difference Jacobian (one counted simulation per variable), inward at the
-        bounds."""
+        """Forward-difference Jacobian (one counted simulation per free variable, see
+        :attr:`free`), inward at the bounds."""
         r0 = self.fun(x)
         steps = np.where(x + DIFF_STEP <= 0.0, DIFF_STEP, -DIFF_STEP)
-        points = [x + steps[i] * np.eye(x.size)[i] for i in range(x.size)]
+        free = self.free if self.free is not None else np.ones(x.size, bool)
+        columns = np.flatnonzero(free)
+        points = [x + steps[i] * np.eye(x.size)[i] for i in columns]
         self._count(len(points))
         if pool is None:
             rs = [self.residuals_of(self.simulate(p)) for p in points]
@@ -241,7 +318,9 @@ class Identification:
             rs = list(pool.map(_worker_residuals, points))
         for p, r in zip(points, rs, strict=True):
             self._note(p, r)
-        J = np.column_stack([(r - r0) / s for r, s in zip(rs, steps, strict=True)])
+        J = np.zeros((r0.size, x.size))  # columns of fixed variables stay zero
+        for i, r in zip(columns, rs, strict=True):
+            J[:, i] = (r - r0) / steps[i]
         self.progress(f"identify: jacobian at sim {self.sims:4d}  best {self.best_cost:.5g}"
                       f"  ({time.perf_counter() - self.started:.0f} s)")
         return J
@@ -305,7 +384,7 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
              start: PlantParameters, *, max_sims: int | None = 400, workers: int = 1,
              weights: dict | None = None,
              progress: Callable[[str], None] | None = None,
-             phase: str = "both") -> IdentificationResult:
+             phase: str = "both", fix_contact: bool = False) -> IdentificationResult:
     """Identify the passive parameters by least squares on Eq. 2.6 (see the module notes).
 
     Parameters
@@ -325,6 +404,8 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
     phase
         ``"both"``: one set for one continuous SSP + DSP run; ``"ssp"``/``"dsp"``: that
         phase alone (per-phase fallback).
+    fix_contact
+        Keep the heel and toe contact parameters of ``start`` and identify the joints only.
 
     Returns
     -------
@@ -334,7 +415,19 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
     wall = time.perf_counter()
     problem = Identification(trial, human, ssp, dsp, start, weights, max_sims, progress,
                              phase)
-    x0 = to_vector(start)
+    lower = lower_bounds(start.load_dependent, human.total_mass * 9.81)
+    x_start = np.maximum(to_vector(start), lower)
+    names = [name for name, _ in variables(start.load_dependent)]
+    free = np.array([not (fix_contact and name.split(".")[0] in ("heel", "toe"))
+                     for name in names])
+    problem.free = free
+
+    def full(z: np.ndarray) -> np.ndarray:
+        x = x_start.copy()
+        x[free] = z
+        return x
+
+    x0 = x_start[free]
     pool = None
     if workers > 1:
         import multiprocessing as mp
@@ -343,10 +436,11 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"))
     message = ""
     try:
-        r0 = problem.fun(x0)
+        r0 = problem.fun(full(x0))
         cost_start = float(r0 @ r0)
-        sol = least_squares(problem.fun, x0, jac=lambda x: problem.jacobian(x, pool),
-                            bounds=(np.full(x0.size, X_LOWER), np.zeros(x0.size)),
+        sol = least_squares(lambda z: problem.fun(full(z)), x0,
+                            jac=lambda z: problem.jacobian(full(z), pool)[:, free],
+                            bounds=(lower[free], np.zeros(x0.size)),
                             method="trf", x_scale=1.0, xtol=1e-4, ftol=1e-4, gtol=1e-6,
                             max_nfev=10_000)
         message = sol.message
@@ -356,7 +450,7 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
         if pool is not None:
             pool.shutdown()
             _WORKER_PROBLEM = None
-    best = problem.best_x if problem.best_x is not None else x0
+    best = problem.best_x if problem.best_x is not None else x_start
     return IdentificationResult(params=from_vector(best, start), start_params=start,
                                 cost_start=cost_start, cost=problem.best_cost,
                                 simulations=problem.sims,
@@ -365,3 +459,31 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
 
 
 __all__ += ["table_units", "RMSE_KEYS"]
+
+
+def identify_staged(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
+                    start: PlantParameters, *, max_sims: int | None = 400, workers: int = 1,
+                    weights: dict | None = None,
+                    progress: Callable[[str], None] | None = None,
+                    phase: str = "both") -> IdentificationResult:
+    """:func:`identify` in two stages: the joints with the start's contact held, then every
+    variable from there, within one simulation budget.
+
+    From Table 2.3, identifying all 20 variables at once stopped in a local minimum after 90
+    simulations (Eq. 2.6 cost 69.8 -> 29.4, swing knee 22.8 deg); the joints alone reach
+    4.7 (docs/openloop.md). The second stage keeps the better of the two.
+    """
+    first = identify(trial, human, ssp, dsp, start, max_sims=max_sims, workers=workers,
+                     weights=weights, progress=progress, phase=phase, fix_contact=True)
+    remaining = None if max_sims is None else max_sims - first.simulations
+    if remaining is not None and remaining < 2:
+        return replace(first, message=f"joints: {first.message}; all: budget spent")
+    second = identify(trial, human, ssp, dsp, first.params, max_sims=remaining,
+                      workers=workers, weights=weights, progress=progress, phase=phase)
+    best = second if second.cost < first.cost else first
+    return IdentificationResult(params=best.params, start_params=start,
+                                cost_start=first.cost_start, cost=best.cost,
+                                simulations=first.simulations + second.simulations,
+                                wall_time_s=first.wall_time_s + second.wall_time_s,
+                                message=f"joints: {first.message}; all: {second.message}",
+                                history=first.history + second.history)

@@ -364,15 +364,25 @@ def _grf_summary(trial: Trial, arrays: dict, run: list[tuple[str, Phase]]) -> di
 
 
 # ---------------------------------------------------------------------- parameter sets
-#: Packaged parameters identified for subject01 (``pygait identify``).
+#: Packaged parameters identified for subject01 (``pygait identify --fix-contact``: a
+#: load-dependent joint impedance, Table 2.3's contact).
 SUBJECT01_PARAMS = "subject01_params.json"
+#: The earlier set identified with load-independent joints and free contact
+#: (``pygait identify --impedance fixed``); kept for comparison and the plant benchmarks.
+SUBJECT01_FIXED_PARAMS = "subject01_fixed_params.json"
+#: The per-phase fallback identified for subject01 (``pygait identify --per-phase``).
+SUBJECT01_PER_PHASE_PARAMS = "subject01_per_phase_params.json"
 
 ParameterSets = PlantParameters | dict[str, PlantParameters]
 
 
 def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
-    """Parameters named by ``spec``: a JSON file, ``"subject01"`` (packaged, the default) or
-    ``"table2.3"`` (Table 2.3 SSP column, the identification's start values).
+    """Parameters named by ``spec``: a JSON file, ``"subject01"`` (packaged, the default),
+    ``"subject01-fixed"`` (packaged, the earlier load-independent set),
+    ``"subject01-per-phase"`` (packaged, one set per phase),
+    ``"table2.3"`` (Table 2.3 SSP column, stance and swing values averaged) or
+    ``"table2.3-load"`` (the same column as a load-dependent set: stance values loaded, swing
+    values unloaded; the identification's start values).
 
     A file holding ``{"per_phase": {"ssp": {...}, "dsp": {...}}}`` gives one set per phase
     (the fallback of ``pygait identify --per-phase``); any other file one set.
@@ -385,13 +395,25 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
     import json
     from importlib import resources
 
-    from pygait.plant.parameters import ParameterError, read_parameter_file, table_2_3
+    from pygait.plant.parameters import (
+        ParameterError,
+        read_parameter_file,
+        table_2_3,
+        table_2_3_load_dependent,
+    )
 
-    if spec in (None, "subject01"):
-        text = resources.files("pygait").joinpath("resources", SUBJECT01_PARAMS).read_text()
-        data, source = json.loads(text), f"packaged {SUBJECT01_PARAMS}"
+    packaged = {None: SUBJECT01_PARAMS, "subject01": SUBJECT01_PARAMS,
+                "subject01-fixed": SUBJECT01_FIXED_PARAMS,
+                "subject01-per-phase": SUBJECT01_PER_PHASE_PARAMS}
+    if spec in packaged:
+        name = packaged[spec]
+        text = resources.files("pygait").joinpath("resources", name).read_text()
+        data, source = json.loads(text), f"packaged {name}"
     elif spec in ("table2.3", "table-2.3"):
         return table_2_3("ssp"), "Table 2.3 SSP column (stance/swing averaged)"
+    elif spec == "table2.3-load":
+        return (table_2_3_load_dependent("ssp"),
+                "Table 2.3 SSP column, load-dependent (stance values loaded, swing unloaded)")
     else:
         data, source = read_parameter_file(spec), str(spec)
     if not isinstance(data, dict):

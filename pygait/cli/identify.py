@@ -13,12 +13,15 @@ EXAMPLES = """examples:
   pygait identify --trial ../shared/data/gait10dof18musc-subject01 --out params.json --json id.json
   pygait identify --trial DIR --out params.json --max-sims 20          # a quick, partial run
   pygait identify --trial DIR --out per_phase.json --per-phase         # fallback: SSP and DSP sets
+  pygait identify --trial DIR --out fixed.json --impedance fixed  # the dissertation's joint law
 
 Minimises Eq. 2.6 (stance joints weighted 2, swing joints 1) over one continuous open-loop
 run through the first complete single support and the double support after it, with one
-parameter set for both phases, within Table 2.2's bounds (scipy least_squares, trust-region
-reflective, on log-scaled variables). Progress goes to stderr. The --out file is what
-'pygait openloop --params' and 'pygait walk --params' read.
+parameter set for both phases, within Table 2.2's bounds. By default the joint springs and
+dampers follow the foot load (a loaded and an unloaded value per joint, blended by the
+foot's vertical force, 20 variables); --impedance fixed keeps them load-independent (14).
+scipy least_squares (trust-region reflective) on log-scaled variables. Progress goes to
+stderr. The --out file is what 'pygait openloop --params' and 'pygait walk --params' read.
 """
 
 
@@ -35,11 +38,20 @@ def register(sub) -> None:
     p.add_argument("--max-sims", type=int, default=400,
                    help="budget of plant simulations (default 400)")
     p.add_argument("--start-params", default="table2.3",
-                   help="starting values: 'table2.3' (default), 'subject01' or a JSON file")
+                   help="starting values: 'table2.3' (default; with --impedance load its "
+                        "stance values are the loaded ones, its swing values the unloaded "
+                        "ones), 'subject01' or a JSON file")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="processes for the Jacobian's simulations (default: min(2, cores))")
     p.add_argument("--start", type=float, help="window start (s)")
     p.add_argument("--end", type=float, help="window end (s)")
+    p.add_argument("--impedance", choices=("load", "fixed"), default="load",
+                   help="joint springs/dampers that follow the foot load, blending an "
+                        "unloaded (swing) and a loaded (stance) value (default), or fixed "
+                        "ones, the same in stance and swing (the dissertation's law)")
+    p.add_argument("--fix-contact", action="store_true",
+                   help="keep the start set's heel and toe contact parameters and identify "
+                        "the joints only (default: the joints first, then everything)")
     p.add_argument("--per-phase", action="store_true",
                    help="fallback: identify one set for the SSP and one for the DSP, each "
                         "simulated from its own measured start")
@@ -47,7 +59,13 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pygait.analysis.identify import WEIGHTS, identify, table_units
+    from pygait.analysis.identify import (
+        WEIGHTS,
+        identify,
+        identify_staged,
+        load_dependent_start,
+        table_units,
+    )
     from pygait.analysis.openloop import (
         load_parameter_sets,
         merged_rmse,
@@ -58,7 +76,7 @@ def run(args) -> int:
     from pygait.cli.openloop import format_table
     from pygait.data import Trial
     from pygait.model import HumanModel
-    from pygait.plant.parameters import PlantParameters
+    from pygait.plant.parameters import PlantParameters, table_2_3_load_dependent
 
     wall = time.perf_counter()
     if args.max_sims < 1:
@@ -72,12 +90,25 @@ def run(args) -> int:
     start, source = load_parameter_sets(args.start_params)
     if not isinstance(start, PlantParameters):
         raise InputError("--start-params must hold one parameter set, not per-phase sets")
+    if args.impedance == "load":
+        start = (table_2_3_load_dependent() if args.start_params in ("table2.3", "table-2.3")
+                 else load_dependent_start(start))
+    elif start.load_dependent:
+        raise InputError("--impedance fixed needs load-independent --start-params; "
+                         f"{source} has unloaded joint values")
     human = HumanModel(subject_from_trial(trial))
 
     phases = ("ssp", "dsp") if args.per_phase else ("both",)
     budget = args.max_sims // len(phases)
-    results = {ph: identify(trial, human, ssp, dsp, start, max_sims=budget,
-                            workers=args.workers, phase=ph) for ph in phases}
+    if args.fix_contact:
+        def run_one(ph):
+            return identify(trial, human, ssp, dsp, start, max_sims=budget,
+                            workers=args.workers, phase=ph, fix_contact=True)
+    else:
+        def run_one(ph):
+            return identify_staged(trial, human, ssp, dsp, start, max_sims=budget,
+                                   workers=args.workers, phase=ph)
+    results = {ph: run_one(ph) for ph in phases}
     if args.per_phase:
         identified = {ph: r.params for ph, r in results.items()}
     else:
@@ -93,6 +124,8 @@ def run(args) -> int:
         "trial": trial.name,
         "window": {"ssp": [ssp.start, ssp.end], "dsp": [dsp.start, dsp.end]},
         "start_params": source,
+        "impedance": args.impedance,
+        "fix_contact": args.fix_contact,
         "weights": WEIGHTS,
         "simulations": sims,
         "wall_time_s": ident_wall,
@@ -127,6 +160,7 @@ def run(args) -> int:
             "wall_time_s": time.perf_counter() - wall,
             "weights": WEIGHTS,
             "per_phase": args.per_phase,
+            "impedance": args.impedance,
             "message": meta["message"],
             "out": str(args.out),
         })

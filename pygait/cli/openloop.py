@@ -14,8 +14,10 @@ EXAMPLES = """examples:
   pygait openloop --trial DIR --params identified.json --start 0.7 --end 1.5
 
 --params takes a JSON file written by 'pygait identify', 'subject01' (the packaged set
-identified for subject01, the default) or 'table2.3' (the dissertation's Table 2.3 SSP values,
-stance and swing averaged). The window is the first complete single support (starting at or
+identified for subject01, the default: joints that follow the foot load), 'subject01-fixed'
+(the earlier load-independent set), 'subject01-per-phase' (the per-phase fallback: one set
+per phase), 'table2.3' (the dissertation's Table 2.3 SSP values, stance and swing averaged)
+or 'table2.3-load' (the same column, stance values loaded and swing values unloaded). The window is the first complete single support (starting at or
 after --start) with the double support that follows it (ending at or before --end).
 """
 
@@ -32,7 +34,8 @@ def register(sub) -> None:
                    help="simulate the SSP, the DSP (from its own start) or both in one run "
                         "(default)")
     p.add_argument("--params", default="subject01",
-                   help="parameter file, 'subject01' (default) or 'table2.3'")
+                   help="parameter file, 'subject01' (default), 'subject01-fixed', "
+                        "'subject01-per-phase', 'table2.3' or 'table2.3-load'")
     p.add_argument("--start", type=float, help="window start (s)")
     p.add_argument("--end", type=float, help="window end (s)")
     p.add_argument("--json", type=Path, help="write the results as JSON here")

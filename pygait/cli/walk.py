@@ -39,7 +39,9 @@ def register(sub) -> None:
                    help="passive parameters: a JSON file from 'pygait identify', 'table2.3' "
                         "(default: Table 2.3 SSP column, stance/swing averaged, one set for "
                         "the cycle), 'table2.3-phases' (Table 2.3 as the dissertation used "
-                        "it: per phase and leg role, switched at every phase change) or "
+                        "it: per phase and leg role, switched at every phase change), "
+                        "'table2.3-load' (Table 2.3 SSP column, joint values following the "
+                        "foot load: stance values loaded, swing values unloaded) or "
                         "'subject01' (packaged identified set)")
     p.add_argument("--step-length", type=float, help="reference step length, m (all steps)")
     p.add_argument("--com-velocity", type=float,

@@ -123,7 +123,8 @@ class DSPModel:
         #: plant joints of the four inputs / passive moments, in DSP_INPUTS order
         self.plant_joints = (f"ankle_angle_{tr}", f"knee_angle_{tr}", f"knee_angle_{ld}",
                              f"ankle_angle_{ld}")
-        params = params or table_2_3("dsp")
+        # a load-dependent set: both legs loaded (the model pins both feet)
+        params = (params or table_2_3("dsp")).with_loads(("right", "left"))
         self.passive = passive or PassiveJoints.from_parameters(params, subject,
                                                                 self.plant_joints)
         self.urdf = dsp_urdf(subject, trailing_foot=trailing_foot, leading_foot=leading_foot)

@@ -106,7 +106,8 @@ class SSPModel:
         #: the plant joints the four coordinates stand for
         self.plant_joints = (f"ankle_angle_{st}", f"hip_flexion_{sw}", f"knee_angle_{sw}",
                              f"ankle_angle_{sw}")
-        params = params or table_2_3("ssp")
+        # a load-dependent set: the stance leg carries the body, the swing leg nothing
+        params = (params or table_2_3("ssp")).with_loads((stance_side,))
         self.passive = passive or PassiveJoints.from_parameters(params, subject,
                                                                 self.plant_joints)
         self.urdf = ssp_urdf(subject, stance_foot)

@@ -60,6 +60,14 @@ class Plant:
         self.actuated = human.actuated
         K, B, Q = params.joint_arrays(ACTUATED_JOINTS)
         self._K, self._B, self._Q = K, B, Q
+        #: load-dependent impedance: unloaded values, the foot (0 right, 1 left) of each
+        #: joint, and the vertical foot force (N) that gives the loaded values
+        self._load_dependent = params.load_dependent
+        if self._load_dependent:
+            self._Ku, self._Bu = params.unloaded_joint_arrays(ACTUATED_JOINTS)
+            self._leg = np.array([0 if name.endswith("_r") else 1 for name in ACTUATED_JOINTS])
+            self._full_load_n = (params.full_load * human.total_mass
+                                 * float(np.linalg.norm(self.model.gravity.linear)))
         self._lower = self.model.lowerPositionLimit[self.actuated].copy()
         self._upper = self.model.upperPositionLimit[self.actuated].copy()
         c = params.contact_arrays()
@@ -79,10 +87,26 @@ class Plant:
         self.evaluations = 0
 
     # ------------------------------------------------------------------ pieces
-    def passive_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Passive moments of the six joints (ACTUATED_JOINTS order), N m."""
+    def joint_impedance(self, fz: np.ndarray | list | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """Linear joint stiffness and damping (ACTUATED_JOINTS order) under the vertical
+        contact forces ``fz`` (4, CONTACT_POINTS order; None: no foot loaded)."""
+        if not self._load_dependent:
+            return self._K, self._B
+        if fz is None:
+            share = np.zeros(len(self._leg))
+        else:
+            feet = np.array([fz[0] + fz[1], fz[2] + fz[3]])
+            share = np.minimum(feet * (1.0 / self._full_load_n), 1.0)[self._leg]
+        return (self._Ku + share * (self._K - self._Ku), self._Bu + share * (self._B - self._Bu))
+
+    def passive_torque(self, q: np.ndarray, v: np.ndarray,
+                       fz: np.ndarray | list | None = None) -> np.ndarray:
+        """Passive moments of the six joints (ACTUATED_JOINTS order), N m, with the contact
+        forces ``fz`` for a load-dependent impedance (:meth:`joint_impedance`)."""
         idx = self.actuated
-        return passive_joint_torque(q[idx], v[idx], self._K, self._B, self._Q, self._lower,
+        K, B = self.joint_impedance(fz)
+        return passive_joint_torque(q[idx], v[idx], K, B, self._Q, self._lower,
                                     self._upper, *self._limit_law)
 
     def _kinematics(self, q: np.ndarray, v: np.ndarray):
@@ -122,12 +146,14 @@ class Plant:
         model, data = self.model, self.data
         self.evaluations += 1
         gen = np.zeros(model.nv)
-        gen[self.actuated] = tau + self.passive_torque(q, v)
+        force = None
         if self._contact:
             points, Jxz, vxz = self._kinematics(q, v)
             force = self._ground_force(points, vxz, anchors)
             if force is not None:
                 gen += np.dot(force, Jxz)
+        fz = force[1::2] if force is not None else None
+        gen[self.actuated] += tau + self.passive_torque(q, v, fz)
         return pin.aba(model, data, q, v, gen).copy()
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
@@ -136,9 +162,7 @@ class Plant:
         model, data = self.model, self.data
         self.evaluations += 1
         points, Jxz, vxz = self._kinematics(q, v)
-        tau_passive = self.passive_torque(q, v)
         gen = np.zeros(model.nv)
-        gen[self.actuated] = tau + tau_passive
         fx = fz = self._zeros4
         if self._contact:
             force = self._ground_force(points, vxz, anchors)
@@ -146,6 +170,8 @@ class Plant:
                 gen += np.dot(force, Jxz)
                 fx = np.array(force[0::2])
                 fz = np.array(force[1::2])
+        tau_passive = self.passive_torque(q, v, fz)
+        gen[self.actuated] += tau + tau_passive
         a = pin.aba(model, data, q, v, gen).copy()
         vel = np.zeros((len(points), 3))
         vel[:, 0] = vxz[0::2]
@@ -198,8 +224,7 @@ class Plant:
         else:
             K = np.zeros((nv, nv))
             D = np.zeros((nv, nv))
-        kj = self._K
-        bj = self._B
+        kj, bj = self.joint_impedance(ev.fz)
         if self.params.joint_limits:
             qa = q[self.actuated]
             excess = qa - np.minimum(np.maximum(qa, self._lower), self._upper)

@@ -25,6 +25,21 @@ Contact law (Eqs. 2.1-2.2) at each heel/toe point with depth ``z < 0``::
 dissertation leaves open adhesion and friction; we forbid the first (a pulling ground is not
 physical) and add Coulomb friction with ``mu = 0.8`` (shoe on floor) so that a foot that is
 pulled too hard slides instead of anchoring with unbounded force.
+
+Load-dependent joint impedance (optional, ``unloaded``)::
+
+    K_leg = K_unloaded + s (K - K_unloaded),   B_leg likewise,
+    s = min(1, Fz_foot / (full_load m g))
+
+Every joint of a leg takes ``K``/``B`` (:attr:`PlantParameters.joints`) when its foot carries
+``full_load`` of the body weight or more, ``unloaded`` when the foot is off the ground, and a
+blend in between, following the foot's vertical ground force continuously. This is how one
+parameter set serves the whole gait cycle: Table 2.3 needed a stance and a swing value per
+joint (and one set per phase) because a swing leg driven by its few N m of measured moment
+cannot carry the springs and dampers that keep a loaded leg and the trunk upright open loop.
+Physiologically, joint impedance rises with load and muscle activation (e.g. Rouse et al.
+2014, ankle impedance in stance). Without ``unloaded`` the joints are load-independent.
+A side override (a prosthesis) is a device: it applies at any load.
 """
 
 from __future__ import annotations
@@ -37,7 +52,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
-           "table_2_3_roles",
+           "table_2_3_roles", "table_2_3_load_dependent",
            "ParameterError"]
 
 DEG = math.pi / 180.0
@@ -105,6 +120,8 @@ class PlantParameters:
     limit_stiffness: float = 2.0  # N m, K_rom
     limit_damping: float = 0.5  # N m s / rad, B_rom
     limit_width: float = 5.0 * DEG  # rad, w
+    unloaded: dict = field(default_factory=dict)  # joint -> JointParameters of an unloaded leg
+    full_load: float = 0.5  # foot load (fraction of body weight) with the loaded values
     joint_springs: bool = True  # False: no joint springs/dampers (energy checks)
     joint_limits: bool = True  # False: no range-of-motion stiffening
     contact: bool = True  # False: no ground
@@ -119,6 +136,10 @@ class PlantParameters:
                 raise ParameterError(f"side override {key!r} must be like 'ankle_l'")
         if self.heel is None or self.toe is None:
             raise ParameterError("heel and toe contact parameters are required")
+        if self.unloaded and set(self.unloaded) != set(JOINTS):
+            raise ParameterError("unloaded joint parameters need exactly hip, knee and ankle, "
+                                 f"got {sorted(self.unloaded)}")
+        _check("full load", self.full_load, allow_zero=False)
         _check("limit stiffness", self.limit_stiffness)
         _check("limit damping", self.limit_damping)
         _check("limit width", self.limit_width, allow_zero=False)
@@ -140,6 +161,39 @@ class PlantParameters:
             Q.append(p.equilibrium)
         scale = 1.0 if self.joint_springs else 0.0
         return np.array(K) * scale, np.array(B) * scale, np.array(Q)
+
+    @property
+    def load_dependent(self) -> bool:
+        """Whether the joint impedance follows the foot load (``unloaded`` is given)."""
+        return bool(self.unloaded)
+
+    def unloaded_joint(self, joint: str, side: str) -> JointParameters:
+        """Parameters of ``joint`` on ``side`` when that leg carries no load."""
+        override = self.side_overrides.get(f"{joint}_{side}")
+        if override is not None or not self.unloaded:
+            return override or self.joints[joint]
+        return self.unloaded[joint]
+
+    def unloaded_joint_arrays(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """(stiffness, damping) of an unloaded leg for joints named like ``hip_flexion_r``."""
+        scale = 1.0 if self.joint_springs else 0.0
+        joints = [self.unloaded_joint(n.split("_")[0], n[-1]) for n in names]
+        return (np.array([p.stiffness for p in joints]) * scale,
+                np.array([p.damping for p in joints]) * scale)
+
+    def with_loads(self, loaded_sides: tuple[str, ...]) -> PlantParameters:
+        """Load-independent copy: the legs in ``loaded_sides`` (``"right"``/``"left"``) fully
+        loaded, the others unloaded. The internal models use this (they hold the load
+        pattern of their phase fixed); a load-independent set is returned unchanged."""
+        if not self.unloaded:
+            return self
+        overrides = dict(self.side_overrides)
+        for side in SIDES:
+            if {"r": "right", "l": "left"}[side] in loaded_sides:
+                continue
+            for joint in JOINTS:
+                overrides[f"{joint}_{side}"] = self.unloaded_joint(joint, side)
+        return replace(self, side_overrides=overrides, unloaded={})
 
     def contact_arrays(self) -> dict[str, np.ndarray]:
         """Contact parameters per point in CONTACT_POINTS order (heel_r, toe_r, heel_l, toe_l)."""
@@ -184,13 +238,16 @@ class PlantParameters:
             joints = {k: JointParameters(**v) for k, v in data["joints"].items()}
             overrides = {k: JointParameters(**v)
                          for k, v in data.get("side_overrides", {}).items()}
+            unloaded = {k: JointParameters(**v) for k, v in data.get("unloaded", {}).items()}
             heel = ContactParameters(**data["heel"])
             toe = ContactParameters(**data["toe"])
         except (KeyError, TypeError) as exc:
             raise ParameterError(f"malformed plant parameters: {exc}") from None
-        scalars = {k: data[k] for k in ("limit_stiffness", "limit_damping", "limit_width",
-                                        "joint_springs", "joint_limits", "contact") if k in data}
-        return cls(joints=joints, heel=heel, toe=toe, side_overrides=overrides, **scalars)
+        scalars = {k: data[k] for k in ("full_load", "limit_stiffness", "limit_damping",
+                                        "limit_width", "joint_springs", "joint_limits",
+                                        "contact") if k in data}
+        return cls(joints=joints, heel=heel, toe=toe, side_overrides=overrides,
+                   unloaded=unloaded, **scalars)
 
     def save(self, path: str | Path) -> None:
         """Write as JSON."""
@@ -240,6 +297,20 @@ _TABLE_2_3 = {
             "hip": ((0.0607, 0.0502), (0.0439, 0.0000049)),
             "grf": (10182.0, 1720.1, 31795.0, 7619.4)},
 }
+
+
+def table_2_3_load_dependent(phase: str = "ssp") -> PlantParameters:
+    """Table 2.3's ``phase`` column as one load-dependent set: the stance values are the
+    loaded ones, the swing values the unloaded ones (the roles Table 2.3 separates are the
+    loads of the two legs). The starting point of ``pygait identify``."""
+    col = _TABLE_2_3[phase] if phase in _TABLE_2_3 else None
+    if col is None:
+        raise ParameterError(f"Table 2.3 phase must be 'ssp' or 'dsp', got {phase!r}")
+    loaded = {j: JointParameters(stiffness=col[j][0][0] / DEG, damping=col[j][1][0] / DEG)
+              for j in JOINTS}
+    unloaded = {j: JointParameters(stiffness=col[j][0][1] / DEG, damping=col[j][1][1] / DEG)
+                for j in JOINTS}
+    return replace(_table_2_3(phase, None), joints=loaded, unloaded=unloaded)
 
 
 def table_2_3_roles(phase: str, stance_side: str, contact_phase: str | None = "ssp"
