@@ -133,3 +133,29 @@ def test_vertical_contact_springs_must_carry_the_body():
     start = table_2_3_load_dependent()
     at_bound = from_vector(np.maximum(np.full(to_vector(start).size, X_LOWER), lower), start)
     assert at_bound.heel.vertical_stiffness * MAX_STATIC_SINK == pytest.approx(0.5 * weight)
+
+
+def test_each_phase_protocol_is_both_single_phase_problems(shared_data):
+    """``phase="each"``: one set, the SSP and the DSP each from its own measured start; its
+    residuals are those of the two single-phase problems, one penalty entry per run."""
+    from pygait.analysis.identify import Identification, to_vector
+    from pygait.analysis.openloop import select_window
+    from pygait.cli.model import subject_from_trial
+    from pygait.data import Trial
+    from pygait.model import HumanModel
+    from pygait.plant.parameters import table_2_3_load_dependent
+
+    trial = Trial.load(shared_data / TRIAL)
+    human = HumanModel(subject_from_trial(trial))
+    ssp, dsp = select_window(trial)
+    start = table_2_3_load_dependent()
+    x = to_vector(start)
+    problems = {ph: Identification(trial, human, ssp, dsp, start, progress=lambda m: None,
+                                   phase=ph) for ph in ("each", "ssp", "dsp")}
+    r_each = problems["each"].residuals(x)
+    r_ssp, r_dsp = problems["ssp"].residuals(x), problems["dsp"].residuals(x)
+    joined = np.concatenate([r_ssp[:-1], r_dsp[:-1], r_ssp[-1:], r_dsp[-1:]])
+    assert np.array_equal(r_each, joined)
+    assert problems["each"].sims == 1
+    with pytest.raises(ValueError, match="phase must be"):
+        Identification(trial, human, ssp, dsp, start, phase="all")

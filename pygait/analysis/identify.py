@@ -4,9 +4,11 @@ Problem
     Minimise Eq. 2.6, ``sum_j w_j sum_k (theta_jk - theta_rjk)^2``, over the six joint angles
     of one continuous open-loop run (:func:`pygait.analysis.openloop.simulate_openloop`,
     ``phase="both"``) through a single support and the double support that follows, with ONE
-    parameter set for both phases. Weights: ``w = 2`` for the stance leg's joints and
-    ``w = 1`` for the swing leg's (the dissertation weights the stance side higher without
-    giving numbers). Samples are the 120 Hz evaluation grid of the open-loop run.
+    parameter set for both phases; or (``phase="each"``) over the two phases each simulated
+    from its own measured start, still with one set (the protocol of the dissertation's
+    Table 2.4). Weights: ``w = 2`` for the stance leg's joints and ``w = 1`` for the swing
+    leg's (the dissertation weights the stance side higher without giving numbers). Samples
+    are the 120 Hz evaluation grid of the open-loop run.
 
 Design variables (20, or 14 with a load-independent impedance)
     Joint spring and damper of hip, knee, ankle (one value per joint for both legs, as
@@ -231,8 +233,9 @@ class Identification:
     progress
         ``progress(message)`` called after each simulation batch (default: stderr).
     phase
-        ``"both"`` (one continuous run, the default) or ``"ssp"``/``"dsp"`` alone (the
-        per-phase fallback).
+        ``"both"`` (one continuous run, the default), ``"each"`` (each phase from its own
+        measured start, one set for both: the protocol of the dissertation's Table 2.4) or
+        ``"ssp"``/``"dsp"`` alone (the per-phase fallback).
     """
 
     def __init__(self, trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
@@ -254,32 +257,40 @@ class Identification:
         self.started = time.perf_counter()
         # which COORDINATES columns enter, with which weight, on which samples
         self._terms = []
+        if phase not in ("both", "each", "ssp", "dsp"):
+            raise ValueError(f"phase must be 'both', 'each', 'ssp' or 'dsp', got {phase!r}")
         for name, ph in (("ssp", ssp), ("dsp", dsp)):
-            if phase not in ("both", name):
+            if phase not in ("both", "each", name):
                 continue
             for key, j in role_joint_indices(ph, name).items():
                 self._terms.append((name, j, self.weights[key.split("_")[0]]))
 
     # ------------------------------------------------------------------ one simulation
-    def simulate(self, x: np.ndarray, record: bool = False) -> OpenLoopResult:
-        """Run the open loop at design vector ``x``."""
-        return simulate_openloop(self.trial, self.human, from_vector(x, self.base), self.ssp,
-                                 self.dsp, self.phase, record=record)
+    def simulate(self, x: np.ndarray, record: bool = False) -> list[OpenLoopResult]:
+        """Run the open loop at design vector ``x``: one run, or for ``phase="each"`` one
+        run per phase, each from its own measured start."""
+        params = from_vector(x, self.base)
+        phases = ("ssp", "dsp") if self.phase == "each" else (self.phase,)
+        return [simulate_openloop(self.trial, self.human, params, self.ssp, self.dsp, ph,
+                                  record=record) for ph in phases]
 
-    def residuals_of(self, result: OpenLoopResult) -> np.ndarray:
-        """``sqrt(w_j) (theta_sim - theta_meas)`` (rad) over both phases, plus fall penalty."""
+    def residuals_of(self, results: OpenLoopResult | list[OpenLoopResult]) -> np.ndarray:
+        """``sqrt(w_j) (theta_sim - theta_meas)`` (rad) over the phases, plus fall penalties."""
+        if isinstance(results, OpenLoopResult):
+            results = [results]
         parts = []
         for name, j, w in self._terms:
+            result = next(r for r in results if name in r.phase_of)
             m = result.phase_of[name]
             parts.append(math.sqrt(w) * (result.simulated[m, j] - result.measured[m, j]))
         r = np.concatenate(parts)
-        if result.failed:
+        penalties = []
+        for result in results:
             # share of the grid never simulated; the frozen state already gives large errors,
             # this makes falling earlier strictly worse
-            done = _simulated_fraction(result)
-            r = np.append(r, FAIL_PENALTY * math.sqrt(r.size) * (1.0 - done))
-        else:
-            r = np.append(r, 0.0)
+            done = _simulated_fraction(result) if result.failed else 1.0
+            penalties.append(FAIL_PENALTY * math.sqrt(r.size) * (1.0 - done))
+        r = np.append(r, penalties)
         return np.nan_to_num(r, nan=10.0, posinf=10.0, neginf=-10.0)
 
     def _count(self, n: int) -> None:
@@ -402,8 +413,9 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
     progress
         Progress callback (default: one line per simulation batch on stderr).
     phase
-        ``"both"``: one set for one continuous SSP + DSP run; ``"ssp"``/``"dsp"``: that
-        phase alone (per-phase fallback).
+        ``"both"``: one set for one continuous SSP + DSP run; ``"each"``: one set, each
+        phase from its own measured start (Table 2.4's protocol; one simulation counts both
+        runs); ``"ssp"``/``"dsp"``: that phase alone (per-phase fallback).
     fix_contact
         Keep the heel and toe contact parameters of ``start`` and identify the joints only.
 

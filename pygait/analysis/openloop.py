@@ -372,6 +372,9 @@ SUBJECT01_PARAMS = "subject01_params.json"
 SUBJECT01_FIXED_PARAMS = "subject01_fixed_params.json"
 #: The per-phase fallback identified for subject01 (``pygait identify --per-phase``).
 SUBJECT01_PER_PHASE_PARAMS = "subject01_per_phase_params.json"
+#: One set identified for subject01 with each phase from its own measured start
+#: (``pygait identify --phase each``, the protocol of the dissertation's Table 2.4).
+SUBJECT01_EACH_PARAMS = "subject01_each_params.json"
 
 ParameterSets = PlantParameters | dict[str, PlantParameters]
 
@@ -379,7 +382,8 @@ ParameterSets = PlantParameters | dict[str, PlantParameters]
 def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
     """Parameters named by ``spec``: a JSON file, ``"subject01"`` (packaged, the default),
     ``"subject01-fixed"`` (packaged, the earlier load-independent set),
-    ``"subject01-per-phase"`` (packaged, one set per phase),
+    ``"subject01-per-phase"`` (packaged, one set per phase), ``"subject01-each"``
+    (packaged, one set identified with each phase from its own start),
     ``"table2.3"`` (Table 2.3 SSP column, stance and swing values averaged) or
     ``"table2.3-load"`` (the same column as a load-dependent set: stance values loaded, swing
     values unloaded; the identification's start values).
@@ -404,7 +408,8 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
 
     packaged = {None: SUBJECT01_PARAMS, "subject01": SUBJECT01_PARAMS,
                 "subject01-fixed": SUBJECT01_FIXED_PARAMS,
-                "subject01-per-phase": SUBJECT01_PER_PHASE_PARAMS}
+                "subject01-per-phase": SUBJECT01_PER_PHASE_PARAMS,
+                "subject01-each": SUBJECT01_EACH_PARAMS}
     if spec in packaged:
         name = packaged[spec]
         text = resources.files("pygait").joinpath("resources", name).read_text()
@@ -427,13 +432,17 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
 
 
 def run_openloop(trial: Trial, human: HumanModel, sets: ParameterSets, ssp: Phase,
-                 dsp: Phase, phase: PhaseName = "both") -> list[OpenLoopResult]:
-    """:func:`simulate_openloop` with one set (one continuous run for ``"both"``) or with
-    per-phase sets (each phase from its own measured start, as the dissertation's Table 2.4).
+                 dsp: Phase, phase: PhaseName | Literal["each"] = "both"
+                 ) -> list[OpenLoopResult]:
+    """:func:`simulate_openloop` with one set (one continuous run for ``"both"``; each phase
+    from its own measured start for ``"each"``, the protocol of the dissertation's Table 2.4)
+    or with per-phase sets (each phase from its own measured start, with its own set).
     """
     if isinstance(sets, PlantParameters):
+        if phase == "each":
+            return [simulate_openloop(trial, human, sets, ssp, dsp, n) for n in ("ssp", "dsp")]
         return [simulate_openloop(trial, human, sets, ssp, dsp, phase)]
-    names = ("ssp", "dsp") if phase == "both" else (phase,)
+    names = ("ssp", "dsp") if phase in ("both", "each") else (phase,)
     return [simulate_openloop(trial, human, sets[n], ssp, dsp, n) for n in names]
 
 

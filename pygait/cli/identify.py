@@ -14,6 +14,7 @@ EXAMPLES = """examples:
   pygait identify --trial DIR --out params.json --max-sims 20          # a quick, partial run
   pygait identify --trial DIR --out per_phase.json --per-phase         # fallback: SSP and DSP sets
   pygait identify --trial DIR --out fixed.json --impedance fixed  # the dissertation's joint law
+  pygait identify --trial DIR --out each.json --phase each  # one set, Table 2.4's protocol
 
 Minimises Eq. 2.6 (stance joints weighted 2, swing joints 1) over one continuous open-loop
 run through the first complete single support and the double support after it, with one
@@ -52,6 +53,10 @@ def register(sub) -> None:
     p.add_argument("--fix-contact", action="store_true",
                    help="keep the start set's heel and toe contact parameters and identify "
                         "the joints only (default: the joints first, then everything)")
+    p.add_argument("--phase", choices=("both", "each"), default="both",
+                   help="the open-loop protocol of Eq. 2.6: one continuous run through the "
+                        "SSP and the DSP (default) or each phase from its own measured start "
+                        "(the dissertation's Table 2.4), one set for both either way")
     p.add_argument("--per-phase", action="store_true",
                    help="fallback: identify one set for the SSP and one for the DSP, each "
                         "simulated from its own measured start")
@@ -98,7 +103,9 @@ def run(args) -> int:
                          f"{source} has unloaded joint values")
     human = HumanModel(subject_from_trial(trial))
 
-    phases = ("ssp", "dsp") if args.per_phase else ("both",)
+    if args.per_phase and args.phase != "both":
+        raise InputError("--per-phase identifies one set per phase; it takes no --phase")
+    phases = ("ssp", "dsp") if args.per_phase else (args.phase,)
     budget = args.max_sims // len(phases)
     if args.fix_contact:
         def run_one(ph):
@@ -112,11 +119,11 @@ def run(args) -> int:
     if args.per_phase:
         identified = {ph: r.params for ph, r in results.items()}
     else:
-        identified = results["both"].params
+        identified = results[args.phase].params
     # same protocol before and after: one continuous run, or each phase from its own start
     start_sets = {"ssp": start, "dsp": start} if args.per_phase else start
-    before = merged_rmse(run_openloop(trial, human, start_sets, ssp, dsp))
-    after_runs = run_openloop(trial, human, identified, ssp, dsp)
+    before = merged_rmse(run_openloop(trial, human, start_sets, ssp, dsp, args.phase))
+    after_runs = run_openloop(trial, human, identified, ssp, dsp, args.phase)
     after = merged_rmse(after_runs)
     sims = sum(r.simulations for r in results.values())
     ident_wall = sum(r.wall_time_s for r in results.values())
@@ -126,6 +133,7 @@ def run(args) -> int:
         "start_params": source,
         "impedance": args.impedance,
         "fix_contact": args.fix_contact,
+        "protocol": "per-phase sets" if args.per_phase else args.phase,
         "weights": WEIGHTS,
         "simulations": sims,
         "wall_time_s": ident_wall,
@@ -161,6 +169,7 @@ def run(args) -> int:
             "weights": WEIGHTS,
             "per_phase": args.per_phase,
             "impedance": args.impedance,
+            "protocol": meta["protocol"],
             "message": meta["message"],
             "out": str(args.out),
         })

@@ -12,13 +12,19 @@ EXAMPLES = """examples:
   pygait openloop --trial ../shared/data/gait10dof18musc-subject01 --json ol.json --plot ol.png
   pygait openloop --trial DIR --params table2.3 --phase ssp
   pygait openloop --trial DIR --params identified.json --start 0.7 --end 1.5
+  pygait openloop --trial DIR --params subject01-each --phase each
 
---params takes a JSON file written by 'pygait identify', 'subject01' (the packaged set
-identified for subject01, the default: joints that follow the foot load), 'subject01-fixed'
-(the earlier load-independent set), 'subject01-per-phase' (the per-phase fallback: one set
-per phase), 'table2.3' (the dissertation's Table 2.3 SSP values, stance and swing averaged)
-or 'table2.3-load' (the same column, stance values loaded and swing values unloaded). The window is the first complete single support (starting at or
-after --start) with the double support that follows it (ending at or before --end).
+--params takes a JSON file written by 'pygait identify' or a packaged set:
+  subject01            identified for subject01 in one continuous run (the default; joints
+                       follow the foot load)
+  subject01-each       identified for subject01 with each phase from its own start (use
+                       with --phase each, the protocol of the dissertation's Table 2.4)
+  subject01-per-phase  the per-phase fallback: one set per phase
+  subject01-fixed      the earlier set with load-independent joints
+  table2.3             Table 2.3's SSP column, stance and swing values averaged
+  table2.3-load        the same column, stance values loaded, swing values unloaded
+The window is the first complete single support (starting at or after --start) with the
+double support that follows it (ending at or before --end).
 """
 
 
@@ -30,12 +36,12 @@ def register(sub) -> None:
                                    "the joint-angle RMSE per role and phase (Table 2.4).",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--trial", type=Path, required=True, help="trial folder or trial.toml")
-    p.add_argument("--phase", choices=("ssp", "dsp", "both"), default="both",
-                   help="simulate the SSP, the DSP (from its own start) or both in one run "
-                        "(default)")
+    p.add_argument("--phase", choices=("ssp", "dsp", "both", "each"), default="both",
+                   help="simulate the SSP, the DSP (from its own start), both in one run "
+                        "(default) or each from its own measured start (the protocol of "
+                        "the dissertation's Table 2.4)")
     p.add_argument("--params", default="subject01",
-                   help="parameter file, 'subject01' (default), 'subject01-fixed', "
-                        "'subject01-per-phase', 'table2.3' or 'table2.3-load'")
+                   help="parameter file or packaged set (below; default subject01)")
     p.add_argument("--start", type=float, help="window start (s)")
     p.add_argument("--end", type=float, help="window end (s)")
     p.add_argument("--json", type=Path, help="write the results as JSON here")
