@@ -159,3 +159,17 @@ def test_walker_shares_graphs_between_symmetric_sides():
 
     tall = Walker(Subject.winter(80.0, 1.95, name="tall"))
     assert tall.ssp_controller("left")._solvers is not left._solvers
+
+
+def test_sqp_stopping_test_never_converges_on_an_infinite_start():
+    """An overflowing start (infinite merit) gains infinitely from any finite step: the gain
+    test must not read that as convergence (it used to: inf - x <= tol * inf)."""
+    from pygait.control.mpc import converged
+
+    c = np.ones(4)
+    big_step = np.full(4, 0.5)
+    assert not converged(np.inf, 10.0, 0.0, big_step, c, 1e-6, 1e-4)
+    assert converged(np.inf, 10.0, 0.0, np.full(4, 1e-9), c, 1e-6, 1e-4)  # a tiny step
+    assert converged(10.0, 10.0 - 1e-7, 0.0, big_step, c, 1e-6, 1e-4)  # a tiny gain
+    assert not converged(10.0, 5.0, 0.0, big_step, c, 1e-6, 1e-4)
+    assert not converged(10.0, 10.0, 1.0, np.zeros(4), c, 1e-6, 1e-4)  # infeasible

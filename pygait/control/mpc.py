@@ -45,6 +45,7 @@ or an unbounded moment.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -53,7 +54,7 @@ import numpy as np
 
 from pygait.control.laguerre import Laguerre
 
-__all__ = ["EndPointMPC", "Plan", "MomentLimits", "SolveStats"]
+__all__ = ["EndPointMPC", "Plan", "MomentLimits", "SolveStats", "converged"]
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,19 @@ def _expanded_functions(flat: cs.Function, n_c: int, n_p: int
     return (cs.Function("terms", [c, p], [r, g, cs.jacobian(r, c), cs.jacobian(g, c)]),
             cs.Function("values", [c, p], [r, g]),
             cs.Function("predicted", [c, p], pred))
+
+
+def converged(merit_before: float, merit_after: float, violation: float, step: np.ndarray,
+              c: np.ndarray, feasibility_tolerance: float, step_tolerance: float) -> bool:
+    """The SQP's stopping test after an accepted step: feasible, and either the merit gained
+    little or the step was small. From a non-finite merit (an overflowing start) any finite
+    step is an infinite gain, never convergence by the gain test."""
+    if violation > feasibility_tolerance:
+        return False
+    small_gain = (math.isfinite(merit_before) and merit_before - merit_after
+                  <= step_tolerance * merit_before + 1e-12)
+    small_step = float(np.max(np.abs(step))) <= step_tolerance * (1 + float(np.max(np.abs(c))))
+    return small_gain or small_step
 
 
 class EndPointMPC:
@@ -459,9 +473,8 @@ class EndPointMPC:
                 ok = viol <= self.feasibility_tolerance
                 break
             c, cost, viol = trial, t_cost, t_viol
-            small_gain = merit0 - (cost + rho * viol) <= self.step_tolerance * merit0 + 1e-12
-            if viol <= self.feasibility_tolerance and (small_gain or np.max(np.abs(
-                    alpha * step)) <= self.step_tolerance * (1 + np.max(np.abs(c)))):
+            if converged(merit0, cost + rho * viol, viol, alpha * step, c,
+                         self.feasibility_tolerance, self.step_tolerance):
                 status = "converged"
                 ok = viol <= self.feasibility_tolerance
                 break
