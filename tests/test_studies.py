@@ -170,7 +170,8 @@ def test_prosthesis_checks_logic():
 
 # ---------------------------------------------------------------------- runner
 def test_run_point_never_raises(tmp_path):
-    from pygait.analysis.sweep import WalkSpec, run_point
+    from pygait.analysis.sweep import run_point
+    from pygait.analysis.walk import WalkSpec
 
     row = run_point(WalkSpec(key="bad", trial=str(tmp_path / "missing")).to_dict())
     assert row["status"] == "error" and row["key"] == "bad" and row["message"]
@@ -274,7 +275,8 @@ def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
 
     from distributed import LocalCluster
 
-    from pygait.analysis.sweep import WalkSpec, run_sweep, write_sweep
+    from pygait.analysis.sweep import run_sweep, write_sweep
+    from pygait.analysis.walk import WalkSpec
 
     specs = [WalkSpec(key=f"bad{k}", trial=str(tmp_path / "missing"), steps=1)
              for k in range(2)]
@@ -290,9 +292,9 @@ def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
 
 
 def test_prosthesis_parameters_are_the_same_for_walk_study_and_sweep():
-    """One assembly (``analysis.sweep.prepare``): the prosthetic ankle gets the spring and
+    """One assembly (``analysis.walk.prepare``): the prosthetic ankle gets the spring and
     keeps the subject's ankle damping, with one set or with per-phase sets."""
-    from pygait.analysis.sweep import prepare
+    from pygait.analysis.walk import prepare
     from pygait.plant.parameters import table_2_3, table_2_3_roles
 
     damping = table_2_3().joints["ankle"].damping

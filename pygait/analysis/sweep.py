@@ -1,11 +1,9 @@
-"""Running many walks: one walk as a plain specification, and design sweeps on Dask.
+"""Running many walks: design sweeps on Dask.
 
-A :class:`WalkSpec` says everything a walk needs (trial folder or the default walker,
-passive parameters, references, prosthesis, number of steps) in plain values, so it can be
-sent to another process; :func:`run_walk` assembles and walks it (``pygait walk`` is
-:func:`run_walk` of the command line's specification), and :func:`run_point` does the
-same in a worker and returns a plain ``dict`` row, never raising (an exception becomes a
-row with status ``"error"`` and its message).
+Each walk is a :class:`~pygait.analysis.walk.WalkSpec` (plain values, see
+:mod:`pygait.analysis.walk`); :func:`run_point` walks one in a worker and returns a plain
+``dict`` row, never raising (an exception becomes a row with status ``"error"`` and its
+message).
 
 :func:`run_sweep` runs a list of specifications on ``dask.distributed`` -- a
 :class:`~distributed.LocalCluster` over this machine's cores (worker processes, one thread
@@ -28,14 +26,14 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["WalkSpec", "WalkSetup", "prepare", "self_selected_references", "run_walk",
-           "result_row", "error_row", "run_point", "sweep_specs", "run_sweep",
+from pygait.analysis.walk import WalkSpec, run_walk
+
+__all__ = ["result_row", "error_row", "run_point", "sweep_specs", "run_sweep",
            "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key"]
 
 #: Columns of ``sweep.csv`` before the per-step columns.
@@ -46,171 +44,6 @@ CSV_COLUMNS = ("key", "stiffness_nm_per_rad", "prosthesis", "side", "speed",
                "com_velocity_shortfall_pct_prosthesis_stance")
 _STEP_COLUMNS = ("stance_side", "prosthesis_role", "step_length", "step_length_error_pct",
                  "com_velocity", "com_velocity_error_pct")
-
-
-# ---------------------------------------------------------------------- one walk
-@dataclass(frozen=True)
-class WalkSpec:
-    """One walk, in plain values.
-
-    Attributes
-    ----------
-    key : str
-        Name of the run (file name of its row: letters, digits, ``._-``).
-    trial : str or None
-        Trial folder (or ``trial.toml``); ``None``: the embedded default walker.
-    params : str
-        Passive parameters, as ``pygait walk --params``.
-    steps : int
-        Number of steps.
-    step_length, com_velocity : float or None
-        Constant references (``None``: the plan's own).
-    prosthesis : str
-        As ``pygait walk --prosthesis``.
-    meta : dict
-        Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
-    """
-
-    key: str
-    trial: str | None = None
-    params: str = "table2.3"
-    steps: int = 2
-    step_length: float | None = None
-    com_velocity: float | None = None
-    prosthesis: str = "none"
-    meta: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain ``dict`` (:meth:`from_dict` reads it back)."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> WalkSpec:
-        """Inverse of :meth:`to_dict`."""
-        return cls(**data)
-
-
-@dataclass
-class WalkSetup:
-    """A walker ready to walk: subject, parameters, gait plan and initial state."""
-
-    subject: Any
-    params: Any
-    params_source: str
-    plan: Any
-    q0: np.ndarray
-    v0: np.ndarray
-    trial: Any = None
-    prosthesis: tuple[str, str, float] | None = None
-    phase_params: Any = None  # (phase, stance_side) -> params, for table2.3-phases
-
-
-def prepare(trial: str | os.PathLike | None = None, params: str = "table2.3",
-            prosthesis: str = "none") -> WalkSetup:
-    """Subject, parameters (with the prosthesis), plan and initial state, as ``pygait walk``.
-
-    Raises
-    ------
-    InputError, DataError, ParameterError
-        Bad parameters, prosthesis or trial (``pygait`` exit code 2).
-    """
-    from pygait.analysis.openloop import load_parameter_sets
-    from pygait.analysis.prosthesis import prosthetic_parameters
-    from pygait.cli import InputError
-    from pygait.cli.walk import parse_prosthesis
-    from pygait.model import HumanModel
-
-    parsed = parse_prosthesis(prosthesis)
-    phase_params = None
-    if params == "table2.3-phases":
-        from pygait.plant.parameters import table_2_3_roles
-
-        phase_params = table_2_3_roles
-        sets, source = table_2_3_roles("ssp", "left"), "Table 2.3 per phase and role"
-    else:
-        sets, source = load_parameter_sets(params)
-    if not hasattr(sets, "joints"):
-        raise InputError("--params holds per-phase sets; walking needs one set for the "
-                         "whole cycle")
-    if parsed is not None:
-        _, side, stiffness = parsed
-        sets = prosthetic_parameters(sets, side, stiffness)
-        if phase_params is not None:
-            phase_params = prosthetic_parameters(phase_params, side, stiffness)
-    if trial is not None:
-        from pygait.cli.model import subject_from_trial
-        from pygait.control.plans import initial_state_from_trial, plan_from_trial
-        from pygait.data import Trial
-
-        trial_obj = Trial.load(trial)
-        subject = subject_from_trial(trial_obj)
-        human = HumanModel(subject)
-        plan = plan_from_trial(trial_obj, human, sets)
-        q0, v0, _ = initial_state_from_trial(trial_obj, human, sets)
-    else:
-        from pygait.control.plans import default_plan, initial_state_on_ground
-        from pygait.model import default_subject
-
-        trial_obj = None
-        subject = default_subject()
-        human = HumanModel(subject)
-        plan, coordinates, rates = default_plan(human.total_mass)
-        q0, v0 = initial_state_on_ground(human, coordinates, rates, sets, plan.first_stance)
-    return WalkSetup(subject, sets, source, plan, q0, v0, trial_obj, parsed, phase_params)
-
-
-def self_selected_references(trial: str | os.PathLike | None = None):
-    """The subject's self-selected references (:func:`pygait.analysis.speeds.self_selected`)
-    from a trial's plan, or from the default plan without one."""
-    from pygait.analysis.speeds import self_selected
-
-    if trial is None:
-        from pygait.control.plans import default_plan
-
-        return self_selected(default_plan()[0])
-    return self_selected(prepare(trial).plan)
-
-
-def run_walk(spec: WalkSpec, settings=None,
-             progress: Callable[[float, str], None] | None = None):
-    """Walk one specification (as ``pygait walk``); returns the :class:`WalkResult`.
-
-    Parameters
-    ----------
-    spec : WalkSpec
-        The walk.
-    settings : pygait.control.walker.WalkSettings, optional
-        Controller settings (default ``WalkSettings()``).
-    progress : callable, optional
-        ``progress(fraction, message)`` as :meth:`pygait.control.walker.Walker.walk`.
-
-    Returns
-    -------
-    WalkResult
-        Its summary is the ``pygait walk --json`` object (with ``params_source``,
-        ``prosthesis``, ``subject`` and, with a trial, the RMSE tables and ``trial``).
-    """
-    from pygait.control.walker import Walker
-
-    if spec.steps < 1:
-        raise ValueError(f"steps must be >= 1, got {spec.steps}")
-    setup = prepare(spec.trial, spec.params, spec.prosthesis)
-    plan = setup.plan.with_references(spec.step_length, spec.com_velocity)
-    walker = Walker(setup.subject, setup.params, settings,
-                    prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
-                    phase_params=setup.phase_params)
-    result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress)
-    summary = dict(result.summary)
-    summary["params_source"] = setup.params_source
-    summary["prosthesis"] = spec.prosthesis
-    summary["subject"] = setup.subject.name
-    if setup.trial is not None:
-        from pygait.analysis.compare import compare_with_trial
-
-        summary.update(compare_with_trial(result, setup.trial))
-        summary["trial"] = setup.trial.name
-    result.summary = summary
-    return result
 
 
 def _prosthesis_fields(spec: WalkSpec) -> tuple[str, str | None, float | None]:

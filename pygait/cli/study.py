@@ -51,7 +51,7 @@ def _variants(study: str, trial: Path | None, params: str, steps: int):
     """``(specs, context)`` of a study."""
     from pygait.analysis import prosthesis as pros
     from pygait.analysis import speeds
-    from pygait.analysis.sweep import WalkSpec, prepare
+    from pygait.analysis.walk import WalkSpec, prepare
 
     setup = prepare(trial, params)
     ssws = speeds.self_selected(setup.plan)
@@ -111,7 +111,7 @@ def _error_row(spec, exc: BaseException, wall: float) -> dict[str, Any]:
 
 
 def run(args) -> int:
-    from pygait.analysis.sweep import run_walk
+    from pygait.analysis.walk import run_walk
 
     t0 = time.perf_counter()
     if args.steps < 1:

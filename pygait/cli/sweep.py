@@ -95,13 +95,8 @@ def _out_dir(path: Path) -> Path:
 
 def run(args) -> int:
     from pygait.analysis.speeds import parse_speeds
-    from pygait.analysis.sweep import (
-        plot_shortfall,
-        run_sweep,
-        self_selected_references,
-        sweep_specs,
-        write_sweep,
-    )
+    from pygait.analysis.sweep import plot_shortfall, run_sweep, sweep_specs, write_sweep
+    from pygait.analysis.walk import self_selected_references
 
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")

@@ -127,7 +127,7 @@ class Progress:
 
 
 def run(args) -> int:
-    from pygait.analysis.sweep import WalkSpec, run_walk
+    from pygait.analysis.walk import WalkSpec, run_walk
     from pygait.control.walker import WalkSettings
 
     _positive(args.step_length, "--step-length")
@@ -139,7 +139,7 @@ def run(args) -> int:
     for path, flag in ((args.out, "--out"), (args.json, "--json")):
         if path is not None and not path.parent.exists():
             raise InputError(f"{flag}: output folder does not exist: {path.parent}")
-    # one assembly for the command line, the studies and the sweeps (analysis.sweep)
+    # one assembly for the command line, the studies and the sweeps (analysis.walk)
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
