@@ -35,10 +35,10 @@ class PDGains:
         Stance knee loop (SSP).
     """
 
-    hat_kp: float = 1200.0
-    hat_kd: float = 120.0
-    knee_kp: float = 3000.0
-    knee_kd: float = 60.0
+    hat_kp: float = 1500.0
+    hat_kd: float = 150.0
+    knee_kp: float = 5000.0
+    knee_kd: float = 80.0
 
     def to_dict(self) -> dict:
         return {"hat_kp": self.hat_kp, "hat_kd": self.hat_kd, "knee_kp": self.knee_kp,
