@@ -103,32 +103,22 @@ def test_openloop_identified_params(shared_data, tmp_path):
     print(f"entries above the {TARGET_DEG} deg target: {misses}")
 
 
-def test_openloop_one_set_each_phase_meets_target(shared_data, tmp_path):
-    """The issue's target, asserted with ONE set for both phases: the packaged
-    ``subject01-each`` set, each phase simulated from its own measured start (the protocol of
-    the dissertation's Table 2.4), is within 5 deg everywhere."""
+@pytest.mark.parametrize("params, per_phase", [
+    # ONE set for both phases, each phase from its own measured start (the protocol of the
+    # dissertation's Table 2.4)
+    ("subject01-each", False),
+    # the fallback: one set per phase, each phase from its own measured start
+    ("subject01-per-phase", True),
+])
+def test_openloop_meets_target(shared_data, tmp_path, params, per_phase):
+    """The issue's target, asserted: every joint of both phases within 5 deg."""
     out = tmp_path / "ol.json"
-    rc = main(["openloop", "--trial", str(shared_data / TRIAL), "--params", "subject01-each",
+    rc = main(["openloop", "--trial", str(shared_data / TRIAL), "--params", params,
                "--phase", "each", "--json", str(out)])
     assert rc == 0
     payload = json.loads(out.read_text())
     jsonschema.validate(payload, _schema())
-    assert payload["per_phase_params"] is False
-    values = {f"{k}.{p}": v for k, per in payload["rmse_deg"].items() for p, v in per.items()}
-    assert len(values) == 12
-    assert max(values.values()) <= TARGET_DEG, values
-
-
-def test_openloop_per_phase_fallback_meets_target(shared_data, tmp_path):
-    """The issue's target, asserted: the packaged per-phase sets (load-dependent joints, one
-    set per phase, each phase from its own measured start) are within 5 deg everywhere."""
-    out = tmp_path / "ol.json"
-    rc = main(["openloop", "--trial", str(shared_data / TRIAL), "--params",
-               "subject01-per-phase", "--json", str(out)])
-    assert rc == 0
-    payload = json.loads(out.read_text())
-    jsonschema.validate(payload, _schema())
-    assert payload["per_phase_params"] is True
+    assert payload["per_phase_params"] is per_phase
     values = {f"{k}.{p}": v for k, per in payload["rmse_deg"].items() for p, v in per.items()}
     assert len(values) == 12
     assert max(values.values()) <= TARGET_DEG, values
