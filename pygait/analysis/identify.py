@@ -70,11 +70,11 @@ from pygait.analysis.openloop import (
 from pygait.data import Phase, Trial
 from pygait.model import HumanModel
 from pygait.plant.parameters import (
-    _TABLE_2_3,
     DEG,
     ContactParameters,
     JointParameters,
     PlantParameters,
+    table_2_3_load_dependent,
 )
 
 __all__ = ["VARIABLES", "UNLOADED_VARIABLES", "MAX_STATIC_SINK", "lower_bounds", "WEIGHTS",
@@ -185,9 +185,8 @@ def load_dependent_start(params: PlantParameters) -> PlantParameters:
     the unloaded ones (the dissertation's swing leg); a load-dependent set is unchanged."""
     if params.load_dependent:
         return params
-    swing = _TABLE_2_3["ssp"]
-    unloaded = {j: JointParameters(stiffness=swing[j][0][1] / DEG, damping=swing[j][1][1] / DEG,
-                                   equilibrium=params.joints[j].equilibrium)
+    swing = table_2_3_load_dependent("ssp").unloaded
+    unloaded = {j: replace(swing[j], equilibrium=params.joints[j].equilibrium)
                 for j in ("hip", "knee", "ankle")}
     return replace(params, unloaded=unloaded)
 
