@@ -235,13 +235,16 @@ class Identification:
         ``"both"`` (one continuous run, the default), ``"each"`` (each phase from its own
         measured start, one set for both: the protocol of the dissertation's Table 2.4) or
         ``"ssp"``/``"dsp"`` alone (the per-phase fallback).
+    free
+        Mask of the design variables identified (default: all); the Jacobian has a column
+        for each of them, the others keep their values.
     """
 
     def __init__(self, trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
                  base: PlantParameters, weights: dict | None = None,
                  max_sims: int | None = None,
                  progress: Callable[[str], None] | None = None,
-                 phase: str = "both") -> None:
+                 phase: str = "both", free: np.ndarray | None = None) -> None:
         self.trial, self.human, self.ssp, self.dsp, self.base = trial, human, ssp, dsp, base
         self.phase = phase
         self.weights = dict(WEIGHTS if weights is None else weights)
@@ -251,8 +254,7 @@ class Identification:
         self.best_x: np.ndarray | None = None
         self.best_cost = math.inf
         self.history: list[float] = []
-        #: mask of the variables identified (None: all); the others keep their values
-        self.free: np.ndarray | None = None
+        self.free = free
         self.started = time.perf_counter()
         # which COORDINATES columns enter, with which weight, on which samples
         self._terms = []
@@ -314,12 +316,11 @@ class Identification:
         return r
 
     def jacobian(self, x: np.ndarray, pool: ProcessPoolExecutor | None = None) -> np.ndarray:
-        """Forward-difference Jacobian (one counted simulation per free variable, see
-        :attr:`free`), inward at the bounds."""
+        """Forward-difference Jacobian with respect to the free variables (one counted
+        simulation each; see ``free``), inward at the bounds."""
         r0 = self.fun(x)
         steps = np.where(x + DIFF_STEP <= 0.0, DIFF_STEP, -DIFF_STEP)
-        free = self.free if self.free is not None else np.ones(x.size, bool)
-        columns = np.flatnonzero(free)
+        columns = np.arange(x.size) if self.free is None else np.flatnonzero(self.free)
         points = [x + steps[i] * np.eye(x.size)[i] for i in columns]
         self._count(len(points))
         if pool is None:
@@ -328,9 +329,9 @@ class Identification:
             rs = list(pool.map(_worker_residuals, points))
         for p, r in zip(points, rs, strict=True):
             self._note(p, r)
-        J = np.zeros((r0.size, x.size))  # columns of fixed variables stay zero
-        for i, r in zip(columns, rs, strict=True):
-            J[:, i] = (r - r0) / steps[i]
+        # built column-major (the layout the packaged sets were identified with: the same
+        # digits, since BLAS sums in layout order)
+        J = np.array([(r - r0) / steps[i] for i, r in zip(columns, rs, strict=True)]).T
         self.progress(f"identify: jacobian at sim {self.sims:4d}  best {self.best_cost:.5g}"
                       f"  ({time.perf_counter() - self.started:.0f} s)")
         return J
@@ -424,14 +425,13 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
     """
     global _WORKER_PROBLEM
     wall = time.perf_counter()
-    problem = Identification(trial, human, ssp, dsp, start, weights, max_sims, progress,
-                             phase)
     lower = lower_bounds(start.load_dependent, human.total_mass * 9.81)
     x_start = np.maximum(to_vector(start), lower)
     names = [name for name, _ in variables(start.load_dependent)]
     free = np.array([not (fix_contact and name.split(".")[0] in ("heel", "toe"))
                      for name in names])
-    problem.free = free
+    problem = Identification(trial, human, ssp, dsp, start, weights, max_sims, progress,
+                             phase, free)
 
     def full(z: np.ndarray) -> np.ndarray:
         x = x_start.copy()
@@ -450,7 +450,7 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
         r0 = problem.fun(full(x0))
         cost_start = float(r0 @ r0)
         sol = least_squares(lambda z: problem.fun(full(z)), x0,
-                            jac=lambda z: problem.jacobian(full(z), pool)[:, free],
+                            jac=lambda z: problem.jacobian(full(z), pool),
                             bounds=(lower[free], np.zeros(x0.size)),
                             method="trf", x_scale=1.0, xtol=1e-4, ftol=1e-4, gtol=1e-6,
                             max_nfev=10_000)

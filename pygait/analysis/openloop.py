@@ -364,8 +364,8 @@ def _grf_summary(trial: Trial, arrays: dict, run: list[tuple[str, Phase]]) -> di
 
 
 # ---------------------------------------------------------------------- parameter sets
-#: Packaged parameters identified for subject01 (``pygait identify --fix-contact``: a
-#: load-dependent joint impedance, Table 2.3's contact).
+#: Packaged parameters identified for subject01 (``pygait identify``, one continuous run: a
+#: load-dependent joint impedance, joints first with Table 2.3's contact, then everything).
 SUBJECT01_PARAMS = "subject01_params.json"
 #: The earlier set identified with load-independent joints and free contact
 #: (``pygait identify --impedance fixed``); kept for comparison and the plant benchmarks.

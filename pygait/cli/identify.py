@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from functools import partial
 from pathlib import Path
 
 from pygait.cli import InputError, write_json
@@ -107,15 +108,10 @@ def run(args) -> int:
         raise InputError("--per-phase identifies one set per phase; it takes no --phase")
     phases = ("ssp", "dsp") if args.per_phase else (args.phase,)
     budget = args.max_sims // len(phases)
-    if args.fix_contact:
-        def run_one(ph):
-            return identify(trial, human, ssp, dsp, start, max_sims=budget,
-                            workers=args.workers, phase=ph, fix_contact=True)
-    else:
-        def run_one(ph):
-            return identify_staged(trial, human, ssp, dsp, start, max_sims=budget,
-                                   workers=args.workers, phase=ph)
-    results = {ph: run_one(ph) for ph in phases}
+    # --fix-contact: the joints only; by default the joints first, then everything
+    fit = partial(identify, fix_contact=True) if args.fix_contact else identify_staged
+    results = {ph: fit(trial, human, ssp, dsp, start, max_sims=budget, workers=args.workers,
+                       phase=ph) for ph in phases}
     if args.per_phase:
         identified = {ph: r.params for ph, r in results.items()}
     else:
