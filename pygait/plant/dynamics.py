@@ -152,7 +152,8 @@ class Plant:
             force = self._ground_force(points, vxz, anchors)
             if force is not None:
                 gen += np.dot(force, Jxz)
-        fz = force[1::2] if force is not None else None
+        # the vertical forces only matter to a load-dependent impedance (a hot path)
+        fz = force[1::2] if force is not None and self._load_dependent else None
         gen[self.actuated] += tau + self.passive_torque(q, v, fz)
         return pin.aba(model, data, q, v, gen).copy()
 
