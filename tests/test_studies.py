@@ -270,6 +270,69 @@ def test_study_speeds_default_walker(tmp_path, capfd):
     assert "[####" not in capfd.readouterr().err
 
 
+def test_prosthesis_study_variants_and_rows_per_side():
+    variants = pros.study_variants()
+    assert variants == {"none": ("none", "none", None),
+                        "passive-right": ("passive", "passive:right", "right"),
+                        "spring-right": ("spring", "spring::right", "right"),
+                        "passive-left": ("passive", "passive:left", "left"),
+                        "spring-left": ("spring", "spring::left", "left")}
+    with pytest.raises(ValueError, match="side"):
+        pros.study_variants(("middle",))
+    summary = {"steps": [{"side": "left", "com_velocity": {"error_pct": -40.0}},
+                         {"side": "right", "com_velocity": {"error_pct": -9.0}}]}
+    rows = pros.prosthesis_rows("passive-left", summary, "left", kind="passive")
+    assert [(r["variant"], r["run"], r["step"], r["prosthesis_role"]) for r in rows] == [
+        ("passive", "passive-left", 1, "stance"), ("passive", "passive-left", 2, "swing")]
+
+
+def test_prosthesis_checks_use_the_earliest_step_and_its_baseline():
+    def row(variant, side, step, stance, err):
+        return {"variant": variant, "prosthesis_side": side, "step": step,
+                "stance_side": stance,
+                "prosthesis_role": "stance" if stance == side else "swing",
+                "com_velocity": {"error_pct": err}}
+
+    rows = [row("none", "right", 1, "left", -9.0), row("none", "right", 2, "right", -7.0),
+            row("none", "left", 1, "left", -9.0), row("none", "left", 2, "right", -7.0),
+            # right prostheses: swing in step 1, stance in step 2
+            row("passive", "right", 1, "left", -46.0), row("passive", "right", 2, "right", -80),
+            row("spring", "right", 1, "left", -33.0),
+            # left prostheses: stance in step 1
+            row("passive", "left", 1, "left", -39.0), row("spring", "left", 1, "left", -45.0)]
+    c = pros.prosthesis_checks(rows)
+    ps = c["passive_stance_short"]
+    assert (ps["error_pct"], ps["without_prosthesis_pct"], ps["step"]) == (-39.0, -9.0, 1)
+    assert ps["holds"] and c["spring_stance_short"]["holds"]
+    assert c["spring_reduces_shortfall"]["holds"] is False  # -45 is further than -39
+    ch = c["intact_barely_affected"]
+    assert ch["change_pct_points"] == {"passive": -37.0, "spring": -24.0}
+    assert ch["steps"] == {"passive": 1, "spring": 1} and ch["holds"] is False
+
+
+@pytest.mark.slow
+def test_study_prosthesis_default_walker_one_side(tmp_path):
+    out = tmp_path / "amputee"
+    code = main(["study", "prosthesis", "--side", "left", "--steps", "1", "--quiet",
+                 "--out", str(out)])
+    payload = json.loads((out / "table.json").read_text())
+    runs = payload["runs"]
+    assert [r["label"] for r in runs] == ["none", "passive-left", "spring-left"]
+    assert [r["prosthesis"] for r in runs] == ["none", "passive:left", "spring::left"]
+    assert code == (0 if all(r["status"] == "ok" for r in runs) else 3)
+    assert payload["prosthesis_sides"] == ["left"]
+    first_stance = runs[0]["steps"][0]["side"]
+    role = "stance" if first_stance == "left" else "swing"
+    for kind in ("none", "passive", "spring"):
+        rows = [r for r in payload["tables"] if r["variant"] == kind]
+        assert rows and rows[0]["step"] == 1 and rows[0]["prosthesis_role"] == role
+    check = payload["checks"]["passive_stance_short" if role == "stance" else
+                              "intact_barely_affected"]
+    assert check["holds"] in (True, False)  # both values present, so it was decided
+    md = (out / "table.md").read_text()
+    assert "Prosthetic side left:" in md and "Expectations of Sec. 7.2" in md
+
+
 def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
     import logging
 

@@ -20,9 +20,12 @@ slow/fast at 0.866/1.155 x its COM velocity, the step length by the linear step 
 relation L/L_ss = 0.3068 + 0.6932 v/v_ss (Tanawongsuwan & Bobick 2004 as the dissertation's
 Table 7.1 uses it). Writes Tables 7.2-7.3 (reference vs achieved) and the trend checks of
 Sec. 7.1.2 as numbers.
-prosthesis: a right transtibial prosthesis (Sec. 7.2): none, passive (no ankle moment) and
-passive with the default torsional spring (540 N m/rad), at the self-selected references;
-Tables 7.4-7.7 (prosthesis in stance / intact limb in stance).
+prosthesis: a transtibial prosthesis (Sec. 7.2) on the right, the left (--side) or, by
+default, each side in turn: a walk without a prosthesis, and per side a passive one (no ankle
+moment) and one with the default torsional spring (540 N m/rad), at the self-selected
+references; Tables 7.4-7.7 (prosthesis in stance / intact limb in stance). With both sides,
+each table has a first step (the trial's first stance leg carries the prosthesis in one
+walk and swings it in the other).
 
 Outputs in --out: table.md, table.json, <study>_angles.png, <study>_moments.png (the
 variants' mean step overlaid, Figs. 7.1-7.12) and runs/<variant>.npz + .json (each walk).
@@ -42,12 +45,16 @@ def register(sub) -> None:
                                               "embedded default walker)")
     p.add_argument("--params", default="table2.3", help="passive parameters, as pygait walk")
     p.add_argument("--steps", type=int, default=2, help="steps per walk (default 2, a stride)")
+    p.add_argument("--side", default="both", choices=("both", "right", "left"),
+                   help="prosthesis study: the prosthetic side (default both, one after "
+                        "the other)")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(run=run)
 
 
-def _variants(study: str, trial: Path | None, params: str, steps: int):
+def _variants(study: str, trial: Path | None, params: str, steps: int,
+              sides: tuple[str, ...] = ("right", "left")):
     """``(specs, context)`` of a study."""
     from pygait.analysis import prosthesis as pros
     from pygait.analysis import speeds
@@ -75,12 +82,12 @@ def _variants(study: str, trial: Path | None, params: str, steps: int):
             "preset_ratios": dict(speeds.PRESET_RATIOS),
             "dissertation_points": [list(p) for p in speeds.DISSERTATION_POINTS]}
     else:
-        for label, spec in pros.VARIANTS.items():
+        for label, (kind, spec, side) in pros.study_variants(sides).items():
             specs.append(WalkSpec(key=label, trial=trial_s, params=params, steps=steps,
                                   step_length=ssws.step_length,
                                   com_velocity=ssws.com_velocity, prosthesis=spec,
-                                  meta={"variant": label}))
-        context["prosthesis_side"] = pros.DEFAULT_SIDE
+                                  meta={"variant": kind, "side": side}))
+        context["prosthesis_sides"] = list(sides)
         context["default_spring"] = {"stiffness_nm_per_rad": pros.DEFAULT_SPRING_STIFFNESS,
                                      "source": pros.DEFAULT_SPRING_SOURCE}
     return specs, context, setup.trial
@@ -117,7 +124,8 @@ def run(args) -> int:
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")
     out = args.out
-    specs, context, trial = _variants(args.study, args.trial, args.params, args.steps)
+    sides = ("right", "left") if args.side == "both" else (args.side,)
+    specs, context, trial = _variants(args.study, args.trial, args.params, args.steps, sides)
     try:
         (out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -156,9 +164,12 @@ def run(args) -> int:
 
         table = []
         for spec in specs:
-            if spec.key in results:
-                table += prosthesis_rows(spec.key, results[spec.key].summary,
-                                         context["prosthesis_side"])
+            if spec.key not in results:
+                continue
+            # the walk without a prosthesis is the baseline of each side's roles
+            for side in ([spec.meta["side"]] if spec.meta["side"] else sides):
+                table += prosthesis_rows(spec.key, results[spec.key].summary, side,
+                                         kind=spec.meta["variant"])
         payload["tables"] = table
         payload["checks"] = prosthesis_checks(table)
     payload["figures"], payload["figures_left_out"] = _figures(args.study, results, out,
@@ -231,7 +242,8 @@ def format_study(payload: dict[str, Any]) -> str:
                   f"{rel['citation']}.", ""]
     else:
         d = payload["default_spring"]
-        lines += [f"Prosthesis on the {payload['prosthesis_side']} ankle; spring "
+        lines += [f"Prosthesis on the {' and then the '.join(payload['prosthesis_sides'])} "
+                  f"ankle; spring "
                   f"{d['stiffness_nm_per_rad']:g} N m/rad ({d['source']}).", ""]
     lines += ["## Runs", "", "| run | reference step length m | reference COM velocity m/s "
               "| status | wall time s | MPC failures / solves |",
@@ -258,22 +270,31 @@ def format_study(payload: dict[str, Any]) -> str:
                   ("none", "stance"): "No prosthesis: the prosthetic side's step",
                   ("none", "swing"): "No prosthesis: the other side's step"}
         for (variant, role), title in titles.items():
-            rows = [r for r in payload["tables"] if r["variant"] == variant
-                    and r["prosthesis_role"] == role]
             lines += [f"## {title}", ""]
-            lines += (_reference_table(rows) if rows else
-                      ["(no such step in this walk: it ended earlier or has fewer steps)"])
-            lines.append("")
+            any_rows = False
+            for side in payload["prosthesis_sides"]:
+                rows = [r for r in payload["tables"] if r["variant"] == variant
+                        and r["prosthesis_role"] == role and r["prosthesis_side"] == side]
+                if rows:
+                    any_rows = True
+                    lines += [f"Prosthetic side {side}:", ""] + _reference_table(rows) + [""]
+            if not any_rows:
+                lines += ["(no such step in these walks: they ended earlier or have fewer "
+                          "steps)", ""]
         lines += ["## Expectations of Sec. 7.2", ""]
         c = payload["checks"]
         ps = c["passive_stance_short"]
         lines.append(f"- passive prosthesis in stance: COM velocity error "
-                     f"{_fmt(ps['error_pct'], '.2f')} % (no prosthesis "
+                     f"{_fmt(ps['error_pct'], '.2f')} % in step {_fmt(ps['step'], 'd')} "
+                     f"(no prosthesis "
                      f"{_fmt(ps['without_prosthesis_pct'], '.2f')} %; "
                      f"dissertation -42.6 %): falls short, {_holds(ps['holds'])}")
+        sp = c["spring_stance_short"]
         lines.append(f"- spring prosthesis in stance: "
-                     f"{_fmt(c['spring_stance_short']['error_pct'], '.2f')} % (dissertation "
-                     f"-23.4 %): falls short, {_holds(c['spring_stance_short']['holds'])}")
+                     f"{_fmt(sp['error_pct'], '.2f')} % in step {_fmt(sp['step'], 'd')} "
+                     f"(no prosthesis {_fmt(sp['without_prosthesis_pct'], '.2f')} %; "
+                     f"dissertation "
+                     f"-23.4 %): falls short, {_holds(sp['holds'])}")
         lines.append(f"- the spring reduces the shortfall: "
                      f"{_holds(c['spring_reduces_shortfall']['holds'])}")
         ch = c["intact_barely_affected"]["change_pct_points"]
