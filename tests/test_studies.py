@@ -333,6 +333,29 @@ def test_study_prosthesis_default_walker_one_side(tmp_path):
     assert "Prosthetic side left:" in md and "Expectations of Sec. 7.2" in md
 
 
+def test_sweep_places_walks_of_a_graph_group_together():
+    from pygait.analysis.sweep import assign_workers, graph_group, sweep_specs
+    from pygait.analysis.walk import self_selected_references
+
+    refs = speeds.parse_speeds("slow,ssws", self_selected_references(None))
+    specs = sweep_specs([0.0, 540.0], refs)  # 2 groups (stiffness) x 2 speeds
+    assert len({graph_group(s) for s in specs}) == 2
+    place = assign_workers(specs, ["a", "b"])
+    assert place["k0_slow"] == place["k0_ssws"] != place["k540_slow"] == place["k540_ssws"]
+    # one group on two workers: split it, each worker builds once
+    place = assign_workers(specs[:2], ["a", "b"])
+    assert sorted(w for ws in place.values() for w in ws) == ["a", "b"]
+    # more groups than workers: whole groups, balanced
+    grid = sweep_specs([None, 0.0, 270.0, 540.0], refs)
+    place = assign_workers(grid, ["a", "b"])
+    for g in {graph_group(s) for s in grid}:
+        assert len({place[s.key][0] for s in grid if graph_group(s) == g}) == 1
+    assert sorted(sum(1 for ws in place.values() if ws == [w]) for w in "ab") == [4, 4]
+    # one worker takes everything; no workers, no preference
+    assert set(map(tuple, assign_workers(grid, ["a"]).values())) == {("a",)}
+    assert assign_workers(grid, []) == {}
+
+
 def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
     import logging
 

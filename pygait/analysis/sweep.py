@@ -21,6 +21,7 @@ import csv
 import io
 import json
 import logging
+import math
 import os
 import sys
 import time
@@ -34,7 +35,8 @@ import numpy as np
 from pygait.analysis.walk import WalkSpec, run_walk
 
 __all__ = ["result_row", "error_row", "run_point", "sweep_specs", "run_sweep",
-           "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key"]
+           "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key", "graph_group",
+           "assign_workers"]
 
 #: Columns of ``sweep.csv`` before the per-step columns.
 CSV_COLUMNS = ("key", "stiffness_nm_per_rad", "prosthesis", "side", "speed",
@@ -240,6 +242,60 @@ def _client(scheduler: str | None, workers: int | None):
     return Client(cluster), cluster
 
 
+def graph_group(spec: WalkSpec) -> tuple:
+    """What a walk's MPC graphs depend on: walks with the same group can reuse one
+    worker's built NLPs (:func:`pygait.control.walker._share_graphs`); the references and
+    the number of steps do not enter them."""
+    return (spec.trial, spec.params, spec.prosthesis)
+
+
+#: Cost of a walk, in units of a walk that reuses its worker's NLPs, when its worker has
+#: to build them first (measured: 20-22 s cold against 7.7-7.9 s warm, docs/studies.md).
+COLD_WALK_COST = 2.7
+
+
+def assign_workers(specs: Sequence[WalkSpec], addresses: Sequence[str]
+                   ) -> dict[str, list[str]]:
+    """A preferred worker per walk, so that walks of a graph group share a worker's NLPs.
+
+    With at least as many groups as workers, whole groups go to the least-loaded worker,
+    largest first (a group of ``n`` walks costs :data:`COLD_WALK_COST` ``+ n - 1`` warm
+    walks). With fewer groups, the spare workers go one by one to the group whose walks
+    would otherwise finish last, and a group's walks are dealt round its workers.
+    Returns ``{key: [address]}`` (empty without workers).
+    """
+    if not addresses:
+        return {}
+    groups: dict[tuple, list[WalkSpec]] = {}
+    for spec in specs:
+        groups.setdefault(graph_group(spec), []).append(spec)
+    ordered = sorted(groups.values(), key=len, reverse=True)  # stable: spec order on ties
+
+    def cost(n: int, k: int) -> float:
+        """Time of a group of ``n`` walks on ``k`` workers (the busiest one)."""
+        return COLD_WALK_COST + math.ceil(n / k) - 1
+
+    out: dict[str, list[str]] = {}
+    if len(ordered) >= len(addresses):
+        load = dict.fromkeys(addresses, 0.0)
+        for members in ordered:
+            best = min(addresses, key=lambda a: (load[a], addresses.index(a)))
+            load[best] += cost(len(members), 1)
+            out.update({spec.key: [best] for spec in members})
+        return out
+    share = [1] * len(ordered)
+    for _ in range(len(addresses) - len(ordered)):
+        worst = max(range(len(ordered)), key=lambda g: (cost(len(ordered[g]), share[g]), -g))
+        if share[worst] >= len(ordered[worst]):
+            break  # every walk has its own worker already
+        share[worst] += 1
+    free = iter(addresses)
+    for members, k in zip(ordered, share, strict=True):
+        mine = [next(free) for _ in range(k)]
+        out.update({spec.key: [mine[i % k]] for i, spec in enumerate(members)})
+    return out
+
+
 def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
               scheduler: str | None = None, workers: int | None = None,
               on_row: Callable[[dict[str, Any], bool], None] | None = None
@@ -292,8 +348,14 @@ def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
 
         client, cluster = _client(scheduler, workers)
         try:
-            n_workers = len(client.scheduler_info().get("workers", {}))
-            futures = {client.submit(run_point, spec.to_dict(), pure=False): spec
+            addresses = sorted(client.scheduler_info().get("workers", {}))
+            n_workers = len(addresses)
+            placement = assign_workers(todo, addresses)
+            # a preference, not a pin: an idle or surviving worker may still take a walk
+            futures = {client.submit(run_point, spec.to_dict(), pure=False,
+                                     **({"workers": placement[spec.key],
+                                         "allow_other_workers": True}
+                                        if spec.key in placement else {})): spec
                        for spec in todo}
             for future in as_completed(futures):
                 spec = futures[future]
