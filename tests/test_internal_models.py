@@ -433,3 +433,127 @@ def test_ssp_pivot_loaded_heel_one_sample():
     v_coarse = np.array(model.outputs(coarse)[4]).ravel()
     v_fine = np.array(model.outputs(fine)[4]).ravel()
     assert v_coarse == pytest.approx(v_fine, abs=0.03)
+
+
+# ---------------------------------------------------------------- DSP, free leading foot
+@pytest.fixture(scope="module")
+def dsp_contact(subject):
+    from pygait.internal.dsp_contact import DSPContactModel
+
+    return DSPContactModel(subject, leading_side="right")
+
+
+def test_dsp_contact_force_law_is_the_plants():
+    """The model's point force equals :func:`pygait.plant.contact.point_force` (anchored
+    points), and an unanchored point is pushed only below ground."""
+    from pygait.internal.dsp_contact import _point_force
+    from pygait.plant.contact import point_force
+
+    rng = np.random.default_rng(3)
+    values = (1.3e5, 1.66e4, 1.0e4, 1.7e3, 0.8)
+    law = _point_force(*values)
+    kz, bz, kx, bx, mu = values
+    for _ in range(200):
+        x, x0 = rng.normal(0, 0.02, 2)
+        z = rng.normal(0, 0.004)
+        dx, dz = rng.normal(0, 0.3, 2)
+        fx, fz = point_force(x, z, dx, dz, x0, kz, bz, kx, bx, mu)
+        assert np.array(law(x, z, dx, dz, x0, 1.0)).ravel() == pytest.approx([fx, fz],
+                                                                              abs=1e-9)
+        off = np.array(law(x, z, dx, dz, x0, 0.0)).ravel()
+        assert off == pytest.approx([fx, fz] if z < 0 else [0.0, 0.0], abs=1e-9)
+
+
+@pytest.mark.parametrize("leading", ["right", "left"])
+def test_dsp_contact_state_map_and_parameters(human, subject, leading):
+    """Plant -> contact DSP model: the leading heel and toe are where the plant has them,
+    their heights are above the plant's ground, the anchors are the plant's, and the
+    model's COM velocity is the measured one."""
+    from pygait.internal.dsp_contact import DSPContactModel, contact_parameters
+    from pygait.model import CONTACT_POINTS
+
+    model = DSPContactModel(subject, leading_side=leading)
+    trailing = "left" if leading == "right" else "right"
+    q = human.from_coordinates([0.5, 0.92, 0.1, -0.2, 0.15, 0.05, 0.3, 0.1, -0.1])
+    v = human.from_coordinates([1.1, 0.0, 0.2, 0.6, 0.3, -0.2, -0.8, 0.4, 0.5])
+    anchors = np.full(4, np.nan)
+    heel = CONTACT_POINTS.index(f"heel_{leading[0]}")
+    anchors[heel] = human.frame_position(q, f"heel_{leading[0]}")[0] + 0.004
+    p = contact_parameters(human, q, anchors, leading)
+    st = plant_to_dsp(human, q, v, leading, model=model, velocity="com")
+    n = model.nq
+    origin = human.frame_position(q, f"toe_{trailing[0]}")
+    assert p[0] == pytest.approx(-origin[2])
+    for frame, point in (("lead_heel", f"heel_{leading[0]}"), ("lead_toe", f"toe_{leading[0]}")):
+        got = np.array(model.backend.frame_position(frame)(st.x[:n])).ravel()[[0, 2]]
+        plant = human.frame_position(q, point)
+        assert got[0] == pytest.approx(plant[0] - origin[0], abs=1e-12)
+        assert got[1] - p[0] == pytest.approx(plant[2], abs=1e-12)  # height above ground
+    assert p[1:3] == pytest.approx([anchors[heel] - origin[0], 1.0])
+    toe_x = human.frame_position(q, f"toe_{leading[0]}")[0] - origin[0]
+    assert p[3:] == pytest.approx([toe_x, 0.0])  # not anchored: its own position
+    vcom = np.array(model.outputs(st.x, p)[1]).ravel()
+    assert vcom == pytest.approx(human.com(q, v)[1][[0, 2]], abs=1e-9)
+
+
+def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
+    """From a double-support state of the plant (trailing toe and leading heel loaded), one
+    1/120 s sample of the model with the plant's passive law and the same held moments
+    (no PD loops) predicts the plant's COM velocity and leading-foot force."""
+    from pygait.internal.dsp_contact import contact_parameters
+    from pygait.model import CONTACT_POINTS
+    from pygait.plant.dynamics import Plant
+    from pygait.plant.integrator import Simulator
+    from pygait.plant.parameters import table_2_3
+
+    params = table_2_3("dsp")
+    plant = Plant(human, params)
+    # a heel-strike posture: left leg trailing on its toe, right heel just on the ground
+    from scipy.optimize import brentq
+
+    toe_l, heel_r = CONTACT_POINTS.index("toe_l"), CONTACT_POINTS.index("heel_r")
+    coords = np.array([0.0, 0.0, 0.05, 0.3, 0.05, 0.05, -0.25, 0.1, 0.0])
+
+    def gap(ankle):  # trailing toe height minus leading heel height
+        coords[8] = ankle
+        pts = human.contact_positions(human.from_coordinates(coords))
+        return pts[toe_l, 2] - pts[heel_r, 2]
+
+    brentq(gap, -0.6, 0.6)
+    pts = human.contact_positions(human.from_coordinates(coords))
+    coords[1] -= pts[heel_r, 2] + 0.002  # both points 2 mm into the ground
+    q = human.from_coordinates(coords)
+    # joint rates of a push-off; the pelvis velocity such that the trailing toe is at rest
+    # (the model pins it)
+    rates = np.array([0.0, 0.0, 0.1, -1.0, 0.5, 0.5, 0.8, 0.6, -1.5])
+
+    def toe_velocity(r):
+        return human.contact_velocities(q, human.from_coordinates(r))[toe_l, [0, 2]]
+
+    base = toe_velocity(rates)
+    cols = [toe_velocity(np.eye(9)[k]) for k in (0, 1)]
+    rates[:2] = np.linalg.solve(np.column_stack(cols), -base)
+    v = human.from_coordinates(rates)
+    assert toe_velocity(rates) == pytest.approx([0.0, 0.0], abs=1e-12)
+    sim = Simulator(plant, tolerance=1e-8)
+    state = sim.initial_state(q, v)
+    assert np.isfinite(state.anchors[[toe_l, heel_r]]).all()
+    u = np.array([-80.0, 30.0, 20.0, 10.0])  # trailing ankle, knee, leading knee, ankle
+    tau = np.zeros(6)
+    from pygait.model import ACTUATED_JOINTS
+
+    for name, value in zip(dsp_contact.plant_joints, u, strict=True):
+        tau[ACTUATED_JOINTS.index(name)] = value
+    st = plant_to_dsp(human, state.q, state.v, "right", model=dsp_contact, velocity="com")
+    p = contact_parameters(human, state.q, state.anchors, "right")
+    x_next, force = dsp_contact.predictor()(st.x, u, MPC_SAMPLE, p)
+    after = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_: tau)
+    model_v = np.array(dsp_contact.outputs(x_next, p)[1]).ravel()
+    plant_v = human.com(after.q, after.v)[1][[0, 2]]
+    ev = plant.evaluate(state.q, state.v, tau, state.anchors)
+    lead = [CONTACT_POINTS.index("heel_r"), CONTACT_POINTS.index("toe_r")]
+    assert np.array(force).ravel() == pytest.approx(
+        [ev.fx[lead].sum(), ev.fz[lead].sum()], rel=1e-6, abs=1e-6)
+    # the model pins the trailing toe, the plant's toe sits on a penalty contact
+    # (measured: 1.4e-3 and 1.2e-3 m/s, under a 2.9 kN heel force)
+    assert model_v == pytest.approx(plant_v, abs=3e-3)

@@ -48,19 +48,24 @@ class DSPController(EndPointMPC):
 
     def __init__(self, model: DSPModel, basis: Laguerre | None = None,
                  limits: tuple[MomentLimits, ...] = DEFAULT_DSP_LIMITS,
-                 effort_weight: float = 1e-3, substeps: int = 1, max_iter: int = 8) -> None:
+                 effort_weight: float = 1e-3, substeps: int = 1, max_iter: int = 8,
+                 min_lead_load: float = 0.0) -> None:
         basis = basis or Laguerre(0.7, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
                          max_iter)
         self.model = model
         self.n_state = 2 * model.nq
+        self.n_param = getattr(model, "n_param", 2)
+        #: the leading foot is free on the plant's contact (DSPContactModel)
+        self.free_foot = model.leading_foot == "contact"
         self.foot_flat = 0.01  # m: leading toe height at the end of the phase, at most
-        if model.leading_foot == "heel":
+        if model.leading_foot in ("heel", "contact"):
             qs = cs.SX.sym("q", model.nq)
             self._lead_toe = cs.Function(
                 "lead_toe_height", [qs], [model.backend.frame_position("lead_toe")(qs)[2]])
         self.substeps = int(substeps)
+        self.min_lead_load = float(min_lead_load)
         self.heel_x = float(sagittal(model.subject.heel)[0])
         self.toe_x = float(sagittal(model.subject.toe)[0])
         n = model.nq
@@ -88,22 +93,28 @@ class DSPController(EndPointMPC):
                                     (net[0, :].T, f_trail, "trail")):
             if side == "trail" and self.model.trailing_foot == "toe":
                 continue  # the toe pivot is in the model: the foot tips as it does
-            if side == "lead" and self.model.leading_foot == "heel":
-                continue  # the leading foot turns about its heel in the model
+            if side == "lead" and self.model.leading_foot in ("heel", "contact"):
+                continue  # the leading foot turns about its heel (or is free) in the model
             path += [((moment + self.toe_x * force) / 100.0, f"cop_toe_{side}"),
                      ((-self.heel_x * force - moment) / 100.0, f"cop_heel_{side}")]
         if self.model.trailing_foot == "toe":
             path.append((X[0, :].T, "heel_rise"))  # the trailing heel stays above ground
-        if self.model.leading_foot == "heel":
+        if self.model.leading_foot in ("heel", "contact"):
             n = self.model.nq
             toe = self._lead_toe.map(horizon)(X[:n, :])
+            if self.free_foot:
+                toe = toe - extra[0]  # above the plant's ground
             # the leading toe stays out of the ground and is down (foot flat) at the end,
             # so that the next single support starts on a flat stance foot
             path += [(toe.T, "lead_toe"), (self.foot_flat - toe[-1], "foot_flat")]
+        if self.min_lead_load:
+            # weight acceptance: the leading foot carries a share of the body weight when
+            # the double support ends (the force at the start of the last sample)
+            path.append((lam[1, -1] / weight - self.min_lead_load, "lead_load"))
         return residual, path, {"com_velocity": vcom[0], "lead_force_z": lam[1, 0]}
 
     def _graph_options(self) -> tuple:
-        return (self.substeps, self.foot_flat)
+        return (self.substeps, self.foot_flat, self.min_lead_load)
 
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":

@@ -37,6 +37,7 @@ from pygait.control.pd import PDGains
 from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS, SSPController
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp import DSPModel
+from pygait.internal.dsp_contact import DSPContactModel, contact_parameters
 from pygait.internal.ssp import SSPModel
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel
@@ -146,10 +147,18 @@ class WalkSettings:
         default) or ``"flat"`` (the dissertation's pinned flat foot, singular with both
         knees straight; see :class:`~pygait.internal.dsp.DSPModel`).
     dsp_leading_foot : str
-        ``"heel"`` (default: the leading foot turns about its heel, its toe stays out of the
-        ground and must be down by the phase end, so the next single support starts on a
-        flat foot; needs ``dsp_trailing_foot="toe"``) or ``"flat"`` (the leading ankle
-        pinned under a flat foot, the dissertation's).
+        ``"contact"`` (default: the leading foot is free on the plant's penalty contact,
+        from the plant's anchors, :class:`~pygait.internal.dsp_contact.DSPContactModel`;
+        the trailing foot pivots about its toe), ``"heel"`` (the leading foot pinned at its
+        heel and turning about it, its toe out of the ground and down by the phase end;
+        needs ``dsp_trailing_foot="toe"``) or ``"flat"`` (the leading ankle pinned under a
+        flat foot, the dissertation's).
+    dsp_min_lead_load : float
+        Weight acceptance: at the end of the double support the leading foot carries at
+        least this fraction of the body weight (a DSP path constraint; 0: none). Default
+        0.5, the load at which the plant's load-dependent joints are fully loaded
+        (:attr:`~pygait.plant.parameters.PlantParameters.full_load`); the data's leading
+        foot carries nearly all of it by then.
     ssp_stance_foot : str
         The SSP internal model's stance foot: ``"pivot"`` (default: rolling about its toe
         with a one-sided heel contact, so the MPC can push off before heel strike,
@@ -188,10 +197,11 @@ class WalkSettings:
     reference_tolerance_pct: float = 5.0
     knee_ramp: float = 0.05
     dsp_trailing_foot: str = "toe"
-    dsp_leading_foot: str = "heel"
+    dsp_leading_foot: str = "contact"
     ssp_stance_foot: str = "pivot"
     dsp_velocity_map: str = "com"
     ssp_velocity_map: str = "com"
+    dsp_min_lead_load: float = 0.5
 
     def to_dict(self) -> dict:
         return {"gains": self.gains.to_dict(),
@@ -202,6 +212,8 @@ class WalkSettings:
                 "tolerance": self.tolerance,
                 "reference_tolerance_pct": self.reference_tolerance_pct,
                 "knee_ramp": self.knee_ramp, "dsp_trailing_foot": self.dsp_trailing_foot,
+                "dsp_leading_foot": self.dsp_leading_foot,
+                "dsp_min_lead_load": self.dsp_min_lead_load,
                 "dsp_velocity_map": self.dsp_velocity_map,
                 "ssp_velocity_map": self.ssp_velocity_map,
                 "ssp_stance_foot": self.ssp_stance_foot,
@@ -315,14 +327,18 @@ class Walker:
         """The (cached) double-support MPC with ``leading`` as leading leg."""
         if leading not in self._dsp:
             s = self.settings
-            model = DSPModel(self.subject, self._params("dsp", other_side(leading)),
-                             leading_side=leading,
-                             trailing_foot=s.dsp_trailing_foot,
-                             leading_foot=s.dsp_leading_foot)
+            params = self._params("dsp", other_side(leading))
+            if s.dsp_leading_foot == "contact":
+                model = DSPContactModel(self.subject, params, leading_side=leading)
+            else:
+                model = DSPModel(self.subject, params, leading_side=leading,
+                                 trailing_foot=s.dsp_trailing_foot,
+                                 leading_foot=s.dsp_leading_foot)
             self._dsp[leading] = DSPController(model, s.dsp_basis,
                                                self._limits(DEFAULT_DSP_LIMITS, model),
                                                effort_weight=s.effort_weight,
-                                               max_iter=s.max_iter)
+                                               max_iter=s.max_iter,
+                                               min_lead_load=s.dsp_min_lead_load)
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
 
@@ -484,8 +500,10 @@ class Walker:
                 for j in range(n_dsp):
                     ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
                                        velocity=s.dsp_velocity_map)
+                    extra = (contact_parameters(human, state.q, state.anchors, swing)
+                             if dctrl.free_foot else ist.p)
                     plan_ = dctrl.solve(ist.x, n_dsp - j, ref["com_velocity"], u_dsp_prev,
-                                        extra=ist.p, prior=plan.prior("dsp", j, n_dsp - j))
+                                        extra=extra, prior=plan.prior("dsp", j, n_dsp - j))
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
                     u_dsp_prev = plan_.moments[0]

@@ -225,7 +225,9 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
     ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
     i = human.index
     toe_model = model is not None and getattr(model, "trailing_foot", "flat") == "toe"
-    heel_model = model is not None and getattr(model, "leading_foot", "flat") == "heel"
+    heel_model = model is not None and getattr(model, "leading_foot", "flat") in ("heel",
+                                                                                   "contact")
+    free_foot = model is not None and model.leading_foot == "contact"  # no loop to close
 
     def get(vec: np.ndarray, name: str) -> float:
         return float(vec[i(name)])
@@ -252,18 +254,18 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
     if velocity not in ("com", "energy", "raw"):
         raise ValueError(f"velocity must be 'com', 'energy' or 'raw', got {velocity!r}")
     if model is not None and velocity != "raw":
-        J = np.array(model.constraint(s)[1])
+        J = np.zeros((0, len(s))) if free_foot else np.array(model.constraint(s)[1])
         M = np.array(model.mass_matrix(s))
-        if velocity == "energy":
+        if velocity == "energy" and J.shape[0]:
             # minimise (ds' - ds)^T M (ds' - ds) subject to J ds' = 0
             Minv_Jt = np.linalg.solve(M, J.T)
             ds = ds - Minv_Jt @ np.linalg.solve(J @ Minv_Jt, J @ ds)
-        else:
+        elif velocity == "com":
             # J ds' = 0 and J_com ds' = measured COM velocity; with more rates than
             # equations (toe pivot), the one closest to the measured rates (M-metric)
             vcom = human.com(q, v)[1][[0, 2]]
             A = np.vstack([J, np.array(model.com_jacobian(s))])
-            b = np.r_[0.0, 0.0, vcom]
+            b = np.r_[np.zeros(J.shape[0]), vcom]
             if A.shape[1] == A.shape[0]:
                 ds = np.linalg.lstsq(A, b, rcond=None)[0]
             else:

@@ -1,0 +1,257 @@
+"""Double-support internal model with the plant's ground contact under the leading foot.
+
+:class:`~pygait.internal.dsp.DSPModel` closes the chain at the leading heel with a pin: the
+ground there can pull as well as push, horizontally without limit. The plant's foot cannot
+(docs/mpc.md, "The DSP model's bias is a horizontal force on an unloaded heel"): with the
+pinned model the MPC flexes the leading knee to pull the body forward through the heel, and
+in the plant that lifts the foot instead. This model is the same tree as the heel model
+(rooted at the trailing toe, :data:`~pygait.internal.urdf_models.DSP_TOE_HEEL_JOINTS`), but
+the leading foot is free: its heel and toe points feel the plant's penalty law
+(:mod:`pygait.plant.contact`),
+
+    Fz = max(0, -Kz z - Bz dz),   Fx = clip(Kx (x0 - x) - Bx dx, -mu Fz, mu Fz),
+
+with the plant's contact parameters, on the plant's ground and from the plant's *anchors*
+``x0`` (where each point touched down), which are model parameters measured every sample
+(:func:`contact_parameters`). A point that is not anchored feels the law only below ground,
+from its position at the start of the prediction. The trailing toe stays a pivot.
+
+The contact is far too stiff for an explicit step at the 1/120 s sample, so the predictor is
+linearly implicit in the contact's and the joints' stiffness and damping (the Jacobians of
+the point forces, mapped through the point Jacobians).
+
+Parameters ``p`` (model frame: origin at the trailing toe point, world axes):
+``(ground_z, heel_x0, heel_anchored, toe_x0, toe_anchored)``.
+"""
+
+from __future__ import annotations
+
+import pickle
+from functools import cached_property
+
+import casadi as cs
+import numpy as np
+
+from pygait.anthropometry import Subject
+from pygait.internal.backend import AdamBackend
+from pygait.internal.common import MPC_SAMPLE, PassiveJoints, integrator_step
+from pygait.internal.dsp import BackendFactory
+from pygait.internal.ssp import SIDE_LETTER, _other
+from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, dsp_urdf
+from pygait.plant.parameters import PlantParameters, table_2_3
+
+__all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS"]
+
+#: Number of model parameters (``p``).
+N_CONTACT_PARAMS = 5
+
+
+def _point_force(kz: float, bz: float, kx: float, bx: float, mu: float) -> cs.Function:
+    """``(x, z, dx, dz, x0, anchored) -> F (2,)``: the plant's law for one point."""
+    x, z, dx, dz, x0, on = (cs.SX.sym(n) for n in ("x", "z", "dx", "dz", "x0", "on"))
+    active = cs.fmax(on, z < 0)  # an unanchored point is pushed only below ground
+    fz = active * cs.fmax(0, -kz * z - bz * dz)
+    limit = mu * fz
+    fx = cs.fmin(cs.fmax(kx * (x0 - x) - bx * dx, -limit), limit)
+    return cs.Function("point_force", [x, z, dx, dz, x0, on], [cs.vertcat(fx, fz)])
+
+
+class DSPContactModel:
+    """Double-support model with a free leading foot on the plant's penalty contact.
+
+    Parameters
+    ----------
+    subject
+        The walker.
+    params
+        Plant passive parameters: the joints' springs and dampers (both legs loaded, as
+        :class:`~pygait.internal.dsp.DSPModel`) and the heel's and toe's contact values.
+    leading_side
+        ``"right"`` or ``"left"``.
+    passive
+        Override of the passive joint law.
+    backend
+        Factory ``(urdf, joint_names) -> SymbolicBackend``.
+    """
+
+    trailing_foot = "toe"
+    leading_foot = "contact"
+    n_param = N_CONTACT_PARAMS
+
+    def __init__(self, subject: Subject, params: PlantParameters | None = None,
+                 leading_side: str = "right", passive: PassiveJoints | None = None,
+                 backend: BackendFactory = AdamBackend) -> None:
+        self.subject = subject
+        self.leading_side = leading_side
+        self.trailing_side = _other(leading_side)
+        tr, ld = SIDE_LETTER[self.trailing_side], SIDE_LETTER[leading_side]
+        #: plant joints of the four inputs / passive moments, in DSP_INPUTS order
+        self.plant_joints = (f"ankle_angle_{tr}", f"knee_angle_{tr}", f"knee_angle_{ld}",
+                             f"ankle_angle_{ld}")
+        params = params or table_2_3("dsp")
+        if params.heel is None or params.toe is None:
+            raise ValueError("the contact model needs the heel's and toe's contact values")
+        self.contact = tuple((c.vertical_stiffness, c.vertical_damping,
+                              c.horizontal_stiffness, c.horizontal_damping, c.friction)
+                             for c in (params.heel, params.toe))
+        loaded = params.with_loads(("right", "left"))
+        self.passive = passive or PassiveJoints.from_parameters(loaded, subject,
+                                                                self.plant_joints)
+        self.urdf = dsp_urdf(subject, trailing_foot="toe", leading_foot="heel")
+        self.backend = backend(self.urdf, DSP_TOE_HEEL_JOINTS)
+        self.nq = len(DSP_TOE_HEEL_JOINTS)
+        self._o = 1  # index of trail_ankle in q
+        eye = np.eye(self.nq)
+        #: leading ankle angle = c @ q
+        self.c = eye[self.nq - 1].copy()
+        #: generalised force = S @ u (DSP_INPUTS order)
+        self.S = np.column_stack([eye[:, 1], eye[:, 2], eye[:, 4], self.c])
+        self.total_mass = self.backend.total_mass
+
+    def same_dynamics(self, other) -> bool:
+        """Whether ``other`` is the same model up to the plant joints it stands for."""
+        return (isinstance(other, DSPContactModel) and self.urdf == other.urdf
+                and pickle.dumps(self.subject) == pickle.dumps(other.subject)
+                and self.passive.same_law(other.passive) and self.contact == other.contact)
+
+    # ------------------------------------------------------------------ symbols
+    @cached_property
+    def _sym(self) -> dict:
+        q = cs.SX.sym("q", self.nq)
+        v = cs.SX.sym("v", self.nq)
+        u = cs.SX.sym("u", 4)
+        p = cs.SX.sym("p", N_CONTACT_PARAMS)
+        return {"q": q, "v": v, "u": u, "p": p, "M": self.backend.mass_matrix()(q),
+                "h": self.backend.bias()(q, v)}
+
+    def _angles(self, q, v):
+        """Plant joint angles and rates of the four inputs (DSP_INPUTS order)."""
+        return (cs.vertcat(q[1], q[2], q[4], q[5]), cs.vertcat(v[1], v[2], v[4], v[5]))
+
+    def _contact_terms(self) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
+        """Generalised contact force, its damping and stiffness matrices, foot force."""
+        S = self._sym
+        q, v, p = S["q"], S["v"], S["p"]
+        tau = cs.SX.zeros(self.nq)
+        D = cs.SX.zeros(self.nq, self.nq)
+        K = cs.SX.zeros(self.nq, self.nq)
+        total = cs.SX.zeros(2)
+        point = [cs.SX.sym(n) for n in ("xs", "zs", "dxs", "dzs", "x0", "on")]
+        for k, (frame, values) in enumerate(zip(("lead_heel", "lead_toe"), self.contact,
+                                                strict=True)):
+            law = _point_force(*values)
+            F_s = law(*point)
+            # the force's slopes in the point's position and velocity (the stiff terms)
+            slopes = cs.Function("slopes", point, [cs.jacobian(F_s, cs.vertcat(*point[:2])),
+                                                   cs.jacobian(F_s, cs.vertcat(*point[2:4]))])
+            pos = self.backend.frame_position(frame)(q)[[0, 2]]
+            J = self.backend.frame_jacobian(frame)(q)[[0, 2], :]
+            vel = J @ v
+            args = (pos[0], pos[1] - p[0], vel[0], vel[1], p[1 + 2 * k], p[2 + 2 * k])
+            F = law(*args)
+            dF_dpos, dF_dvel = slopes(*args)
+            tau += J.T @ F
+            D -= J.T @ dF_dvel @ J
+            K -= J.T @ dF_dpos @ J
+            total += F
+        return tau, D, K, total
+
+    # ------------------------------------------------------------------ functions
+    def predictor(self, substeps: int = 1, expand: bool = True) -> cs.Function:
+        """Discrete-time model ``dsp_step(x, u, dt, p) -> (x_next, force)``.
+
+        One linearly implicit Euler step per substep: ``(M + h D + h^2 K) v+ = M v + h (f +
+        D_c v)``, ``q+ = q + h v+``, with ``D``, ``K`` the joints' damping and the contact's
+        damping and stiffness (``D_c`` the contact's, whose force ``f`` holds at ``v``).
+        ``force`` is the leading foot's ground force (x, z; N) at the start of the sample.
+        """
+        x = cs.SX.sym("x", 2 * self.nq)
+        u = cs.SX.sym("u", 4)
+        dt = cs.SX.sym("dt")
+        p = cs.SX.sym("p", N_CONTACT_PARAMS)
+        g = self._semi_implicit
+        x_next = integrator_step(lambda z, h: g(z, u, p, h), x, dt, substeps)
+        force = self._foot_force(x, p)
+        F = cs.Function("dsp_contact_step", [x, u, dt, p], [x_next, force],
+                        ["x", "u", "dt", "p"], ["x_next", "force"])
+        return F.expand() if expand else F
+
+    @cached_property
+    def _foot_force(self) -> cs.Function:
+        S = self._sym
+        total = self._contact_terms()[3]
+        return cs.Function("dsp_foot_force", [cs.vertcat(S["q"], S["v"]), S["p"]], [total])
+
+    @cached_property
+    def _semi_implicit(self) -> cs.Function:
+        S = self._sym
+        h = cs.SX.sym("h")
+        x = cs.vertcat(S["q"], S["v"])
+        angle, rate = self._angles(S["q"], S["v"])
+        Sel = cs.DM(self.S)
+        tau_c, D_c, K_c, _total = self._contact_terms()
+        tau = Sel @ (S["u"] + self.passive.torque(angle, rate, linear_damping=False)) + tau_c
+        D = Sel @ cs.diag(cs.DM(self.passive.damping)) @ Sel.T + D_c
+        v_next = cs.solve(S["M"] + h * D + h * h * K_c,
+                          S["M"] @ S["v"] + h * (tau - S["h"] + D_c @ S["v"]))
+        return cs.Function("dsp_contact_semi_implicit", [x, S["u"], S["p"], h],
+                           [cs.vertcat(S["q"] + h * v_next, v_next)])
+
+    @cached_property
+    def outputs(self) -> cs.Function:
+        """``dsp_outputs(x, p) -> (com, vcom, phi, dphi)``: whole-body COM (x, z) and its
+        velocity in the model frame; ``phi``, ``dphi`` are zero (no loop to close)."""
+        S = self._sym
+        x = cs.vertcat(S["q"], S["v"])
+        com = self.backend.com_position()(S["q"])[[0, 2]]
+        vcom = cs.jtimes(com, S["q"], S["v"])
+        zero = cs.SX.zeros(2)
+        return cs.Function("dsp_outputs", [x, S["p"]], [com, vcom, zero, zero],
+                           ["x", "p"], ["com", "vcom", "phi", "dphi"])
+
+    @cached_property
+    def com_jacobian(self) -> cs.Function:
+        """``J_com(q)`` (2 x nq): COM velocity = J_com v."""
+        S = self._sym
+        J = cs.jacobian(self.backend.com_position()(S["q"])[[0, 2]], S["q"])
+        return cs.Function("dsp_com_jacobian", [S["q"]], [J], ["q"], ["J_com"])
+
+    @cached_property
+    def mass_matrix(self) -> cs.Function:
+        """``M(q)`` of the tree."""
+        return self.backend.mass_matrix()
+
+    @property
+    def sample(self) -> float:
+        """The MPC sample time (s)."""
+        return MPC_SAMPLE
+
+
+def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str
+                       ) -> np.ndarray:
+    """The model parameters ``p`` of a plant state: the plant's ground height and the
+    leading heel's and toe's anchors in the model frame (origin at the trailing toe).
+
+    Parameters
+    ----------
+    human : pygait.model.HumanModel
+        The plant model.
+    q : numpy.ndarray
+        Plant positions (Pinocchio order).
+    anchors : numpy.ndarray
+        The plant's contact anchors (world x, NaN when not anchored), CONTACT_POINTS order.
+    leading : str
+        The leading side.
+    """
+    from pygait.model import CONTACT_POINTS
+
+    ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
+    points = human.contact_positions(q)
+    origin = points[CONTACT_POINTS.index(f"toe_{tr}")]
+    p = [-origin[2]]
+    for name in (f"heel_{ld}", f"toe_{ld}"):
+        k = CONTACT_POINTS.index(name)
+        anchored = bool(np.isfinite(anchors[k]))
+        x0 = anchors[k] if anchored else points[k, 0]
+        p += [float(x0 - origin[0]), float(anchored)]
+    return np.array(p)
