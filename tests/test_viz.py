@@ -70,7 +70,7 @@ def test_replay_round_trip_is_exact(replay, tmp_path):
     for name in ARRAY_FIELDS:
         a, b = getattr(replay, name), getattr(back, name)
         assert np.asarray(a).dtype == np.asarray(b).dtype, name
-        assert np.array_equal(a, b), name
+        assert np.array_equal(a, b, equal_nan=np.asarray(a).dtype.kind == "f"), name
     for name in _META:
         assert getattr(back, name) == getattr(replay, name), name
 

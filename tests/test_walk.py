@@ -47,6 +47,21 @@ def test_default_walk_follows_the_contract(default_walk):
     assert payload["simulated_time_s"] > 0.4
 
 
+def test_result_of_version_1_loads_without_anchors(default_walk, tmp_path):
+    """A result written before the anchors were recorded loads with NaN anchors."""
+    _, out = default_walk
+    with np.load(out / "w.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files if k not in ("anchors", "meta")}
+        meta = json.loads(bytes(npz["meta"]).decode())
+    meta["version"] = 1
+    old = tmp_path / "v1.npz"
+    np.savez_compressed(old, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
+                        **arrays)
+    back = WalkResult.load(old)
+    assert back.anchors.shape == (len(back.time), 4) and np.isnan(back.anchors).all()
+    assert np.array_equal(back.q, arrays["q"])
+
+
 def test_result_reloads_exactly(default_walk, tmp_path):
     _, out = default_walk
     result = WalkResult.load(out / "w.npz")
@@ -55,7 +70,9 @@ def test_result_reloads_exactly(default_walk, tmp_path):
     result.save(again)
     back = WalkResult.load(again)
     for name in ARRAY_FIELDS:
-        assert np.array_equal(getattr(result, name), getattr(back, name)), name
+        a, b = getattr(result, name), getattr(back, name)
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name  # NaN: no anchor
+    assert np.isfinite(result.anchors).any() and np.isnan(result.anchors).any()
     assert back.summary == result.summary and back.phases == result.phases
     kinds = [p["kind"] for p in result.phases]
     assert kinds[0] == "ssp"

@@ -9,9 +9,10 @@ two COM velocities. Per phase it prints the mean and RMS of ``predicted - plant`
 and z). A mean that stays positive sample after sample is a model that is too optimistic;
 docs/mpc.md ("What limits it") quotes this tool. ``--trial`` rebuilds the trial's subject
 (the walk's models need its anthropometry); without it the default subject. ``--forces``
-also prints, per double-support sample, the DSP model's leading-foot force (its multiplier,
-x and z) beside the plant's leading-foot ground force: where the plant's foot carries nothing
-the model still draws a horizontal force from its pinned heel (docs/mpc.md).
+also prints, per double-support sample, the DSP model's leading-foot force (the pinned
+models' multiplier, the free-foot model's contact force from the recorded anchors), x and
+z, beside the plant's leading-foot ground force: where the plant's foot carries nothing a
+pinned model still draws a horizontal force from its heel (docs/mpc.md).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
     from pygait.analysis.result import WalkResult
     from pygait.control.walker import Walker, WalkSettings, _gather
     from pygait.internal.common import MPC_SAMPLE
+    from pygait.internal.dsp_contact import contact_parameters
     from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
     from pygait.model import CONTACT_POINTS, HumanModel, default_subject
     from pygait.plant.parameters import PlantParameters
@@ -44,9 +46,11 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
         subject = default_subject()
     if "per_phase_role" in result.params:
         raise SystemExit("per-phase parameter sets are not supported by this tool")
-    settings = WalkSettings(**{k: result.settings[k] for k in (
-        "dsp_velocity_map", "ssp_velocity_map", "ssp_stance_foot", "dsp_trailing_foot")
-        if k in result.settings})
+    # a walk recorded before the leading foot was in the settings used the heel model
+    recorded = {"dsp_leading_foot": "heel", **result.settings}
+    settings = WalkSettings(**{k: recorded[k] for k in (
+        "dsp_velocity_map", "ssp_velocity_map", "ssp_stance_foot", "dsp_trailing_foot",
+        "dsp_leading_foot") if k in recorded})
     walker = Walker(subject, PlantParameters.from_dict(result.params), settings)
     human = HumanModel(subject)
     rows = []
@@ -65,10 +69,13 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
             model = walker.dsp_controller(phase["leading_side"]).model
 
             def velocity(i, model=model, leading=phase["leading_side"]):
-                st = plant_to_dsp(human, human.from_coordinates(result.q[i]),
-                                  human.from_coordinates(result.v[i]), leading, model,
-                                  velocity=settings.dsp_velocity_map)
-                return st.x, st.p, np.array(model.outputs(st.x, st.p)[1]).ravel()
+                q = human.from_coordinates(result.q[i])
+                st = plant_to_dsp(human, q, human.from_coordinates(result.v[i]), leading,
+                                  model, velocity=settings.dsp_velocity_map)
+                # the free-foot model's parameters are the plant's ground and anchors
+                p = (contact_parameters(human, q, result.anchors[i], leading)
+                     if model.leading_foot == "contact" else st.p)
+                return st.x, p, np.array(model.outputs(st.x, p)[1]).ravel()
         step = model.predictor()
         # every sample mapped once: it is the start of one prediction and the end of another
         mapped = {i: velocity(i) for i in np.union1d(samples, samples + 1)}

@@ -14,6 +14,8 @@ Arrays (``n`` samples at the MPC rate, 120 Hz, plus the final state):
 * ``tau_passive`` ``(n, 6)``: the passive joint moments at ``time``;
 * ``grf`` ``(n, 4, 2)``: horizontal and vertical force (N) at each contact point
   (:data:`~pygait.model.CONTACT_POINTS` order), ``points`` ``(n, 4, 3)`` their positions;
+* ``anchors`` ``(n, 4)``: the plant's contact anchors at ``time`` (world x where each point
+  touched down, m; NaN while a point is not in contact, the one field where NaN is a value);
 * ``phase_index`` ``(n,)``: index into :attr:`WalkResult.phases` of the phase each sample
   belongs to;
 * ``solve_ms`` ``(m,)``: wall time of every MPC solve (ms); ``solve_ok`` ``(m,)`` bool.
@@ -42,11 +44,13 @@ from pygait.data.coordinates import COORDINATES
 __all__ = ["WalkResult", "ResultError", "ARRAY_FIELDS"]
 
 #: The array fields, in file order.
-ARRAY_FIELDS = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "phase_index",
-                "solve_ms", "solve_ok")
+ARRAY_FIELDS = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "anchors",
+                "phase_index", "solve_ms", "solve_ok")
+#: Array fields in which NaN is a value (a point not in contact), not a failure.
+_NAN_MEANS_NONE = ("anchors",)
 
 _FORMAT = "pygait-walk-result"
-_VERSION = 1
+_VERSION = 2  # 2: anchors
 
 
 class ResultError(ValueError):
@@ -68,6 +72,7 @@ class WalkResult:
     solve_ms: np.ndarray
     solve_ok: np.ndarray
     urdf: str
+    anchors: np.ndarray | None = None  # None: not recorded (NaN)
     phases: list[dict[str, Any]] = field(default_factory=list)
     references: list[dict[str, Any]] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
@@ -76,6 +81,10 @@ class WalkResult:
     settings: dict[str, Any] = field(default_factory=dict)
     status: str = "ok"
     message: str = ""
+
+    def __post_init__(self) -> None:
+        if self.anchors is None:
+            self.anchors = np.full((len(self.time), 4), np.nan)
 
     # ------------------------------------------------------------------ access
     @property
@@ -106,7 +115,9 @@ class WalkResult:
                 "settings": self.settings, "status": self.status, "message": self.message}
         arrays = {name: np.asarray(getattr(self, name)) for name in ARRAY_FIELDS}
         for name, value in arrays.items():
-            if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            finite = np.isfinite(value) | (np.isnan(value) if name in _NAN_MEANS_NONE
+                                           else False)
+            if value.dtype.kind == "f" and not np.all(finite):
                 raise ResultError(f"refusing to save a result with non-finite {name!r}")
         buffer = io.BytesIO()
         np.savez_compressed(buffer, meta=np.frombuffer(
@@ -134,7 +145,9 @@ class WalkResult:
         try:
             with np.load(path, allow_pickle=False) as npz:
                 meta = json.loads(bytes(npz["meta"]).decode())
-                arrays = {name: npz[name] for name in ARRAY_FIELDS}
+                # version 1 did not record the anchors (None: NaN)
+                arrays = {name: npz[name] for name in ARRAY_FIELDS
+                          if name in npz.files or name not in _NAN_MEANS_NONE}
         except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
             raise ResultError(f"not a pygait walk result: {path} ({exc})") from None
         if meta.get("format") != _FORMAT:

@@ -382,7 +382,7 @@ class Walker:
         sim = Simulator(plant, tolerance=s.tolerance)
         state = sim.initial_state(q0, v0)
         rec: dict[str, list] = {k: [] for k in ("time", "q", "v", "tau", "tau_passive", "grf",
-                                                "points", "phase_index")}
+                                                "points", "anchors", "phase_index")}
         phases: list[dict] = []
         step_reports: list[dict] = []
         status, message = "ok", ""
@@ -402,6 +402,7 @@ class Walker:
             rec["tau_passive"].append(ev.tau_passive.copy())
             rec["grf"].append(np.stack([ev.fx, ev.fz], axis=1))
             rec["points"].append(ev.points.copy())
+            rec["anchors"].append(st.anchors.copy())
             rec["phase_index"].append(len(phases) - 1)
 
         def advance(st, torque):
@@ -533,6 +534,7 @@ class Walker:
         rec["tau_passive"].append(ev.tau_passive.copy())
         rec["grf"].append(np.stack([ev.fx, ev.fz], axis=1))
         rec["points"].append(ev.points.copy())
+        rec["anchors"].append(state.anchors.copy())
         rec["phase_index"].append(max(len(phases) - 1, 0))
         if status == "ok":
             worst = max((abs(r[key]["error_pct"]) for r in step_reports
