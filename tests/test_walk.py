@@ -47,6 +47,28 @@ def test_default_walk_follows_the_contract(default_walk):
     assert payload["simulated_time_s"] > 0.4
 
 
+def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
+    """``pd_tracking``: per step the largest HAT error and the stance knee's after 0.1 s,
+    the same as recomputed from the saved trajectory."""
+    _, out = default_walk
+    payload = json.loads((out / "w.json").read_text())
+    result = WalkResult.load(out / "w.npz")
+    (row,) = payload["pd_tracking"]
+    ref = result.settings
+    tilt = result.coordinate("pelvis_tilt")
+    in_step = np.isin(result.phase_index, [i for i, p in enumerate(result.phases)
+                                           if p["step"] == 0])
+    assert row["step"] == 1
+    assert row["hat_max_error_deg"] == pytest.approx(
+        np.degrees(np.abs(tilt[in_step] - ref["hat_reference"]).max()), rel=1e-9)
+    ssp = result.phases[0]
+    knee = result.coordinate(f"knee_angle_{ssp['stance_side'][0]}")
+    late = (result.phase_index == 0) & (result.time >= ssp["start"] + 0.1)
+    assert row["stance_knee_max_error_deg"] == pytest.approx(
+        np.degrees(np.abs(knee[late] - ref["knee_reference"]).max()), rel=1e-9)
+    assert 0 < row["hat_max_error_deg"] < 10 and 0 < row["stance_knee_max_error_deg"] < 10
+
+
 def test_result_of_version_1_loads_without_anchors(default_walk, tmp_path):
     """A result written before the anchors were recorded loads with NaN anchors."""
     _, out = default_walk

@@ -174,6 +174,13 @@ def format_summary(summary: dict) -> str:
     lines.append(f"MPC: {mpc['solves']} solves, median {mpc['median_solve_ms']:.1f} ms, max "
                  f"{mpc['max_solve_ms']:.1f} ms, {mpc['failures']} failures; wall "
                  f"{summary['wall_time_s']:.1f} s for {summary['simulated_time_s']:.3f} s")
+    tracking = summary.get("pd_tracking") or []
+    if tracking:
+        def deg(x):
+            return "-" if x is None else f"{x:.2f}"
+        lines.append("PD loops, largest error deg (HAT / stance knee after 0.1 s): " + ", ".join(
+            f"step {t['step']} {deg(t.get('hat_max_error_deg'))} / "
+            f"{deg(t.get('stance_knee_max_error_deg'))}" for t in tracking))
     if "rmse_deg" in summary:
         lines.append(f"{'joint':<14}{'full':>8}{'SSP':>8}{'DSP':>8}  RMSE deg | N m")
         for rj, row in summary["rmse_deg"].items():

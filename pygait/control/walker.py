@@ -557,6 +557,7 @@ class Walker:
                     "failures": int(len(solve_ok) - sum(solve_ok)),
                     "effort_weight": s.effort_weight, "max_iter": s.max_iter},
             "pd_gains": s.gains.to_dict(),
+            "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
         }
         arrays = {k: np.asarray(v) for k, v in rec.items()}
@@ -651,6 +652,38 @@ def _scatter(joints: tuple[str, ...], values: np.ndarray) -> np.ndarray:
 def _gather(joints: tuple[str, ...], tau: np.ndarray) -> np.ndarray:
     """The moments of the named plant joints out of six (ACTUATED_JOINTS order)."""
     return np.array([tau[ACTUATED_JOINTS.index(name)] for name in joints])
+
+
+#: The stance-knee loop is judged after this much of each single support (s): it starts
+#: from the knee angle the double support left and ramps to its reference.
+KNEE_SETTLE = 0.1
+
+
+def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan) -> list[dict]:
+    """Per step, the largest PD-loop errors (deg): HAT pitch against its reference over the
+    whole step, and the stance knee against its reference in the single support after its
+    first :data:`KNEE_SETTLE` s (the issue's targets: 3 deg each)."""
+    from pygait.data.coordinates import COORDINATES
+
+    time = np.asarray(rec["time"])
+    q = np.asarray(rec["q"])
+    index = np.asarray(rec["phase_index"])
+    tilt = q[:, COORDINATES.index("pelvis_tilt")] if len(q) else q
+    out: dict[int, dict] = {}
+    for n, phase in enumerate(phases):
+        mask = index == n
+        if not mask.any():
+            continue
+        row = out.setdefault(phase["step"], {"step": phase["step"] + 1})
+        hat = float(np.degrees(np.abs(tilt[mask] - plan.hat_reference).max()))
+        row["hat_max_error_deg"] = max(row.get("hat_max_error_deg", 0.0), hat)
+        if phase["kind"] == "ssp":
+            knee = q[:, COORDINATES.index(f"knee_angle_{LETTER[phase['stance_side']]}")]
+            late = mask & (time >= phase["start"] + KNEE_SETTLE)
+            row["stance_knee_max_error_deg"] = (
+                float(np.degrees(np.abs(knee[late] - plan.knee_reference).max()))
+                if late.any() else None)
+    return [out[k] for k in sorted(out)]
 
 
 def _check(reference: float, achieved: float, **labels: str) -> dict:
