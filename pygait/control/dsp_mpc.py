@@ -3,11 +3,17 @@
 Controlled moments (:data:`~pygait.internal.dsp.DSP_INPUTS` order): trailing ankle, trailing
 knee, leading knee, leading ankle; the hips are the PD loops' (Sec. 5.5). Objective
 ``((v_COM,x(x_N) - R_v) / 1 cm/s)^2`` plus the effort term (:mod:`pygait.control.mpc`).
-The internal model pins both ankles, so the foot-height constraints of the single support
-are not needed (Sec. 5.3); what it can get wrong is a *pulling* ground: the leading foot's
-multiplier is constrained to push (``lambda_z >= 0`` at every predicted sample), which
-Eq. 5.6 leaves implicit, and, as in single support, the ankle moments are bounded by the
-centre-of-pressure limits of each foot (the trailing foot carrying ``W - lambda_z``).
+
+The model is a :class:`~pygait.internal.dsp.DSPModel` (the leading foot pinned: flat, or at
+its heel) or a :class:`~pygait.internal.dsp_contact.DSPContactModel` (the walker's default:
+the leading foot free on the plant's contact, whose parameters -- ground and anchors -- the
+walker measures every sample). A pinned model can get a *pulling* ground wrong, so its
+leading-foot multiplier is constrained to push (``lambda_z >= 0`` at every predicted sample,
+which Eq. 5.6 leaves implicit); a pinned flat foot also bounds the ankle moments by its
+centre-of-pressure limits (the trailing foot carrying ``W - lambda_z``). With a foot that
+turns about its heel or is free, the leading toe stays out of the ground and is down by the
+end. ``min_lead_load``: weight acceptance, the leading foot's vertical force at the last
+sample at least that fraction of the body weight.
 """
 
 from __future__ import annotations
@@ -42,6 +48,11 @@ class DSPController(EndPointMPC):
         Per joint :class:`MomentLimits`.
     effort_weight
         Weight of the effort regularisation.
+    substeps, max_iter
+        Predictor substeps per sample; SQP iterations per solve.
+    min_lead_load
+        Weight acceptance (fraction of the body weight on the leading foot at the end; 0:
+        none).
     """
 
     n_param = 2
