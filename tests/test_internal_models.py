@@ -557,3 +557,30 @@ def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
     # the model pins the trailing toe, the plant's toe sits on a penalty contact
     # (measured: 1.4e-3 and 1.2e-3 m/s, under a 2.9 kN heel force)
     assert model_v == pytest.approx(plant_v, abs=3e-3)
+
+
+def test_dsp_contact_load_dependent_legs_follow_the_foot_force(subject):
+    """With a load-dependent set, the leading knee's passive law is the unloaded one with
+    the leading foot off the ground and the loaded one under half the body weight, as in
+    the plant (``PlantParameters.full_load``); the trailing leg carries the rest."""
+    from pygait.internal.dsp_contact import DSPContactModel, G
+    from pygait.plant.parameters import table_2_3_load_dependent
+
+    params = table_2_3_load_dependent()
+    model = DSPContactModel(subject, params, leading_side="right")
+    assert model.unloaded_passive is not None
+    angle, rate = np.array([0.1, 0.3, 0.4, -0.1]), np.array([0.5, -1.0, 2.0, 0.3])
+    weight = model.total_mass * G
+    loaded = np.array(model.passive.torque(angle, rate, linear_damping=False)).ravel()
+    unloaded = np.array(model.unloaded_passive.torque(angle, rate,
+                                                       linear_damping=False)).ravel()
+    assert abs(loaded[2] - unloaded[2]) > 1.0  # the case: stance and swing knee differ
+    for fz, lead, trail in ((0.0, 0.0, 1.0), (0.25 * weight, 0.5, 1.0),
+                            (0.5 * weight, 1.0, 1.0), (0.8 * weight, 1.0, 0.4)):
+        tau, damping = (np.array(v).ravel() for v in model._passive_law(angle, rate, fz))
+        share = np.array([trail, trail, lead, lead])
+        assert tau == pytest.approx(unloaded + share * (loaded - unloaded), abs=1e-9)
+        Bu, Bl = model.unloaded_passive.damping, model.passive.damping
+        assert damping == pytest.approx(Bu + share * (Bl - Bu), abs=1e-9)
+    # a load-independent set has no unloaded law
+    assert DSPContactModel(subject, leading_side="right").unloaded_passive is None

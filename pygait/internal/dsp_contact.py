@@ -33,7 +33,7 @@ import casadi as cs
 import numpy as np
 
 from pygait.anthropometry import Subject
-from pygait.internal.backend import AdamBackend
+from pygait.internal.backend import GRAVITY, AdamBackend
 from pygait.internal.common import MPC_SAMPLE, PassiveJoints, integrator_step
 from pygait.internal.dsp import BackendFactory
 from pygait.internal.ssp import SIDE_LETTER, _other
@@ -41,6 +41,8 @@ from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, dsp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
 
 __all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS"]
+
+G = float(np.linalg.norm(GRAVITY[:3]))  # m/s^2
 
 #: Number of model parameters (``p``).
 N_CONTACT_PARAMS = 5
@@ -97,6 +99,14 @@ class DSPContactModel:
         loaded = params.with_loads(("right", "left"))
         self.passive = passive or PassiveJoints.from_parameters(loaded, subject,
                                                                 self.plant_joints)
+        #: a load-dependent set (``PlantParameters.unloaded``): the law of unloaded legs and
+        #: the foot force (N) of a full load; the model's leading-foot force is explicit, so
+        #: its legs follow their load as the plant's do
+        self.unloaded_passive = None
+        if passive is None and params.load_dependent:
+            self.unloaded_passive = PassiveJoints.from_parameters(params.with_loads(()),
+                                                                  subject, self.plant_joints)
+        self._full_load = params.full_load
         self.urdf = dsp_urdf(subject, trailing_foot="toe", leading_foot="heel")
         self.backend = backend(self.urdf, DSP_TOE_HEEL_JOINTS)
         self.nq = len(DSP_TOE_HEEL_JOINTS)
@@ -107,12 +117,18 @@ class DSPContactModel:
         #: generalised force = S @ u (DSP_INPUTS order)
         self.S = np.column_stack([eye[:, 1], eye[:, 2], eye[:, 4], self.c])
         self.total_mass = self.backend.total_mass
+        self.full_load_n = self._full_load * self.total_mass * G
 
     def same_dynamics(self, other) -> bool:
         """Whether ``other`` is the same model up to the plant joints it stands for."""
+        def same(a, b):
+            return (a is None and b is None) or (a is not None and b is not None
+                                                 and a.same_law(b))
         return (isinstance(other, DSPContactModel) and self.urdf == other.urdf
                 and pickle.dumps(self.subject) == pickle.dumps(other.subject)
-                and self.passive.same_law(other.passive) and self.contact == other.contact)
+                and self.passive.same_law(other.passive) and self.contact == other.contact
+                and same(self.unloaded_passive, other.unloaded_passive)
+                and self.full_load_n == other.full_load_n)
 
     # ------------------------------------------------------------------ symbols
     @cached_property
@@ -156,6 +172,22 @@ class DSPContactModel:
             total += F
         return tau, D, K, total
 
+    def _passive_law(self, angle, rate, lead_fz) -> tuple[cs.SX, cs.SX]:
+        """Passive moments without linear damping, and the linear damping (DSP_INPUTS
+        order). With a load-dependent set each leg blends its unloaded and loaded values by
+        its foot's load, as the plant does: the leading foot's force is the model's contact
+        force, the trailing foot carries the rest of the body weight (static split)."""
+        loaded = self.passive.torque(angle, rate, linear_damping=False)
+        if self.unloaded_passive is None:
+            return loaded, cs.DM(self.passive.damping)
+        weight = self.total_mass * G
+        lead = cs.fmin(1, lead_fz / self.full_load_n)
+        trail = cs.fmin(1, cs.fmax(0, weight - lead_fz) / self.full_load_n)
+        share = cs.vertcat(trail, trail, lead, lead)  # trailing ankle, knee; leading knee, ankle
+        unloaded = self.unloaded_passive.torque(angle, rate, linear_damping=False)
+        Bu, Bl = cs.DM(self.unloaded_passive.damping), cs.DM(self.passive.damping)
+        return unloaded + share * (loaded - unloaded), Bu + share * (Bl - Bu)
+
     # ------------------------------------------------------------------ functions
     def predictor(self, substeps: int = 1, expand: bool = True) -> cs.Function:
         """Discrete-time model ``dsp_step(x, u, dt, p) -> (x_next, force)``.
@@ -189,9 +221,10 @@ class DSPContactModel:
         x = cs.vertcat(S["q"], S["v"])
         angle, rate = self._angles(S["q"], S["v"])
         Sel = cs.DM(self.S)
-        tau_c, D_c, K_c, _total = self._contact_terms()
-        tau = Sel @ (S["u"] + self.passive.torque(angle, rate, linear_damping=False)) + tau_c
-        D = Sel @ cs.diag(cs.DM(self.passive.damping)) @ Sel.T + D_c
+        tau_c, D_c, K_c, total = self._contact_terms()
+        passive, damping = self._passive_law(angle, rate, total[1])
+        tau = Sel @ (S["u"] + passive) + tau_c
+        D = Sel @ cs.diag(damping) @ Sel.T + D_c
         v_next = cs.solve(S["M"] + h * D + h * h * K_c,
                           S["M"] @ S["v"] + h * (tau - S["h"] + D_c @ S["v"]))
         return cs.Function("dsp_contact_semi_implicit", [x, S["u"], S["p"], h],
