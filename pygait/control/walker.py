@@ -329,6 +329,9 @@ class Walker:
             s = self.settings
             params = self._params("dsp", other_side(leading))
             if s.dsp_leading_foot == "contact":
+                if s.dsp_trailing_foot != "toe":
+                    raise ValueError("dsp_leading_foot='contact' pivots the trailing foot on "
+                                     "its toe: it needs dsp_trailing_foot='toe'")
                 model = DSPContactModel(self.subject, params, leading_side=leading)
             else:
                 model = DSPModel(self.subject, params, leading_side=leading,

@@ -66,8 +66,10 @@ class DSPContactModel:
     subject
         The walker.
     params
-        Plant passive parameters: the joints' springs and dampers (both legs loaded, as
-        :class:`~pygait.internal.dsp.DSPModel`) and the heel's and toe's contact values.
+        Plant passive parameters: the joints' springs and dampers and the heel's and toe's
+        contact values. With a load-dependent set (``unloaded`` given) each leg blends its
+        unloaded and loaded values by its foot's load, as the plant does: the leading foot's
+        is the model's contact force, the trailing foot carries the rest of the weight.
     leading_side
         ``"right"`` or ``"left"``.
     passive
