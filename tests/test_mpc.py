@@ -173,3 +173,14 @@ def test_sqp_stopping_test_never_converges_on_an_infinite_start():
     assert converged(10.0, 10.0 - 1e-7, 0.0, big_step, c, 1e-6, 1e-4)  # a tiny gain
     assert not converged(10.0, 5.0, 0.0, big_step, c, 1e-6, 1e-4)
     assert not converged(10.0, 10.0, 1.0, np.zeros(4), c, 1e-6, 1e-4)  # infeasible
+
+
+def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():
+    from pygait.control.walker import Walker, WalkSettings
+    from pygait.model import default_subject
+
+    with pytest.raises(ValueError, match="dsp_trailing_foot='toe'"):
+        Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="flat"))
+    # the pinned heel needs the toe pivot too (DSPModel's rule); a pinned flat foot does not
+    Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="flat",
+                                                    dsp_leading_foot="flat"))

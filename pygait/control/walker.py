@@ -301,6 +301,10 @@ class Walker:
         self._plants: dict[tuple[str, str], Plant] = {}
         if prosthesis_side not in (None, "right", "left"):
             raise ValueError(f"prosthesis side must be right or left, got {prosthesis_side!r}")
+        s = self.settings
+        if s.dsp_leading_foot == "contact" and s.dsp_trailing_foot != "toe":
+            raise ValueError("dsp_leading_foot='contact' pivots the trailing foot on its toe: "
+                             "it needs dsp_trailing_foot='toe'")
         self.prosthesis_side = prosthesis_side
         self._ssp: dict[str, SSPController] = {}
         self._dsp: dict[str, DSPController] = {}
@@ -329,9 +333,6 @@ class Walker:
             s = self.settings
             params = self._params("dsp", other_side(leading))
             if s.dsp_leading_foot == "contact":
-                if s.dsp_trailing_foot != "toe":
-                    raise ValueError("dsp_leading_foot='contact' pivots the trailing foot on "
-                                     "its toe: it needs dsp_trailing_foot='toe'")
                 model = DSPContactModel(self.subject, params, leading_side=leading)
             else:
                 model = DSPModel(self.subject, params, leading_side=leading,
