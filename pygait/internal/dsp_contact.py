@@ -34,7 +34,7 @@ import numpy as np
 
 from pygait.anthropometry import Subject
 from pygait.internal.backend import GRAVITY, AdamBackend
-from pygait.internal.common import MPC_SAMPLE, PassiveJoints, integrator_step
+from pygait.internal.common import MPC_SAMPLE, PassiveJoints
 from pygait.internal.dsp import BackendFactory
 from pygait.internal.ssp import SIDE_LETTER, _other
 from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, dsp_urdf
@@ -146,6 +146,7 @@ class DSPContactModel:
         """Plant joint angles and rates of the four inputs (DSP_INPUTS order)."""
         return (cs.vertcat(q[1], q[2], q[4], q[5]), cs.vertcat(v[1], v[2], v[4], v[5]))
 
+    @cached_property
     def _contact_terms(self) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
         """Generalised contact force, its damping and stiffness matrices, foot force."""
         S = self._sym
@@ -203,18 +204,18 @@ class DSPContactModel:
         u = cs.SX.sym("u", 4)
         dt = cs.SX.sym("dt")
         p = cs.SX.sym("p", N_CONTACT_PARAMS)
+        if substeps < 1:
+            raise ValueError("substeps must be >= 1")
         g = self._semi_implicit
-        x_next = integrator_step(lambda z, h: g(z, u, p, h), x, dt, substeps)
-        force = self._foot_force(x, p)
+        h = dt / substeps
+        # the first substep's foot force is the one at the start of the sample: one
+        # evaluation of the contact serves the step and the output
+        x_next, force = g(x, u, p, h)
+        for _ in range(substeps - 1):
+            x_next = g(x_next, u, p, h)[0]
         F = cs.Function("dsp_contact_step", [x, u, dt, p], [x_next, force],
                         ["x", "u", "dt", "p"], ["x_next", "force"])
         return F.expand() if expand else F
-
-    @cached_property
-    def _foot_force(self) -> cs.Function:
-        S = self._sym
-        total = self._contact_terms()[3]
-        return cs.Function("dsp_foot_force", [cs.vertcat(S["q"], S["v"]), S["p"]], [total])
 
     @cached_property
     def _semi_implicit(self) -> cs.Function:
@@ -223,14 +224,14 @@ class DSPContactModel:
         x = cs.vertcat(S["q"], S["v"])
         angle, rate = self._angles(S["q"], S["v"])
         Sel = cs.DM(self.S)
-        tau_c, D_c, K_c, total = self._contact_terms()
+        tau_c, D_c, K_c, total = self._contact_terms
         passive, damping = self._passive_law(angle, rate, total[1])
         tau = Sel @ (S["u"] + passive) + tau_c
         D = Sel @ cs.diag(damping) @ Sel.T + D_c
         v_next = cs.solve(S["M"] + h * D + h * h * K_c,
                           S["M"] @ S["v"] + h * (tau - S["h"] + D_c @ S["v"]))
         return cs.Function("dsp_contact_semi_implicit", [x, S["u"], S["p"], h],
-                           [cs.vertcat(S["q"] + h * v_next, v_next)])
+                           [cs.vertcat(S["q"] + h * v_next, v_next), total])
 
     @cached_property
     def outputs(self) -> cs.Function:
