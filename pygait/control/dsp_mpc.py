@@ -25,6 +25,7 @@ from pygait.control.laguerre import Laguerre
 from pygait.control.mpc import EndPointMPC, MomentLimits
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp import DSP_INPUTS, DSPModel
+from pygait.internal.dsp_contact import DSPContactModel
 from pygait.internal.urdf_models import sagittal
 
 __all__ = ["DSPController", "DEFAULT_DSP_LIMITS"]
@@ -36,7 +37,8 @@ DEFAULT_DSP_LIMITS = (MomentLimits(200.0, 3000.0), MomentLimits(120.0, 3000.0),
 
 
 class DSPController(EndPointMPC):
-    """End-point MPC of a double support, on :class:`~pygait.internal.dsp.DSPModel`.
+    """End-point MPC of a double support, on :class:`~pygait.internal.dsp.DSPModel` or
+    :class:`~pygait.internal.dsp_contact.DSPContactModel`.
 
     Parameters
     ----------
@@ -55,9 +57,7 @@ class DSPController(EndPointMPC):
         none).
     """
 
-    n_param = 2
-
-    def __init__(self, model: DSPModel, basis: Laguerre | None = None,
+    def __init__(self, model: DSPModel | DSPContactModel, basis: Laguerre | None = None,
                  limits: tuple[MomentLimits, ...] = DEFAULT_DSP_LIMITS,
                  effort_weight: float = 1e-3, substeps: int = 1, max_iter: int = 8,
                  min_lead_load: float = 0.0) -> None:
@@ -67,7 +67,7 @@ class DSPController(EndPointMPC):
                          max_iter)
         self.model = model
         self.n_state = 2 * model.nq
-        self.n_param = getattr(model, "n_param", 2)
+        self.n_param = model.n_param
         #: the leading foot is free on the plant's contact (DSPContactModel)
         self.free_foot = model.leading_foot == "contact"
         self.foot_flat = 0.01  # m: leading toe height at the end of the phase, at most

@@ -89,6 +89,9 @@ class DSPModel:
         push off on the forefoot as the plant does.
     """
 
+    #: model parameters ``p``: the leading ankle (or heel) relative to the chain's origin
+    n_param = 2
+
     def __init__(self, subject: Subject, params: PlantParameters | None = None,
                  leading_side: str = "right", omega: float = 20.0,
                  passive: PassiveJoints | None = None,

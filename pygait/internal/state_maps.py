@@ -224,10 +224,11 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
     """
     ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
     i = human.index
-    toe_model = model is not None and getattr(model, "trailing_foot", "flat") == "toe"
-    heel_model = model is not None and getattr(model, "leading_foot", "flat") in ("heel",
-                                                                                   "contact")
-    free_foot = model is not None and model.leading_foot == "contact"  # no loop to close
+    trailing_foot = "flat" if model is None else model.trailing_foot
+    leading_foot = "flat" if model is None else model.leading_foot
+    toe_model = trailing_foot == "toe"
+    heel_model = leading_foot in ("heel", "contact")  # the leading ankle is a coordinate
+    free_foot = leading_foot == "contact"  # no loop to close
 
     def get(vec: np.ndarray, name: str) -> float:
         return float(vec[i(name)])
