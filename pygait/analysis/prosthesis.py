@@ -48,7 +48,8 @@ DEFAULT_SPRING_SOURCE = (
     "value in the dissertation's text")
 #: The prosthetic side of the studies.
 DEFAULT_SIDE = "right"
-#: The variants of ``pygait study prosthesis``: label -> ``--prosthesis`` value.
+#: The variants on :data:`DEFAULT_SIDE`: label -> ``--prosthesis`` value (``pygait study
+#: prosthesis`` walks them per side, :func:`study_variants`).
 VARIANTS: dict[str, str] = {"none": "none", "passive": f"passive:{DEFAULT_SIDE}",
                             "spring": f"spring::{DEFAULT_SIDE}"}
 #: Prosthetic sides of ``pygait study prosthesis --side``.

@@ -115,9 +115,12 @@ class WalkResult:
                 "settings": self.settings, "status": self.status, "message": self.message}
         arrays = {name: np.asarray(getattr(self, name)) for name in ARRAY_FIELDS}
         for name, value in arrays.items():
-            finite = np.isfinite(value) | (np.isnan(value) if name in _NAN_MEANS_NONE
-                                           else False)
-            if value.dtype.kind == "f" and not np.all(finite):
+            if value.dtype.kind != "f":
+                continue
+            bad = ~np.isfinite(value)
+            if name in _NAN_MEANS_NONE:
+                bad &= ~np.isnan(value)  # NaN is a value there; an infinity is not
+            if bad.any():
                 raise ResultError(f"refusing to save a result with non-finite {name!r}")
         buffer = io.BytesIO()
         np.savez_compressed(buffer, meta=np.frombuffer(

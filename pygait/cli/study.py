@@ -54,7 +54,7 @@ def register(sub) -> None:
 
 
 def _variants(study: str, trial: Path | None, params: str, steps: int,
-              sides: tuple[str, ...] = ("right", "left")):
+              sides: tuple[str, ...] | None = None):
     """``(specs, context)`` of a study."""
     from pygait.analysis import prosthesis as pros
     from pygait.analysis import speeds
@@ -82,6 +82,7 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
             "preset_ratios": dict(speeds.PRESET_RATIOS),
             "dissertation_points": [list(p) for p in speeds.DISSERTATION_POINTS]}
     else:
+        sides = pros.SIDES if sides is None else sides
         for label, (kind, spec, side) in pros.study_variants(sides).items():
             specs.append(WalkSpec(key=label, trial=trial_s, params=params, steps=steps,
                                   step_length=ssws.step_length,
@@ -124,7 +125,9 @@ def run(args) -> int:
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")
     out = args.out
-    sides = ("right", "left") if args.side == "both" else (args.side,)
+    from pygait.analysis.prosthesis import SIDES
+
+    sides = SIDES if args.side == "both" else (args.side,)
     specs, context, trial = _variants(args.study, args.trial, args.params, args.steps, sides)
     try:
         (out / "runs").mkdir(parents=True, exist_ok=True)
