@@ -124,3 +124,16 @@ def test_closed_stdout_pipe_exits_quietly(tmp_path):
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 141
     assert "Traceback" not in err and "BrokenPipe" not in err
+
+
+@pytest.mark.parametrize("argv", [["walk", "--steps", "abc"],
+                                  ["study", "prosthesis", "--side", "middle", "--out", "x"],
+                                  ["study"], ["sweep", "--no-such-option"]])
+def test_argument_errors_are_one_line_and_exit_2(argv, capsys):
+    """argparse's own errors follow the contract too: one line, exit code 2, no usage."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"pygait {argv[0]}: error: ")
+    assert "usage:" not in err[0] and "Traceback" not in err[0]

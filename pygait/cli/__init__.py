@@ -83,10 +83,20 @@ def _file_mode() -> int:
     return 0o666 & ~umask
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the contract's bad-input behaviour: one line naming the problem, exit
+    code 2 (argparse's own prints its whole usage block first). The subcommands' parsers
+    are of the same class (argparse makes them with the parent's)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {_one_line(message)} "
+                                  f"(see '{self.prog} --help')\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     from pygait.cli import model as model_cmd
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pygait",
         description="Predictive human gait simulation: a Pinocchio plant with penalty ground "
                     "contact, driven by end-point nonlinear MPC.",
