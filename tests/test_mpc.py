@@ -184,3 +184,38 @@ def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():
     # the pinned heel needs the toe pivot too (DSPModel's rule); a pinned flat foot does not
     Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="flat",
                                                     dsp_leading_foot="flat"))
+
+
+def test_free_end_keeps_the_end_whose_prediction_is_closest(start_state):
+    """``solve_end_time`` (the walker's free double-support end): each candidate end is
+    solved from the same warm start, the closest predicted COM velocity wins, and within the
+    tolerance the current end (the first candidate) is kept."""
+    human, plan, q, v = start_state
+    model = DSPModel(human.subject, leading_side="right")
+    s = np.array([0.25, 0.25, 0.5, 0.2])
+    p = np.asarray(model.constraint(s)[0]).ravel()
+    J = np.asarray(model.constraint(s)[1])
+    ds = np.array([1.0, 0.5, -1.0, 0.5])
+    x = np.concatenate([s, ds - np.linalg.pinv(J) @ (J @ ds)])
+    v0 = float(np.asarray(model.outputs(x, p)[1]).ravel()[0])
+    reference = v0 + 0.5  # out of reach in 6 samples: more time gets closer
+    candidates = [6, 7, 5]
+
+    def alone(samples):
+        ctrl = DSPController(model)
+        return ctrl.solve(x, samples, reference, np.zeros(4), extra=p)
+
+    misses = {n: abs(alone(n).predicted["com_velocity"] - reference) for n in candidates}
+    assert misses[7] < misses[6] < misses[5]  # the premise: a longer phase gets closer
+
+    ctrl = DSPController(model)
+    kept, samples, ms = ctrl.solve_end_time(x, candidates, reference, np.zeros(4),
+                                            "com_velocity", 1e-4, extra=p)
+    assert samples == 7
+    assert abs(kept.predicted["com_velocity"] - reference) == pytest.approx(misses[7])
+    assert ms >= kept.solve_ms and ctrl.stats.solves == 3
+    np.testing.assert_array_equal(ctrl._previous, kept.coefficients)  # the next warm start
+
+    _, samples, _ = DSPController(model).solve_end_time(
+        x, candidates, reference, np.zeros(4), "com_velocity", 1.0, extra=p)
+    assert samples == 6  # nothing is better by 1 m/s: the current end stays

@@ -45,6 +45,12 @@ def test_default_walk_follows_the_contract(default_walk):
     assert abs(step["step_length"]["error_pct"]) < 5.0
     assert payload["mpc"]["solves"] > 50
     assert payload["simulated_time_s"] > 0.4
+    # the free double-support end (the default) stays within its range, 0.75-1.5 x the
+    # planned duration (whole samples), and solves more than one NLP per sample
+    dsp = step["dsp_duration"]
+    assert 0.75 * dsp["planned"] - 1e-3 <= dsp["achieved"] <= 1.5 * dsp["planned"] + 1e-3
+    assert payload["mpc"]["nlp_solves"] > payload["mpc"]["solves"]
+    assert payload["mpc"]["dsp_end"] == "free"
 
 
 def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
@@ -123,6 +129,14 @@ def test_bad_input_exits_2(argv, capsys):
     assert main(["walk", "--quiet", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in err[0]
+
+
+def test_bad_dsp_end_exits_2(capsys):
+    with pytest.raises(SystemExit) as exc:  # argparse's own choice check, one line
+        main(["walk", "--quiet", "--dsp-end", "late"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--dsp-end" in err[0]
 
 
 def _tool(name: str):

@@ -52,6 +52,10 @@ def register(sub) -> None:
                         "(SIDE right|left, default right; K default 540 N m/rad, see "
                         "docs/studies.md): a transtibial prosthesis on that side's ankle")
     p.add_argument("--max-iter", type=int, default=None, help="SQP iterations per MPC solve")
+    p.add_argument("--dsp-end", choices=("free", "planned"), default="free",
+                   help="double-support end: 'free' (default: the DSP MPC also chooses when "
+                        "it ends, within 0.75-1.5 x the planned duration) or 'planned' (it "
+                        "lasts its planned duration, as in the dissertation)")
     p.add_argument("--out", type=Path, help="write the result object (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -143,7 +147,10 @@ def run(args) -> int:
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
-    settings = WalkSettings() if args.max_iter is None else WalkSettings(max_iter=args.max_iter)
+    options = {"dsp_end": args.dsp_end}
+    if args.max_iter is not None:
+        options["max_iter"] = args.max_iter
+    settings = WalkSettings(**options)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()
@@ -171,9 +178,21 @@ def format_summary(summary: dict) -> str:
                 lines.append(f"{k:<6}{step['side']:<7}{label:<16}{c['reference']:11.4f}"
                              f"{c['achieved']:11.4f}{c['error_pct']:9.2f}")
     mpc = summary["mpc"]
-    lines.append(f"MPC: {mpc['solves']} solves, median {mpc['median_solve_ms']:.1f} ms, max "
-                 f"{mpc['max_solve_ms']:.1f} ms, {mpc['failures']} failures; wall "
+    nlp = mpc.get("nlp_solves")
+    nlp = "" if nlp is None or nlp == mpc["solves"] else f" ({nlp} NLPs)"
+    lines.append(f"MPC: {mpc['solves']} solves{nlp}, median {mpc['median_solve_ms']:.1f} ms, "
+                 f"max {mpc['max_solve_ms']:.1f} ms, {mpc['failures']} failures; wall "
                  f"{summary['wall_time_s']:.1f} s for {summary['simulated_time_s']:.3f} s")
+    durations = []
+    for k, step in enumerate(summary["steps"], start=1):
+        parts = [f"{name} {d['planned']:.3f} / {d['achieved']:.3f}"
+                 for name, d in (("SSP", step.get("ssp_duration")),
+                                 ("DSP", step.get("dsp_duration")))
+                 if isinstance(d, dict)]
+        if parts:
+            durations.append(f"step {k} " + ", ".join(parts))
+    if durations:
+        lines.append("phase durations s (planned / achieved): " + "; ".join(durations))
     tracking = summary.get("pd_tracking") or []
     if tracking:
         def deg(x):

@@ -383,6 +383,50 @@ class EndPointMPC:
         self.stats.add(plan)
         return plan
 
+    def solve_end_time(self, x0: np.ndarray, candidates: list[int], reference: float,
+                       u_prev: np.ndarray, output: str, tolerance: float,
+                       extra: np.ndarray | None = None, context: dict | None = None,
+                       prior=None) -> tuple[Plan, int, float]:
+        """A free phase end, by enumeration: solve with each remaining-sample count in
+        ``candidates`` and keep the plan whose predicted end-point ``output`` is closest to
+        ``reference``.
+
+        The first candidate (the current end) is kept unless a converged plan for another
+        end is closer by more than ``tolerance``; a plan that did not converge only wins
+        when no candidate converged. Every candidate starts from the same warm start.
+
+        Parameters
+        ----------
+        candidates
+            Samples left to the phase end, the current end first.
+        output
+            The predicted output the objective drives to ``reference`` (e.g.
+            ``"com_velocity"``).
+        prior
+            ``prior(samples)``: the nominal moments for that many samples left, or ``None``.
+
+        Returns
+        -------
+        plan, samples, solve_ms
+            The kept plan, its samples left, and the wall time of all candidates' solves.
+        """
+        previous = None if self._previous is None else self._previous.copy()
+        best, total_ms = None, 0.0
+        for samples in candidates:
+            self._previous = None if previous is None else previous.copy()
+            plan = self.solve(x0, samples, reference, u_prev, extra=extra, context=context,
+                              prior=None if prior is None else prior(samples))
+            total_ms += plan.solve_ms
+            miss = abs(plan.predicted[output] - reference)
+            if best is None:
+                best = (plan, samples, miss)
+            elif (plan.ok and (not best[0].ok or miss < best[2] - tolerance)) or \
+                    (not best[0].ok and not plan.ok and miss < best[2] - tolerance):
+                best = (plan, samples, miss)
+        plan, samples, _ = best
+        self._previous = plan.coefficients.copy()
+        return plan, samples, total_ms
+
     def _fixed_rows(self, rows: int) -> np.ndarray:
         """Joint-major moment/rate rows that belong to unactuated joints."""
         horizon = rows // self.n_u

@@ -10,8 +10,9 @@ loops (:mod:`pygait.control.pd`) for one sample, and watches for the phase's end
   event of the plant's integrator) in the second half of the planned phase, or fails
   ("infeasible") if no touch-down happens within ``overrun`` x the planned duration;
   the achieved step length is the heel-to-heel distance at that moment (DESIGN.md);
-* double support lasts its planned duration; the achieved COM velocity is the plant's
-  horizontal whole-body COM velocity at its end.
+* double support ends when its MPC chooses (``WalkSettings.dsp_end = "free"``, within
+  ``dsp_end_range`` x the planned duration) or after its planned duration (``"planned"``);
+  the achieved COM velocity is the plant's horizontal whole-body COM velocity at its end.
 
 Roles swap after each double support (the leading leg becomes the stance leg). A fall (the
 pelvis below ``fall_height`` x its standing height, a knee or hip on the ground, or a
@@ -159,6 +160,18 @@ class WalkSettings:
         0.5, the load at which the plant's load-dependent joints are fully loaded
         (:attr:`~pygait.plant.parameters.PlantParameters.full_load`); the data's leading
         foot carries nearly all of it by then.
+    dsp_end : str
+        When the double support ends: ``"free"`` (default: the DSP MPC chooses its end
+        as well as its moments. Every sample it solves for the current end and for one
+        sample later and earlier, and it keeps the plan whose predicted COM velocity is
+        closest to the reference, :meth:`~pygait.control.mpc.EndPointMPC.solve_end_time`)
+        or ``"planned"`` (it lasts its planned duration, as in the dissertation).
+    dsp_end_range : tuple of float
+        With a free end, the double support lasts between these multiples of its planned
+        duration.
+    dsp_end_tolerance : float
+        With a free end, another end is taken only if its predicted COM velocity is closer
+        to the reference by more than this (m/s), so the end does not chatter.
     ssp_stance_foot : str
         The SSP internal model's stance foot: ``"pivot"`` (default: rolling about its toe
         with a one-sided heel contact, so the MPC can push off before heel strike,
@@ -202,6 +215,9 @@ class WalkSettings:
     dsp_velocity_map: str = "com"
     ssp_velocity_map: str = "com"
     dsp_min_lead_load: float = 0.5
+    dsp_end: str = "free"
+    dsp_end_range: tuple[float, float] = (0.75, 1.5)
+    dsp_end_tolerance: float = 0.002
 
     def to_dict(self) -> dict:
         return {"gains": self.gains.to_dict(),
@@ -214,6 +230,8 @@ class WalkSettings:
                 "knee_ramp": self.knee_ramp, "dsp_trailing_foot": self.dsp_trailing_foot,
                 "dsp_leading_foot": self.dsp_leading_foot,
                 "dsp_min_lead_load": self.dsp_min_lead_load,
+                "dsp_end": self.dsp_end, "dsp_end_range": list(self.dsp_end_range),
+                "dsp_end_tolerance": self.dsp_end_tolerance,
                 "dsp_velocity_map": self.dsp_velocity_map,
                 "ssp_velocity_map": self.ssp_velocity_map,
                 "ssp_stance_foot": self.ssp_stance_foot,
@@ -305,6 +323,12 @@ class Walker:
         if s.dsp_leading_foot == "contact" and s.dsp_trailing_foot != "toe":
             raise ValueError("dsp_leading_foot='contact' pivots the trailing foot on its toe: "
                              "it needs dsp_trailing_foot='toe'")
+        if s.dsp_end not in ("free", "planned"):
+            raise ValueError(f"dsp_end must be 'free' or 'planned', got {s.dsp_end!r}")
+        lo, hi = s.dsp_end_range
+        if not 0.0 < lo <= 1.0 <= hi:
+            raise ValueError(f"dsp_end_range must satisfy 0 < low <= 1 <= high, got "
+                             f"{s.dsp_end_range!r}")
         self.prosthesis_side = prosthesis_side
         self._ssp: dict[str, SSPController] = {}
         self._dsp: dict[str, DSPController] = {}
@@ -392,7 +416,8 @@ class Walker:
         status, message = "ok", ""
         planned = sum(plan.step(k)["ssp_duration"] + plan.step(k)["dsp_duration"]
                       for k in range(steps))
-        solve_ms: list[float] = []
+        solve_ms: list[float] = []  # per MPC sample (a free DSP end solves several NLPs)
+        nlp_solves = 0
         solve_ok: list[bool] = []
         guesses = dict(initial_guess or {})
         u_prev = np.zeros(4)
@@ -453,6 +478,7 @@ class Walker:
                         first_coefficients = plan_.coefficients.copy()
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
+                    nlp_solves += 1
                     u_prev = plan_.moments[0]
                     mpc = _scatter(ctrl.model.plant_joints, u_prev)
                     knee_ref = plan.knee_reference + (knee0 - plan.knee_reference) * \
@@ -501,14 +527,32 @@ class Walker:
                 phases.append({"kind": "dsp", "step": k, "start": state.t,
                                "leading_side": swing, "trailing_side": stance})
                 n_dsp = max(1, int(round(ref["dsp_duration"] / MPC_SAMPLE)))
+                # a free end moves by at most one sample per sample, within the range
+                n_lo = max(1, int(round(s.dsp_end_range[0] * n_dsp)))
+                n_hi = max(n_dsp, int(round(s.dsp_end_range[1] * n_dsp)))
                 u_dsp_prev = _gather(dctrl.model.plant_joints, rec["tau"][-1])
-                for j in range(n_dsp):
+                j = 0
+                while j < n_dsp:
                     ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
                                        velocity=s.dsp_velocity_map)
                     extra = (contact_parameters(human, state.q, state.anchors, swing)
                              if dctrl.free_foot else ist.p)
-                    plan_ = dctrl.solve(ist.x, n_dsp - j, ref["com_velocity"], u_dsp_prev,
-                                        extra=extra, prior=plan.prior("dsp", j, n_dsp - j))
+                    if s.dsp_end == "free":
+                        ends = [n_dsp] + [n for n in (n_dsp + 1, n_dsp - 1)
+                                          if max(n_lo, j + 1) <= n <= n_hi]
+                        plan_, left, ms = dctrl.solve_end_time(
+                            ist.x, [n - j for n in ends], ref["com_velocity"], u_dsp_prev,
+                            "com_velocity", s.dsp_end_tolerance, extra=extra,
+                            prior=lambda left, j=j: plan.prior("dsp", j, left))
+                        n_dsp = j + left
+                        plan_.solve_ms = ms
+                        nlp_solves += len(ends)
+                    else:
+                        plan_ = dctrl.solve(ist.x, n_dsp - j, ref["com_velocity"],
+                                            u_dsp_prev, extra=extra,
+                                            prior=plan.prior("dsp", j, n_dsp - j))
+                        nlp_solves += 1
+                    j += 1
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
                     u_dsp_prev = plan_.moments[0]
@@ -524,7 +568,9 @@ class Walker:
                 step_report["touched_down"] = True
                 step_report["com_velocity"] = _check(ref["com_velocity"], vcom,
                                                      at="double_support_end")
-                step_report["dsp_duration"] = ref["dsp_duration"]
+                step_report["dsp_duration"] = {"planned": ref["dsp_duration"],
+                                               "achieved": phases[-1]["end"] -
+                                               phases[-1]["start"]}
         except _Fell as exc:
             status, message = "fell", str(exc)
             if phases and "end" not in phases[-1]:
@@ -555,11 +601,12 @@ class Walker:
             "status": status, "message": message,
             "steps": step_reports,
             "wall_time_s": wall, "simulated_time_s": float(state.t - float(rec["time"][0])),
-            "mpc": {"solves": len(solve_ms),
+            "mpc": {"solves": len(solve_ms), "nlp_solves": nlp_solves,
                     "median_solve_ms": float(np.median(ms)) if ms.size else 0.0,
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
                     "failures": int(len(solve_ok) - sum(solve_ok)),
-                    "effort_weight": s.effort_weight, "max_iter": s.max_iter},
+                    "effort_weight": s.effort_weight, "max_iter": s.max_iter,
+                    "dsp_end": s.dsp_end},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
