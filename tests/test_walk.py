@@ -182,3 +182,16 @@ def test_model_mismatch_tool(default_walk):
         if row["kind"] == "dsp":
             assert row["forces"].shape == (row["samples"], 5)
             assert np.all(np.isfinite(row["forces"])) and np.all(row["forces"][:, 4] >= 0)
+
+
+def test_progress_reaches_100_percent_only_at_the_end():
+    """Phases may outlast their plan (the free double-support end): the progress callback
+    stays below 100 % until the walk is over, never goes backwards, and ends at 100 %."""
+    from pygait.analysis.walk import WalkSpec, run_walk
+
+    fractions = []
+    result = run_walk(WalkSpec("p", steps=1), progress=lambda f, msg: fractions.append(f))
+    assert result.summary["steps"][0]["dsp_duration"]["achieved"] > 0
+    assert fractions[-1] == 1.0
+    assert max(fractions[:-1]) < 1.0
+    assert np.all(np.diff(fractions) >= 0)

@@ -442,9 +442,12 @@ class Walker:
             self._check_fall(new)
             return new
 
-        def report(fraction_time):
+        def report(fraction_time, done=False):
+            # phases may outlast their plan (a late touch-down, a free double-support end):
+            # 100 % only when the walk is over
             if progress is not None:
-                progress(min(1.0, fraction_time / planned), f"t = {state.t:.3f} s")
+                fraction = 1.0 if done else min(0.99, fraction_time / planned)
+                progress(fraction, f"t = {state.t:.3f} s")
 
         try:
             for k in range(steps):
@@ -575,6 +578,7 @@ class Walker:
             status, message = "fell", str(exc)
             if phases and "end" not in phases[-1]:
                 phases[-1]["end"] = state.t
+        report(state.t, done=True)
         # final state
         rec["time"].append(state.t)
         rec["q"].append(human.to_coordinates(state.q))
