@@ -219,3 +219,10 @@ def test_free_end_keeps_the_end_whose_prediction_is_closest(start_state):
     _, samples, _ = DSPController(model).solve_end_time(
         x, candidates, reference, np.zeros(4), "com_velocity", 1.0, extra=p)
     assert samples == 6  # nothing is better by 1 m/s: the current end stays
+
+    # a reachable reference: the current end's plan meets it, so nothing else is solved
+    ctrl = DSPController(model)
+    kept, samples, _ = ctrl.solve_end_time(x, candidates, v0 + 0.05, np.zeros(4),
+                                           "com_velocity", 1e-3, extra=p)
+    assert kept.ok and abs(kept.predicted["com_velocity"] - v0 - 0.05) < 1e-3
+    assert samples == 6 and ctrl.stats.solves == 1

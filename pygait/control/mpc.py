@@ -393,7 +393,9 @@ class EndPointMPC:
 
         The first candidate (the current end) is kept unless a converged plan for another
         end is closer by more than ``tolerance``; a plan that did not converge only wins
-        when no candidate converged. Every candidate starts from the same warm start.
+        when no candidate converged. Every candidate starts from the same warm start. When
+        the current end's converged plan is within ``tolerance`` of the reference, the other
+        candidates are not solved: none could win.
 
         Parameters
         ----------
@@ -420,6 +422,8 @@ class EndPointMPC:
             miss = abs(plan.predicted[output] - reference)
             if best is None:
                 best = (plan, samples, miss)
+                if plan.ok and miss <= tolerance:
+                    break  # no other end can be closer by more than the tolerance
             elif (plan.ok and (not best[0].ok or miss < best[2] - tolerance)) or \
                     (not best[0].ok and not plan.ok and miss < best[2] - tolerance):
                 best = (plan, samples, miss)
