@@ -314,3 +314,20 @@ def test_load_dependent_parameters_round_trip_and_validate(tmp_path):
     with pytest.raises(ParameterError, match="full load"):
         PlantParameters(joints=params.joints, heel=params.heel, toe=params.toe,
                         unloaded=params.unloaded, full_load=0.0)
+
+
+def test_light_ankle_set_changes_only_the_ankle_damping():
+    """``--params table2.3-light-ankle``: Table 2.3's SSP column with its DSP column's ankle
+    damping, everything else equal."""
+    from pygait.analysis.openloop import load_parameter_sets
+    from pygait.plant.parameters import DEG, table_2_3
+
+    light, source = load_parameter_sets("table2.3-light-ankle")
+    base = table_2_3()
+    assert "DSP column" in source
+    assert light.joints["ankle"].damping == pytest.approx(0.5 * (0.0988 + 0.1403) / DEG)
+    assert light.joints["ankle"].damping < 0.2 * base.joints["ankle"].damping
+    assert light.joints["ankle"].stiffness == base.joints["ankle"].stiffness
+    for joint in ("hip", "knee"):
+        assert light.joints[joint] == base.joints[joint]
+    assert light.heel == base.heel and light.toe == base.toe

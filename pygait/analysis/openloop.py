@@ -386,7 +386,9 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
     (packaged, one set identified with each phase from its own start),
     ``"table2.3"`` (Table 2.3 SSP column, stance and swing values averaged) or
     ``"table2.3-load"`` (the same column as a load-dependent set: stance values loaded, swing
-    values unloaded; the identification's start values).
+    values unloaded; the identification's start values) or ``"table2.3-light-ankle"`` (the
+    SSP column with the DSP column's ankle damping,
+    :func:`~pygait.plant.parameters.table_2_3_light_ankle`).
 
     A file holding ``{"per_phase": {"ssp": {...}, "dsp": {...}}}`` gives one set per phase
     (the fallback of ``pygait identify --per-phase``); any other file one set.
@@ -403,6 +405,7 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
         ParameterError,
         read_parameter_file,
         table_2_3,
+        table_2_3_light_ankle,
         table_2_3_load_dependent,
     )
 
@@ -416,6 +419,9 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
         data, source = json.loads(text), f"packaged {name}"
     elif spec in ("table2.3", "table-2.3"):
         return table_2_3("ssp"), "Table 2.3 SSP column (stance/swing averaged)"
+    elif spec == "table2.3-light-ankle":
+        return (table_2_3_light_ankle(),
+                "Table 2.3 SSP column (stance/swing averaged), ankle damping from its DSP column")
     elif spec == "table2.3-load":
         return (table_2_3_load_dependent("ssp"),
                 "Table 2.3 SSP column, load-dependent (stance values loaded, swing unloaded)")

@@ -41,7 +41,9 @@ def register(sub) -> None:
                         "the cycle), 'table2.3-phases' (Table 2.3 as the dissertation used "
                         "it: per phase and leg role, switched at every phase change), "
                         "'table2.3-load' (Table 2.3 SSP column, joint values following the "
-                        "foot load: stance values loaded, swing values unloaded) or "
+                        "foot load: stance values loaded, swing values unloaded), "
+                        "'table2.3-light-ankle' (table2.3 with the DSP column's ankle "
+                        "damping, 6.85 instead of 65 N m s/rad; docs/mpc.md) or "
                         "'subject01' (packaged identified set)")
     p.add_argument("--step-length", type=float, help="reference step length, m (all steps)")
     p.add_argument("--com-velocity", type=float,

@@ -52,7 +52,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
-           "table_2_3_roles", "table_2_3_load_dependent",
+           "table_2_3_roles", "table_2_3_load_dependent", "table_2_3_light_ankle",
            "ParameterError"]
 
 DEG = math.pi / 180.0
@@ -297,6 +297,23 @@ _TABLE_2_3 = {
             "hip": ((0.0607, 0.0502), (0.0439, 0.0000049)),
             "grf": (10182.0, 1720.1, 31795.0, 7619.4)},
 }
+
+
+def table_2_3_light_ankle() -> PlantParameters:
+    """Table 2.3's SSP column (stance/swing averaged) with the ankle's damping from its DSP
+    column (6.85 instead of 65.0 N m s/rad; stiffness, knee, hip and contact unchanged).
+
+    The ankle damping measured in human stance is 0.016-0.080 N m s/rad/kg, 1.2-5.8 N m
+    s/rad for subject01 ("Estimation of the Two Degrees-of-Freedom Time-Varying Impedance
+    of the Human Ankle", J. Med. Devices 12(1):011010, 2018); the SSP column's averaged
+    value is 11-56 times that. A walking experiment (docs/mpc.md, "Lighter ankle
+    damping"), not an identified set.
+    """
+    base = table_2_3("ssp")
+    light = table_2_3("dsp").joints["ankle"].damping
+    joints = dict(base.joints)
+    joints["ankle"] = replace(joints["ankle"], damping=light)
+    return replace(base, joints=joints)
 
 
 def table_2_3_load_dependent(phase: str = "ssp") -> PlantParameters:
