@@ -231,6 +231,30 @@ def test_sweep_on_local_cluster_and_resume(tmp_path, capfd):
     again = json.loads((out / "sweep.json").read_text())
     assert len(again["skipped"]) == 4 and again["ran"] == [] and again["workers"] == 0
     assert again["rows"] == rows
+    # a row from other code or settings (another fingerprint) is walked again
+    stale = out / "runs" / "k540_ssws.json"
+    row = json.loads(stale.read_text())
+    stale.write_text(json.dumps({**row, "fingerprint": "0" * 16}))
+    main(argv + ["--quiet"])
+    third = json.loads((out / "sweep.json").read_text())
+    assert third["ran"] == ["k540_ssws"] and len(third["skipped"]) == 3
+    assert json.loads(stale.read_text())["fingerprint"] == row["fingerprint"]
+
+
+def test_run_fingerprint_follows_what_the_result_depends_on():
+    from pygait.analysis.sweep import run_fingerprint
+    from pygait.analysis.walk import WalkSpec
+
+    base = WalkSpec("a", params="table2.3", steps=2, prosthesis="passive")
+    assert run_fingerprint(base) == run_fingerprint(WalkSpec("b", params="table2.3", steps=2,
+                                                             prosthesis="passive",
+                                                             meta={"speed": "x"}))
+    for other in (WalkSpec("a", params="subject01", steps=2, prosthesis="passive"),
+                  WalkSpec("a", params="table2.3", steps=1, prosthesis="passive"),
+                  WalkSpec("a", params="table2.3", steps=2, prosthesis="none"),
+                  WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
+                           com_velocity=1.1)):
+        assert run_fingerprint(other) != run_fingerprint(base)
 
 
 # ---------------------------------------------------------------------- study

@@ -34,9 +34,9 @@ import numpy as np
 
 from pygait.analysis.walk import WalkSpec, run_walk
 
-__all__ = ["result_row", "error_row", "run_point", "sweep_specs", "run_sweep",
-           "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key", "graph_group",
-           "assign_workers"]
+__all__ = ["result_row", "error_row", "run_fingerprint", "run_point", "sweep_specs",
+           "run_sweep", "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key",
+           "graph_group", "assign_workers"]
 
 #: Columns of ``sweep.csv`` before the per-step columns.
 CSV_COLUMNS = ("key", "stiffness_nm_per_rad", "prosthesis", "side", "speed",
@@ -55,6 +55,22 @@ def _prosthesis_fields(spec: WalkSpec) -> tuple[str, str | None, float | None]:
     if parsed is None:
         return "none", None, None
     return parsed
+
+
+def run_fingerprint(spec: WalkSpec) -> str:
+    """What a row's result depends on besides the machine: the walk's specification (its
+    key and labels aside), the controller settings (:class:`~pygait.control.walker.
+    WalkSettings` defaults) and the pygait version. A resumed sweep re-uses a row only if
+    its fingerprint is this one, so a row from other code or settings is run again."""
+    import hashlib
+
+    from pygait import __version__
+    from pygait.control.walker import WalkSettings
+
+    what = {k: v for k, v in spec.to_dict().items() if k not in ("key", "meta")}
+    text = json.dumps({"spec": what, "settings": WalkSettings().to_dict(),
+                       "pygait": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def result_row(spec: WalkSpec, summary: dict[str, Any]) -> dict[str, Any]:
@@ -90,7 +106,8 @@ def result_row(spec: WalkSpec, summary: dict[str, Any]) -> dict[str, Any]:
             "wall_time_s": float(summary.get("wall_time_s", 0.0)),
             "simulated_time_s": float(summary.get("simulated_time_s", 0.0)),
             "mpc": {k: mpc[k] for k in ("solves", "median_solve_ms", "max_solve_ms",
-                                        "failures") if k in mpc}}
+                                        "failures") if k in mpc},
+            "fingerprint": run_fingerprint(spec)}
 
 
 def error_row(spec: WalkSpec, message: str, wall_time_s: float = 0.0) -> dict[str, Any]:
@@ -107,7 +124,7 @@ def error_row(spec: WalkSpec, message: str, wall_time_s: float = 0.0) -> dict[st
             "steps": [], "com_velocity_error_pct": {"prosthesis_stance": None,
                                                      "intact_stance": None},
             "status": "error", "message": message, "wall_time_s": float(wall_time_s),
-            "simulated_time_s": 0.0, "mpc": {}}
+            "simulated_time_s": 0.0, "mpc": {}, "fingerprint": run_fingerprint(spec)}
 
 
 @contextlib.contextmanager
@@ -334,7 +351,7 @@ def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
     skipped = []
     for spec in specs:
         row = _read_row(runs / f"{spec.key}.json")
-        if row is not None:
+        if row is not None and row.get("fingerprint") == run_fingerprint(spec):
             rows[spec.key] = row
             skipped.append(spec.key)
             if on_row is not None:
