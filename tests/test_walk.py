@@ -142,8 +142,11 @@ def test_bad_dsp_end_exits_2(capsys):
 def _tool(name: str):
     """A script of ``tools/`` imported as a module (tools are not a package)."""
     import importlib.util
+    import sys
 
     path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+    if str(path.parent) not in sys.path:  # tools import their sibling _paths
+        sys.path.append(str(path.parent))
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -195,3 +198,21 @@ def test_progress_reaches_100_percent_only_at_the_end():
     assert fractions[-1] == 1.0
     assert max(fractions[:-1]) < 1.0
     assert np.all(np.diff(fractions) >= 0)
+
+
+def test_reference_sensitivity_scales_every_step_and_reports_rows():
+    """``tools/reference_sensitivity.py``'s pieces: the plan scaled per step, and a summary
+    as a Markdown row (a step without a COM velocity shows '-')."""
+    from pygait.control.walker import GaitPlan
+
+    plan = GaitPlan(step_length=(0.6, 0.7), com_velocity=(1.2, 1.3), ssp_duration=(0.45,),
+                    dsp_duration=(0.17,))
+    scaled = plan.scaled(step_length=0.98, com_velocity=1.02)
+    assert scaled.step_length == pytest.approx((0.588, 0.686))
+    assert scaled.com_velocity == pytest.approx((1.224, 1.326))
+    assert scaled.ssp_duration == plan.ssp_duration and plan.step_length == (0.6, 0.7)
+    module = _tool("reference_sensitivity")
+    summary = {"status": "infeasible", "steps": [
+        {"step_length": {"error_pct": 0.91}, "com_velocity": {"error_pct": -1.59}},
+        {"step_length": {"error_pct": -2.0}}]}
+    assert module.row("x", summary) == "| x | +0.91 / -1.59 | -2.00 / - | infeasible |"

@@ -111,6 +111,12 @@ class GaitPlan:
                 "ssp_duration": pick(self.ssp_duration), "dsp_duration": pick(self.dsp_duration),
                 "stance_side": stance}
 
+    def scaled(self, step_length: float = 1.0, com_velocity: float = 1.0) -> GaitPlan:
+        """The plan with every step's references multiplied by these factors (how sensitive
+        a walk is to its references: ``tools/reference_sensitivity.py``)."""
+        return replace(self, step_length=tuple(step_length * v for v in self.step_length),
+                       com_velocity=tuple(com_velocity * v for v in self.com_velocity))
+
     def with_references(self, step_length: float | None = None,
                         com_velocity: float | None = None) -> GaitPlan:
         """The plan with constant references replaced (``None`` keeps them)."""

@@ -1,0 +1,88 @@
+"""How sensitive a walk is to its references: the same walk with every step's references
+scaled, one at a time.
+
+    python tools/reference_sensitivity.py [--trial DIR | --default] [--steps 2]
+                                          [--scale 0.02] [--params P]
+                                          [--dsp-end free|planned] [--workers 2]
+
+Walks the plan as measured, then with every step's COM velocity reference and then every
+step's step-length reference multiplied by ``1 - scale`` and ``1 + scale`` (five walks, run
+in ``--workers`` processes). Prints one Markdown row per walk (step length / COM velocity
+errors in % per step, and the status), then how many walks are "ok" and the largest
+COM-velocity error per step. One walk's errors are a single sample of a spread of several
+points (docs/mpc.md, "How robust the first stride is to its references"); this measures the
+spread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from _paths import default_trial
+
+
+def walk(trial: str | None, params: str, steps: int, dsp_end: str,
+         step_length: float, com_velocity: float) -> dict:
+    """The summary of one walk with the plan's references scaled by these factors."""
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
+    from pygait.analysis.walk import prepare
+    from pygait.control.walker import Walker, WalkSettings
+
+    setup = prepare(trial, params)
+    plan = setup.plan.scaled(step_length=step_length, com_velocity=com_velocity)
+    walker = Walker(setup.subject, setup.params, WalkSettings(dsp_end=dsp_end))
+    return walker.walk(setup.q0, setup.v0, plan, steps=steps).summary
+
+
+def row(label: str, summary: dict) -> str:
+    """A Markdown table row: per step ``step length / COM velocity`` errors (%)."""
+    cells = []
+    for step in summary["steps"]:
+        com = step.get("com_velocity", {}).get("error_pct")
+        com = "-" if com is None else f"{com:+.2f}"
+        cells.append(f"{step['step_length']['error_pct']:+.2f} / {com}")
+    return f"| {label} | " + " | ".join(cells) + f" | {summary['status']} |"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trial", type=Path, default=default_trial())
+    parser.add_argument("--default", action="store_true", help="the embedded default walker")
+    parser.add_argument("--steps", type=int, default=2)
+    parser.add_argument("--scale", type=float, default=0.02)
+    parser.add_argument("--params", default="table2.3")
+    parser.add_argument("--dsp-end", choices=("free", "planned"), default="free")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    trial = None if args.default else str(args.trial)
+    s = args.scale
+    cases = [("as planned", 1.0, 1.0),
+             (f"COM velocity x {1 - s:g}", 1.0, 1 - s), (f"COM velocity x {1 + s:g}", 1.0, 1 + s),
+             (f"step length x {1 - s:g}", 1 - s, 1.0), (f"step length x {1 + s:g}", 1 + s, 1.0)]
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = [pool.submit(walk, trial, args.params, args.steps, args.dsp_end, sl, v)
+                   for _, sl, v in cases]
+        summaries = [f.result() for f in futures]
+    print(f"{'default walker' if trial is None else Path(trial).name}, {args.steps} steps, "
+          f"--params {args.params}, --dsp-end {args.dsp_end}; step length / COM velocity "
+          "errors in %")
+    print("| references | " + " | ".join(f"step {k + 1}" for k in range(args.steps)) +
+          " | status |")
+    print("|---" * (args.steps + 2) + "|")
+    for (label, _, _), summary in zip(cases, summaries, strict=True):
+        print(row(label, summary))
+    ok = sum(sm["status"] == "ok" for sm in summaries)
+    worst = []
+    for k in range(args.steps):
+        errors = [abs(sm["steps"][k]["com_velocity"]["error_pct"]) for sm in summaries
+                  if len(sm["steps"]) > k and "com_velocity" in sm["steps"][k]]
+        worst.append(f"step {k + 1} {max(errors):.2f} %" if errors else f"step {k + 1} -")
+    print(f"{ok} of {len(summaries)} walks ok; largest |COM velocity error|: "
+          + ", ".join(worst))
+
+
+if __name__ == "__main__":
+    main()
