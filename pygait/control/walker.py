@@ -546,21 +546,18 @@ class Walker:
                                        velocity=s.dsp_velocity_map)
                     extra = (contact_parameters(human, state.q, state.anchors, swing)
                              if dctrl.free_foot else ist.p)
+                    ends = [n_dsp]  # a planned end is the one candidate
                     if s.dsp_end == "free":
-                        ends = [n_dsp] + [n for n in (n_dsp + 1, n_dsp - 1)
-                                          if max(n_lo, j + 1) <= n <= n_hi]
-                        plan_, left, ms = dctrl.solve_end_time(
-                            ist.x, [n - j for n in ends], ref["com_velocity"], u_dsp_prev,
-                            "com_velocity", s.dsp_end_tolerance, extra=extra,
-                            prior=lambda left, j=j: plan.prior("dsp", j, left))
-                        n_dsp = j + left
-                        plan_.solve_ms = ms
-                        nlp_solves += len(ends)
-                    else:
-                        plan_ = dctrl.solve(ist.x, n_dsp - j, ref["com_velocity"],
-                                            u_dsp_prev, extra=extra,
-                                            prior=plan.prior("dsp", j, n_dsp - j))
-                        nlp_solves += 1
+                        ends += [n for n in (n_dsp + 1, n_dsp - 1)
+                                 if max(n_lo, j + 1) <= n <= n_hi]
+                    solved = dctrl.stats.solves
+                    plan_, left, ms = dctrl.solve_end_time(
+                        ist.x, [n - j for n in ends], ref["com_velocity"], u_dsp_prev,
+                        "com_velocity", s.dsp_end_tolerance, extra=extra,
+                        prior=lambda left, j=j: plan.prior("dsp", j, left))
+                    nlp_solves += dctrl.stats.solves - solved
+                    n_dsp = j + left
+                    plan_.solve_ms = ms  # the sample's MPC time: all its NLPs
                     j += 1
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
