@@ -54,7 +54,7 @@ def register(sub) -> None:
                         "(SIDE right|left, default right; K default 540 N m/rad, see "
                         "docs/studies.md): a transtibial prosthesis on that side's ankle")
     p.add_argument("--max-iter", type=int, default=None, help="SQP iterations per MPC solve")
-    p.add_argument("--dsp-end", choices=("free", "planned"), default="free",
+    p.add_argument("--dsp-end", choices=("free", "planned"), default=None,
                    help="double-support end: 'free' (default: the DSP MPC also chooses when "
                         "it ends, within 0.75-1.5 x the planned duration) or 'planned' (it "
                         "lasts its planned duration, as in the dissertation)")
@@ -149,10 +149,9 @@ def run(args) -> int:
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
-    options = {"dsp_end": args.dsp_end}
-    if args.max_iter is not None:
-        options["max_iter"] = args.max_iter
-    settings = WalkSettings(**options)
+    # only what was given: the rest are WalkSettings' defaults
+    options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end}
+    settings = WalkSettings(**{k: v for k, v in options.items() if v is not None})
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()

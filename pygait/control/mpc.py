@@ -424,8 +424,10 @@ class EndPointMPC:
                 best = (plan, samples, miss)
                 if plan.ok and miss <= tolerance:
                     break  # no other end can be closer by more than the tolerance
-            elif (plan.ok and (not best[0].ok or miss < best[2] - tolerance)) or \
-                    (not best[0].ok and not plan.ok and miss < best[2] - tolerance):
+                continue
+            closer = miss < best[2] - tolerance
+            # a converged plan beats one that did not converge; otherwise the closer wins
+            if (plan.ok and not best[0].ok) or (closer and (plan.ok or not best[0].ok)):
                 best = (plan, samples, miss)
         plan, samples, _ = best
         self._previous = plan.coefficients.copy()
