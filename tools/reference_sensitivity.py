@@ -28,13 +28,12 @@ def walk(trial: str | None, params: str, steps: int, dsp_end: str,
          step_length: float, com_velocity: float) -> dict:
     """The summary of one walk with the plan's references scaled by these factors."""
     warnings.filterwarnings("ignore", category=DeprecationWarning)
-    from pygait.analysis.walk import prepare
-    from pygait.control.walker import Walker, WalkSettings
+    from pygait.analysis.walk import WalkSpec, run_walk
+    from pygait.control.walker import WalkSettings
 
-    setup = prepare(trial, params)
-    plan = setup.plan.scaled(step_length=step_length, com_velocity=com_velocity)
-    walker = Walker(setup.subject, setup.params, WalkSettings(dsp_end=dsp_end))
-    return walker.walk(setup.q0, setup.v0, plan, steps=steps).summary
+    spec = WalkSpec("sensitivity", trial=trial, params=params, steps=steps)
+    return run_walk(spec, WalkSettings(dsp_end=dsp_end),
+                    reference_scale=(step_length, com_velocity)).summary
 
 
 def row(label: str, summary: dict) -> str:

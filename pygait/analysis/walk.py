@@ -143,7 +143,8 @@ def self_selected_references(trial: str | os.PathLike | None = None):
 
 
 def run_walk(spec: WalkSpec, settings=None,
-             progress: Callable[[float, str], None] | None = None):
+             progress: Callable[[float, str], None] | None = None,
+             reference_scale: tuple[float, float] = (1.0, 1.0)):
     """Walk one specification (as ``pygait walk``); returns the :class:`WalkResult`.
 
     Parameters
@@ -154,6 +155,9 @@ def run_walk(spec: WalkSpec, settings=None,
         Controller settings (default ``WalkSettings()``).
     progress : callable, optional
         ``progress(fraction, message)`` as :meth:`pygait.control.walker.Walker.walk`.
+    reference_scale : tuple of float
+        Every step's step-length and COM-velocity references multiplied by these factors
+        (:meth:`~pygait.control.walker.GaitPlan.scaled`; a sensitivity study).
 
     Returns
     -------
@@ -166,7 +170,8 @@ def run_walk(spec: WalkSpec, settings=None,
     if spec.steps < 1:
         raise ValueError(f"steps must be >= 1, got {spec.steps}")
     setup = prepare(spec.trial, spec.params, spec.prosthesis)
-    plan = setup.plan.with_references(spec.step_length, spec.com_velocity)
+    plan = setup.plan.with_references(spec.step_length, spec.com_velocity).scaled(
+        *reference_scale)
     walker = Walker(setup.subject, setup.params, settings,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
                     phase_params=setup.phase_params)
