@@ -60,7 +60,22 @@ DSP_INPUTS = ("trail_ankle", "trail_knee", "lead_knee", "lead_ankle")
 BackendFactory = Callable[[str, tuple[str, ...]], SymbolicBackend]
 
 
-class DSPModel:
+class TreeAccessors:
+    """What both double-support models (:class:`DSPModel`, :class:`~pygait.internal.
+    dsp_contact.DSPContactModel`) answer alike from their tree's ``backend``."""
+
+    @cached_property
+    def mass_matrix(self) -> cs.Function:
+        """``M(q)`` of the tree (an open chain: no loop closed)."""
+        return self.backend.mass_matrix()
+
+    @property
+    def sample(self) -> float:
+        """The MPC sample time (s)."""
+        return MPC_SAMPLE
+
+
+class DSPModel(TreeAccessors):
     """Double-support internal model of a subject, for one leading side.
 
     Parameters
@@ -337,16 +352,6 @@ class DSPModel:
         tree = self.backend.com_position()(S["q"])[[0, 2]]
         J = cs.jacobian(tree, S["q"]) * (self.backend.total_mass / self.total_mass)
         return cs.Function("dsp_com_jacobian", [S["q"]], [J], ["q"], ["J_com"])
-
-    @cached_property
-    def mass_matrix(self) -> cs.Function:
-        """``M(q)`` of the open chain."""
-        return self.backend.mass_matrix()
-
-    @property
-    def sample(self) -> float:
-        """The MPC sample time (s)."""
-        return MPC_SAMPLE
 
 
 _CACHED = {"_sym", "_kkt", "dynamics", "outputs", "energy", "constraint",

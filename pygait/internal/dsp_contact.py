@@ -34,8 +34,8 @@ import numpy as np
 
 from pygait.anthropometry import Subject
 from pygait.internal.backend import GRAVITY, AdamBackend
-from pygait.internal.common import MPC_SAMPLE, PassiveJoints
-from pygait.internal.dsp import BackendFactory
+from pygait.internal.common import PassiveJoints
+from pygait.internal.dsp import BackendFactory, TreeAccessors
 from pygait.internal.ssp import SIDE_LETTER, _other
 from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, dsp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
@@ -58,7 +58,7 @@ def _point_force(kz: float, bz: float, kx: float, bx: float, mu: float) -> cs.Fu
     return cs.Function("point_force", [x, z, dx, dz, x0, on], [cs.vertcat(fx, fz)])
 
 
-class DSPContactModel:
+class DSPContactModel(TreeAccessors):
     """Double-support model with a free leading foot on the plant's penalty contact.
 
     Parameters
@@ -251,16 +251,6 @@ class DSPContactModel:
         S = self._sym
         J = cs.jacobian(self.backend.com_position()(S["q"])[[0, 2]], S["q"])
         return cs.Function("dsp_com_jacobian", [S["q"]], [J], ["q"], ["J_com"])
-
-    @cached_property
-    def mass_matrix(self) -> cs.Function:
-        """``M(q)`` of the tree."""
-        return self.backend.mass_matrix()
-
-    @property
-    def sample(self) -> float:
-        """The MPC sample time (s)."""
-        return MPC_SAMPLE
 
 
 def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str
