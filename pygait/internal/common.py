@@ -12,7 +12,8 @@ import numpy as np
 from pygait.anthropometry import Subject
 from pygait.plant.parameters import PlantParameters
 
-__all__ = ["MPC_SAMPLE", "PassiveJoints", "integrator_step", "rk4", "METHODS"]
+__all__ = ["MPC_SAMPLE", "PassiveJoints", "integrator_step", "rk4", "METHODS",
+           "linearly_implicit_velocity"]
 
 #: The MPC sample time (s): the controller is re-solved at 120 Hz (Sec. 5.2, 8.3 ms).
 MPC_SAMPLE = 1.0 / 120.0
@@ -97,6 +98,15 @@ class PassiveJoints:
     def energy(self, angle: cs.SX) -> cs.SX:
         """Potential energy of the linear springs (J); valid when :attr:`limits` is off."""
         return 0.5 * cs.sum1(self.stiffness * (angle - self.equilibrium) ** 2)
+
+
+def linearly_implicit_velocity(M: cs.SX, v: cs.SX, h: cs.SX, D: cs.SX, K: cs.SX,
+                               force: cs.SX) -> cs.SX:
+    """``v+`` of one linearly implicit Euler step, ``(M + h D + h^2 K) v+ = M v + h force``:
+    the damping ``D`` acts at ``v+`` and the stiffness ``K`` at ``q + h v+`` (the force's
+    Jacobians), ``force`` is the rest of the generalised force at the step's start. Stable
+    at the MPC sample for stiff contacts and dampers (``q+ = q + h v+``)."""
+    return cs.solve(M + h * D + h * h * K, M @ v + h * force)
 
 
 def integrator_step(step: Callable[[cs.SX, cs.SX], cs.SX], x: cs.SX, dt: cs.SX,

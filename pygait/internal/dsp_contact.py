@@ -34,7 +34,7 @@ import numpy as np
 
 from pygait.anthropometry import Subject
 from pygait.internal.backend import GRAVITY, AdamBackend
-from pygait.internal.common import PassiveJoints
+from pygait.internal.common import PassiveJoints, linearly_implicit_velocity
 from pygait.internal.dsp import BackendFactory, TreeAccessors
 from pygait.internal.ssp import SIDE_LETTER, _other
 from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, dsp_urdf
@@ -228,8 +228,8 @@ class DSPContactModel(TreeAccessors):
         passive, damping = self._passive_law(angle, rate, total[1])
         tau = Sel @ (S["u"] + passive) + tau_c
         D = Sel @ cs.diag(damping) @ Sel.T + D_c
-        v_next = cs.solve(S["M"] + h * D + h * h * K_c,
-                          S["M"] @ S["v"] + h * (tau - S["h"] + D_c @ S["v"]))
+        v_next = linearly_implicit_velocity(S["M"], S["v"], h, D, K_c,
+                                            tau - S["h"] + D_c @ S["v"])
         return cs.Function("dsp_contact_semi_implicit", [x, S["u"], S["p"], h],
                            [cs.vertcat(S["q"] + h * v_next, v_next), total])
 

@@ -34,7 +34,14 @@ import numpy as np
 
 from pygait.anthropometry import Subject
 from pygait.internal.backend import GRAVITY, AdamBackend, SymbolicBackend
-from pygait.internal.common import METHODS, MPC_SAMPLE, PassiveJoints, integrator_step, rk4
+from pygait.internal.common import (
+    METHODS,
+    MPC_SAMPLE,
+    PassiveJoints,
+    integrator_step,
+    linearly_implicit_velocity,
+    rk4,
+)
 from pygait.internal.urdf_models import SSP_JOINTS, SSP_PIVOT_JOINTS, sagittal, ssp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
 
@@ -262,8 +269,7 @@ class SSPModel:
         tau = self._forces(linear_damping=False)
         D, K = self._implicit_terms()
         # linearly implicit: f(s + h v+) ~ f(s) - K h v+, damping at v+
-        v_next = cs.solve(S["M"] + h * D + h * h * K,
-                          S["M"] @ S["ds"] + h * (tau - S["h"]))
+        v_next = linearly_implicit_velocity(S["M"], S["ds"], h, D, K, tau - S["h"])
         return cs.Function("ssp_semi_implicit", [x, S["u"], h],
                            [cs.vertcat(S["s"] + h * v_next, v_next)])
 
