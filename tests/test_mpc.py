@@ -226,3 +226,49 @@ def test_free_end_keeps_the_end_whose_prediction_is_closest(start_state):
                                            "com_velocity", 1e-3, extra=p)
     assert kept.ok and abs(kept.predicted["com_velocity"] - v0 - 0.05) < 1e-3
     assert samples == 6 and ctrl.stats.solves == 1
+
+
+def test_ssp_bounds_move_to_the_plants_ground(start_state):
+    """With the plant's ground ``d`` above the model's (the stance foot sunk into the
+    penalty ground), the heel touches down within ``[d, d + tolerance]`` and the mid-swing
+    clearance is measured from ``d``; without it the bounds are the model's ground's."""
+    human, plan, q, v = start_state
+    model = SSPModel(human.subject, stance_side=plan.first_stance)
+    ctrl = SSPController(model)
+    x = plant_to_ssp(human, q, v, plan.first_stance).x
+    flat, raised = ctrl.heights(x), ctrl.heights(x, 0.004)
+    assert flat["ground"] == 0.0 and raised["ground"] == 0.004
+    assert raised["heel_height"] == flat["heel_height"]
+    n = 30
+    assert ctrl._bounds("touchdown", 1, n, raised)[0] == pytest.approx(0.004)
+    assert ctrl._bounds("touchdown_max", 1, n, raised)[0] == pytest.approx(
+        -0.004 - ctrl.touchdown_tolerance)
+    heel_flat, heel_raised = (ctrl._bounds("heel", n, n, c) for c in (flat, raised))
+    mid = ctrl.relaxed_samples
+    assert heel_raised[mid] == pytest.approx(0.004 + ctrl.clearance)
+    assert heel_flat[mid] == pytest.approx(ctrl.clearance)
+    np.testing.assert_allclose(heel_raised[n - ctrl.approach_samples:], 0.004)
+
+    # closed on the model over a whole phase, the heel lands on the ground it was given
+    step = model.predictor()
+    n = int(round(plan.ssp_duration[0] / MPC_SAMPLE))
+
+    def landing_height(ground):
+        c, xk, u = SSPController(model), x.copy(), np.zeros(4)
+        for k in range(n):
+            u = c.solve(xk, n - k, 0.62, u, context=c.heights(xk, ground),
+                        prior=plan.prior("ssp", k, n - k)).moments[0]
+            xk = np.asarray(step(xk, u, MPC_SAMPLE)).ravel()
+        return float(np.asarray(model.outputs(xk)[1]).ravel()[0])
+
+    assert -1e-4 <= landing_height(0.0) <= ctrl.touchdown_tolerance + 1e-4
+    assert 0.004 - 1e-4 <= landing_height(0.004) <= 0.004 + ctrl.touchdown_tolerance + 1e-4
+
+
+def test_walker_refuses_unknown_ssp_settings():
+    from pygait.control.walker import Walker, WalkSettings
+
+    with pytest.raises(ValueError, match="ssp_end"):
+        Walker(default_subject(), settings=WalkSettings(ssp_end="late"))
+    with pytest.raises(ValueError, match="ssp_ground"):
+        Walker(default_subject(), settings=WalkSettings(ssp_ground="floor"))

@@ -216,3 +216,19 @@ def test_reference_sensitivity_scales_every_step_and_reports_rows():
         {"step_length": {"error_pct": 0.91}, "com_velocity": {"error_pct": -1.59}},
         {"step_length": {"error_pct": -2.0}}]}
     assert module.row("x", summary) == "| x | +0.91 / -1.59 | -2.00 / - | infeasible |"
+
+
+def test_free_ssp_end_meets_the_step_length():
+    """``ssp_end="free"``: the single-support MPC also solves for a later and an earlier
+    plan end (more NLPs than samples) and the step length lands within 0.5 % of its
+    reference (measured +0.13 %; the planned end overshoots by 2.1 %, docs/mpc.md)."""
+    from pygait.analysis.walk import WalkSpec, run_walk
+    from pygait.control.walker import WalkSettings
+
+    summary = run_walk(WalkSpec("free-ssp", steps=1),
+                       WalkSettings(ssp_end="free")).summary
+    step = summary["steps"][0]
+    assert step["touched_down"]
+    assert abs(step["step_length"]["error_pct"]) <= 0.5
+    assert summary["mpc"]["nlp_solves"] > summary["mpc"]["solves"]
+

@@ -58,6 +58,11 @@ def register(sub) -> None:
                    help="double-support end: 'free' (default: the DSP MPC also chooses when "
                         "it ends, within 0.75-1.5 x the planned duration) or 'planned' (it "
                         "lasts its planned duration, as in the dissertation)")
+    p.add_argument("--ssp-end", choices=("planned", "free"), default=None,
+                   help="where the single-support MPC's plan ends: 'planned' (default: the "
+                        "planned duration) or 'free' (it also chooses its end; closer step "
+                        "lengths, further COM velocities, docs/mpc.md). The phase itself "
+                        "ends at the plant's touch-down")
     p.add_argument("--out", type=Path, help="write the result object (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -150,7 +155,7 @@ def run(args) -> int:
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
     # only what was given: the rest are WalkSettings' defaults
-    options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end}
+    options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end, "ssp_end": args.ssp_end}
     settings = WalkSettings(**{k: v for k, v in options.items() if v is not None})
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)

@@ -5,9 +5,11 @@ hip, swing knee, swing ankle. Objective ``((f_sl(x_N) - R_sl) / 1 cm)^2`` (a res
 the Gauss-Newton SQP) plus the documented effort term (:mod:`pygait.control.mpc`). Path
 constraints (Eq. 5.5): the swing heel and toe stay above the ground at every predicted sample
 and the heel touches down at the phase end
-(``0 <= heel height <= touchdown_tolerance`` at ``N``). At the phase start the swing toe has
-just left the ground, so for the first samples the lower bound is relaxed to the measured
-height (it may be a few mm below zero in the internal model's ground frame). The model pins
+(``d <= heel height <= d + touchdown_tolerance`` at ``N``). ``d`` is the plant's ground in the
+model's frame (the walker passes how far the plant's stance foot has sunk into its penalty
+ground, :meth:`SSPController.heights`; 0: the model's own ground). At the phase start the
+swing toe has just left the ground, so for the first samples the lower bound is relaxed to
+the measured height (it may be a few mm below the ground). The model pins
 a flat stance foot, which can transmit any ankle moment; the plant's foot cannot, it tips
 about its heel or toe. So the stance-ankle moment is bounded by the centre-of-pressure
 limits ``-x_toe W <= tau <= -x_heel W`` (``W`` body weight, ``x`` relative to the ankle,
@@ -136,22 +138,39 @@ class SSPController(EndPointMPC):
 
     def _bounds(self, kind, size, active, context):
         if kind == "touchdown":
-            return np.zeros(1)
+            return np.full(1, context.get("ground", 0.0))
         if kind == "heel_rise":
             return np.full(size, -0.02)  # rad: the soft heel pad lets it dip a little
         if kind.startswith("cop") or kind in ("swing_knee", "touchdown_vz", "touchdown_vx"):
             return np.zeros(size)
         if kind == "touchdown_max":
-            return np.full(1, -self.touchdown_tolerance)
+            return np.full(1, -context.get("ground", 0.0) - self.touchdown_tolerance)
         start = context.get(f"{kind}_height", 0.0)
-        lo = np.zeros(size)
-        # clearance in mid swing: the model's ground (flat stance foot) differs from the
-        # plant's by the contact penetration and the stance heel's rise (a few mm)
-        lo[self.relaxed_samples:max(active - self.approach_samples, 0)] = self.clearance
-        lo[:self.relaxed_samples] = min(0.0, start) - 1e-3
+        ground = context.get("ground", 0.0)
+        lo = np.full(size, ground)
+        # clearance in mid swing: a margin for what the ground estimate misses (the stance
+        # heel's rise changes over the phase)
+        lo[self.relaxed_samples:max(active - self.approach_samples, 0)] = ground + self.clearance
+        lo[:self.relaxed_samples] = min(ground, start) - 1e-3
         return lo
 
-    def heights(self, x0: np.ndarray) -> dict:
-        """Measured swing heel/toe heights (the relaxed bounds' context)."""
+    def heights(self, x0: np.ndarray, ground: float = 0.0) -> dict:
+        """The foot-height bounds' context: the measured swing heel/toe heights, and the ground.
+
+        Parameters
+        ----------
+        x0
+            Internal-model state.
+        ground
+            Height of the plant's ground in the model's frame (m). The model's ground passes
+            through its stance foot; the plant's stance foot sinks into its penalty ground,
+            so the plant's ground lies that much higher (a few mm under body weight). The
+            swing foot touches down on, and must clear, the plant's ground.
+
+        Returns
+        -------
+        dict
+            ``heel_height``, ``toe_height`` (model frame, m) and ``ground``.
+        """
         _sl, heel, toe, _c, _v = self._outputs(x0)
-        return {"heel_height": float(heel), "toe_height": float(toe)}
+        return {"heel_height": float(heel), "toe_height": float(toe), "ground": float(ground)}

@@ -9,7 +9,10 @@ loops (:mod:`pygait.control.pd`) for one sample, and watches for the phase's end
 * single support ends when a swing-foot point touches the ground in the plant (a touch-down
   event of the plant's integrator) in the second half of the planned phase, or fails
   ("infeasible") if no touch-down happens within ``overrun`` x the planned duration;
-  the achieved step length is the heel-to-heel distance at that moment (DESIGN.md);
+  the achieved step length is the heel-to-heel distance at that moment (DESIGN.md). The
+  SSP MPC's plan ends at the planned duration (``WalkSettings.ssp_end = "planned"``) or
+  where it chooses (``"free"``), and its heel lands on the plant's ground
+  (``ssp_ground = "plant"``);
 * double support ends when its MPC chooses (``WalkSettings.dsp_end = "free"``, within
   ``dsp_end_range`` x the planned duration) or after its planned duration (``"planned"``);
   the achieved COM velocity is the plant's horizontal whole-body COM velocity at its end.
@@ -183,6 +186,23 @@ class WalkSettings:
         with a one-sided heel contact, so the MPC can push off before heel strike,
         :class:`~pygait.internal.ssp.SSPModel`) or ``"ground"`` (flat and pinned, the
         dissertation's).
+    ssp_ground : str
+        Where the SSP MPC's swing heel lands and what it clears: ``"plant"`` (default: the
+        plant's ground, which lies as high above the internal model's as the plant's stance
+        foot has sunk into its penalty ground, 3-4 mm under body weight) or ``"model"`` (the
+        model's ground through its stance foot). With ``"model"`` the plan's heel is still a
+        few mm above the plant's ground when the plant's heel lands (docs/mpc.md).
+    ssp_end : str
+        Where the SSP MPC's plan ends (the phase itself ends at the plant's touch-down):
+        ``"planned"`` (default: at the planned duration, or at the next sample once that is
+        past) or ``"free"`` (every sample it also solves for one sample later and earlier
+        and keeps the plan whose predicted step length is closest to the reference, as a
+        free double-support end does; within half to ``overrun`` x the planned duration).
+        ``"free"`` meets the step length more closely but the COM velocity less (docs/mpc.md),
+        so it is not the default.
+    ssp_end_tolerance : float
+        With a free SSP end, another end is taken only if its predicted step length is
+        closer to the reference by more than this (m).
     dsp_velocity_map : str
         How the measured plant velocity becomes a loop-consistent DSP velocity
         (:func:`~pygait.internal.state_maps.plant_to_dsp`): ``"com"`` (default: the loop
@@ -224,6 +244,9 @@ class WalkSettings:
     dsp_end: str = "free"
     dsp_end_range: tuple[float, float] = (0.75, 1.5)
     dsp_end_tolerance: float = 0.002
+    ssp_ground: str = "plant"
+    ssp_end: str = "planned"
+    ssp_end_tolerance: float = 0.001
 
     def to_dict(self) -> dict:
         return {"gains": self.gains.to_dict(),
@@ -238,6 +261,8 @@ class WalkSettings:
                 "dsp_min_lead_load": self.dsp_min_lead_load,
                 "dsp_end": self.dsp_end, "dsp_end_range": list(self.dsp_end_range),
                 "dsp_end_tolerance": self.dsp_end_tolerance,
+                "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
+                "ssp_ground": self.ssp_ground,
                 "dsp_velocity_map": self.dsp_velocity_map,
                 "ssp_velocity_map": self.ssp_velocity_map,
                 "ssp_stance_foot": self.ssp_stance_foot,
@@ -331,6 +356,10 @@ class Walker:
                              "it needs dsp_trailing_foot='toe'")
         if s.dsp_end not in ("free", "planned"):
             raise ValueError(f"dsp_end must be 'free' or 'planned', got {s.dsp_end!r}")
+        if s.ssp_end not in ("free", "planned"):
+            raise ValueError(f"ssp_end must be 'free' or 'planned', got {s.ssp_end!r}")
+        if s.ssp_ground not in ("plant", "model"):
+            raise ValueError(f"ssp_ground must be 'plant' or 'model', got {s.ssp_ground!r}")
         lo, hi = s.dsp_end_range
         if not 0.0 < lo <= 1.0 <= hi:
             raise ValueError(f"dsp_end_range must satisfy 0 < low <= 1 <= high, got "
@@ -473,21 +502,39 @@ class Walker:
                 n_max = int(math.ceil(s.overrun * n_planned))
                 swing_points = [CONTACT_POINTS.index(f"heel_{LETTER[swing]}"),
                                 CONTACT_POINTS.index(f"toe_{LETTER[swing]}")]
+                stance_points = [CONTACT_POINTS.index(f"heel_{LETTER[stance]}"),
+                                 CONTACT_POINTS.index(f"toe_{LETTER[stance]}")]
                 touched = False
                 first_coefficients = None
                 knee0 = float(state.q[human.index(f"knee_angle_{LETTER[stance]}")])
+                n_end = n_planned
                 for j in range(n_max):
                     x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model,
                                      velocity=s.ssp_velocity_map).x
-                    left = max(n_planned - j, 1)
-                    plan_ = ctrl.solve(x, left, ref["step_length"], u_prev,
-                                       context=ctrl.heights(x),
-                                       prior=plan.prior("ssp", j, left))
+                    # the plant's ground in the model's frame: as high as the stance foot
+                    # has sunk into the penalty ground
+                    sink = max(0.0, -float(np.min(
+                        human.contact_positions(state.q)[stance_points, 2])))
+                    context = ctrl.heights(x, sink if s.ssp_ground == "plant" else 0.0)
+                    # the plan ends at n_end, never before the next sample: the phase itself
+                    # ends at the plant's touch-down
+                    n_end = max(n_end, j + 1)
+                    ends = [n_end]  # a planned end is the one candidate
+                    if s.ssp_end == "free":
+                        ends += [n for n in (n_end + 1, n_end - 1)
+                                 if max(n_planned // 2, j + 1) <= n <= n_max]
+                    solved = ctrl.stats.solves
+                    plan_, left, ms = ctrl.solve_end_time(
+                        x, [n - j for n in ends], ref["step_length"], u_prev, "step_length",
+                        s.ssp_end_tolerance, context=context,
+                        prior=lambda left, j=j: plan.prior("ssp", j, left))
+                    nlp_solves += ctrl.stats.solves - solved
+                    n_end = j + left
+                    plan_.solve_ms = ms
                     if first_coefficients is None:
                         first_coefficients = plan_.coefficients.copy()
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
-                    nlp_solves += 1
                     u_prev = plan_.moments[0]
                     mpc = _scatter(ctrl.model.plant_joints, u_prev)
                     knee_ref = plan.knee_reference + (knee0 - plan.knee_reference) * \
@@ -581,6 +628,10 @@ class Walker:
             status, message = "fell", str(exc)
             if phases and "end" not in phases[-1]:
                 phases[-1]["end"] = state.t
+            if step_reports and "com_velocity" not in step_reports[-1]:
+                # it fell in a double support: the COM velocity where the walk stopped
+                step_reports[-1]["com_velocity"] = _check(
+                    ref["com_velocity"], float(human.com(state.q, state.v)[1][0]), at="fall")
         report(state.t, done=True)
         # final state
         rec["time"].append(state.t)
