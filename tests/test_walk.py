@@ -232,3 +232,14 @@ def test_free_ssp_end_meets_the_step_length():
     assert abs(step["step_length"]["error_pct"]) <= 0.5
     assert summary["mpc"]["nlp_solves"] > summary["mpc"]["solves"]
 
+
+def test_reference_sensitivity_takes_walk_settings():
+    """``--set FIELD=VALUE``: any WalkSettings field, converted to its default's type; an
+    unknown field is refused."""
+    module = _tool("reference_sensitivity")
+    assert module.settings_from(["ssp_end=free", "max_iter=5", "dsp_end_tolerance=0.01"]) == \
+        {"ssp_end": "free", "max_iter": 5, "dsp_end_tolerance": 0.01}
+    with pytest.raises(SystemExit, match="bogus"):
+        module.settings_from(["bogus=1"])
+    with pytest.raises(SystemExit, match="FIELD=VALUE"):
+        module.settings_from(["ssp_end"])

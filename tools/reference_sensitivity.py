@@ -4,14 +4,16 @@ scaled, one at a time.
     python tools/reference_sensitivity.py [--trial DIR | --default] [--steps 2]
                                           [--scale 0.02] [--params P]
                                           [--dsp-end free|planned] [--workers 2]
+                                          [--set FIELD=VALUE ...]
 
 Walks the plan as measured, then with every step's COM velocity reference and then every
 step's step-length reference multiplied by ``1 - scale`` and ``1 + scale`` (five walks, run
 in ``--workers`` processes). Prints one Markdown row per walk (step length / COM velocity
 errors in % per step, and the status), then how many walks are "ok" and the largest
-COM-velocity error per step. One walk's errors are a single sample of a spread of several
-points (docs/mpc.md, "How robust the first stride is to its references"); this measures the
-spread.
+COM-velocity error per step. ``--set`` changes any other
+:class:`~pygait.control.walker.WalkSettings` field (e.g. ``--set ssp_end=free``). One walk's
+errors are a single sample of a spread of several points (docs/mpc.md, "How robust the first
+stride is to its references"); this measures the spread.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from pathlib import Path
 from _paths import default_trial
 
 
-def walk(trial: str | None, params: str, steps: int, dsp_end: str,
+def walk(trial: str | None, params: str, steps: int, settings: dict,
          step_length: float, com_velocity: float) -> dict:
     """The summary of one walk with the plan's references scaled by these factors."""
     warnings.filterwarnings("ignore", category=DeprecationWarning)
@@ -32,8 +34,23 @@ def walk(trial: str | None, params: str, steps: int, dsp_end: str,
     from pygait.control.walker import WalkSettings
 
     spec = WalkSpec("sensitivity", trial=trial, params=params, steps=steps)
-    return run_walk(spec, WalkSettings(dsp_end=dsp_end),
+    return run_walk(spec, WalkSettings(**settings),
                     reference_scale=(step_length, com_velocity)).summary
+
+
+def settings_from(pairs: list[str]) -> dict:
+    """``FIELD=VALUE`` pairs as WalkSettings keyword arguments, each value converted to its
+    field's default's type."""
+    from pygait.control.walker import WalkSettings
+
+    defaults = WalkSettings()
+    out = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        if not sep or not hasattr(defaults, name):
+            raise SystemExit(f"--set {pair!r}: expected FIELD=VALUE with a WalkSettings field")
+        out[name] = type(getattr(defaults, name))(value)
+    return out
 
 
 def row(label: str, summary: dict) -> str:
@@ -54,19 +71,22 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=0.02)
     parser.add_argument("--params", default="table2.3")
     parser.add_argument("--dsp-end", choices=("free", "planned"), default="free")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="another WalkSettings field (repeatable), e.g. ssp_ground=model")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
+    settings = {"dsp_end": args.dsp_end, **settings_from(args.set)}
     trial = None if args.default else str(args.trial)
     s = args.scale
     cases = [("as planned", 1.0, 1.0),
              (f"COM velocity x {1 - s:g}", 1.0, 1 - s), (f"COM velocity x {1 + s:g}", 1.0, 1 + s),
              (f"step length x {1 - s:g}", 1 - s, 1.0), (f"step length x {1 + s:g}", 1 + s, 1.0)]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = [pool.submit(walk, trial, args.params, args.steps, args.dsp_end, sl, v)
+        futures = [pool.submit(walk, trial, args.params, args.steps, settings, sl, v)
                    for _, sl, v in cases]
         summaries = [f.result() for f in futures]
     print(f"{'default walker' if trial is None else Path(trial).name}, {args.steps} steps, "
-          f"--params {args.params}, --dsp-end {args.dsp_end}; step length / COM velocity "
+          f"--params {args.params}, settings {settings}; step length / COM velocity "
           "errors in %")
     print("| references | " + " | ".join(f"step {k + 1}" for k in range(args.steps)) +
           " | status |")
