@@ -254,8 +254,11 @@ def _client(scheduler: str | None, workers: int | None):
     if scheduler:
         return Client(scheduler, timeout="30s"), None
     n = workers or os.cpu_count() or 1
+    # CRITICAL: a worker whose heartbeat races the cluster's shutdown logs a traceback at
+    # ERROR level (seen once in six benchmark clusters); a failed walk reaches its row
+    # through its future, not through the log
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=None, silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 
