@@ -51,6 +51,7 @@ def test_default_walk_follows_the_contract(default_walk):
     assert 0.75 * dsp["planned"] - 1e-3 <= dsp["achieved"] <= 1.5 * dsp["planned"] + 1e-3
     assert payload["mpc"]["nlp_solves"] > payload["mpc"]["solves"]
     assert payload["mpc"]["dsp_end"] == "free"
+    assert (payload["mpc"]["ssp_end"], payload["mpc"]["ssp_ground"]) == ("planned", "plant")
 
 
 def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):

@@ -664,7 +664,7 @@ class Walker:
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
                     "failures": int(len(solve_ok) - sum(solve_ok)),
                     "effort_weight": s.effort_weight, "max_iter": s.max_iter,
-                    "dsp_end": s.dsp_end},
+                    "dsp_end": s.dsp_end, "ssp_end": s.ssp_end, "ssp_ground": s.ssp_ground},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
