@@ -137,16 +137,16 @@ class SSPController(EndPointMPC):
         return (self.substeps, self.min_swing_knee, self.touchdown_speed)
 
     def _bounds(self, kind, size, active, context):
+        ground = context.get("ground", 0.0)  # the plant's, in the model's frame
         if kind == "touchdown":
-            return np.full(1, context.get("ground", 0.0))
+            return np.full(1, ground)
         if kind == "heel_rise":
             return np.full(size, -0.02)  # rad: the soft heel pad lets it dip a little
         if kind.startswith("cop") or kind in ("swing_knee", "touchdown_vz", "touchdown_vx"):
             return np.zeros(size)
         if kind == "touchdown_max":
-            return np.full(1, -context.get("ground", 0.0) - self.touchdown_tolerance)
+            return np.full(1, -ground - self.touchdown_tolerance)
         start = context.get(f"{kind}_height", 0.0)
-        ground = context.get("ground", 0.0)
         lo = np.full(size, ground)
         # clearance in mid swing: a margin for what the ground estimate misses (the stance
         # heel's rise changes over the phase)

@@ -36,7 +36,7 @@ from pygait.analysis.result import WalkResult
 from pygait.anthropometry import Subject
 from pygait.control.dsp_mpc import DEFAULT_DSP_LIMITS, DSPController
 from pygait.control.laguerre import Laguerre
-from pygait.control.mpc import MomentLimits
+from pygait.control.mpc import EndPointMPC, MomentLimits, Plan
 from pygait.control.pd import PDGains
 from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS, SSPController
 from pygait.internal.common import MPC_SAMPLE
@@ -511,26 +511,20 @@ class Walker:
                 for j in range(n_max):
                     x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model,
                                      velocity=s.ssp_velocity_map).x
-                    # the plant's ground in the model's frame: as high as the stance foot
-                    # has sunk into the penalty ground
-                    sink = max(0.0, -float(np.min(
-                        human.contact_positions(state.q)[stance_points, 2])))
-                    context = ctrl.heights(x, sink if s.ssp_ground == "plant" else 0.0)
+                    ground = 0.0
+                    if s.ssp_ground == "plant":
+                        # the plant's ground in the model's frame: as high as the stance
+                        # foot has sunk into the penalty ground
+                        ground = max(0.0, -float(np.min(
+                            human.contact_positions(state.q)[stance_points, 2])))
                     # the plan ends at n_end, never before the next sample: the phase itself
                     # ends at the plant's touch-down
-                    n_end = max(n_end, j + 1)
-                    ends = [n_end]  # a planned end is the one candidate
-                    if s.ssp_end == "free":
-                        ends += [n for n in (n_end + 1, n_end - 1)
-                                 if max(n_planned // 2, j + 1) <= n <= n_max]
-                    solved = ctrl.stats.solves
-                    plan_, left, ms = ctrl.solve_end_time(
-                        x, [n - j for n in ends], ref["step_length"], u_prev, "step_length",
-                        s.ssp_end_tolerance, context=context,
-                        prior=lambda left, j=j: plan.prior("ssp", j, left))
-                    nlp_solves += ctrl.stats.solves - solved
-                    n_end = j + left
-                    plan_.solve_ms = ms
+                    plan_, n_end, solved = _solve_sample(
+                        ctrl, x, j, max(n_end, j + 1), s.ssp_end == "free",
+                        (n_planned // 2, n_max), ref["step_length"], u_prev, "step_length",
+                        s.ssp_end_tolerance, lambda left, j=j: plan.prior("ssp", j, left),
+                        context=ctrl.heights(x, ground))
+                    nlp_solves += solved
                     if first_coefficients is None:
                         first_coefficients = plan_.coefficients.copy()
                     solve_ms.append(plan_.solve_ms)
@@ -593,18 +587,11 @@ class Walker:
                                        velocity=s.dsp_velocity_map)
                     extra = (contact_parameters(human, state.q, state.anchors, swing)
                              if dctrl.free_foot else ist.p)
-                    ends = [n_dsp]  # a planned end is the one candidate
-                    if s.dsp_end == "free":
-                        ends += [n for n in (n_dsp + 1, n_dsp - 1)
-                                 if max(n_lo, j + 1) <= n <= n_hi]
-                    solved = dctrl.stats.solves
-                    plan_, left, ms = dctrl.solve_end_time(
-                        ist.x, [n - j for n in ends], ref["com_velocity"], u_dsp_prev,
-                        "com_velocity", s.dsp_end_tolerance, extra=extra,
-                        prior=lambda left, j=j: plan.prior("dsp", j, left))
-                    nlp_solves += dctrl.stats.solves - solved
-                    n_dsp = j + left
-                    plan_.solve_ms = ms  # the sample's MPC time: all its NLPs
+                    plan_, n_dsp, solved = _solve_sample(
+                        dctrl, ist.x, j, n_dsp, s.dsp_end == "free", (n_lo, n_hi),
+                        ref["com_velocity"], u_dsp_prev, "com_velocity", s.dsp_end_tolerance,
+                        lambda left, j=j: plan.prior("dsp", j, left), extra=extra)
+                    nlp_solves += solved
                     j += 1
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
@@ -748,6 +735,34 @@ def _share_graphs(controller) -> None:
             return
     cache.append((key, controller.model, controller._solvers))
     del cache[:-_GRAPH_CACHE_SIZE]
+
+
+def _solve_sample(ctrl: EndPointMPC, x: np.ndarray, j: int, n_end: int, free: bool,
+                  end_range: tuple[int, int], reference: float, u_prev: np.ndarray,
+                  output: str, tolerance: float, prior: Callable, extra=None, context=None
+                  ) -> tuple[Plan, int, int]:
+    """One MPC sample ``j`` of a phase whose plan ends at sample ``n_end``.
+
+    A planned end is the one candidate; a free end also tries one sample later and earlier,
+    within ``end_range`` (and never before the next sample), and keeps the plan closest to
+    ``reference`` (:meth:`~pygait.control.mpc.EndPointMPC.solve_end_time`).
+
+    Returns
+    -------
+    plan, n_end, nlp_solves
+        The kept plan (its ``solve_ms`` is the sample's MPC time, all its NLPs), the phase
+        end it chose, and how many NLPs the sample solved.
+    """
+    ends = [n_end]
+    if free:
+        lo, hi = end_range
+        ends += [n for n in (n_end + 1, n_end - 1) if max(lo, j + 1) <= n <= hi]
+    solved = ctrl.stats.solves
+    plan, left, ms = ctrl.solve_end_time(x, [n - j for n in ends], reference, u_prev, output,
+                                         tolerance, extra=extra, context=context,
+                                         prior=prior)
+    plan.solve_ms = ms
+    return plan, j + left, ctrl.stats.solves - solved
 
 
 def _scatter(joints: tuple[str, ...], values: np.ndarray) -> np.ndarray:
