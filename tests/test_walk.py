@@ -217,6 +217,33 @@ def test_reference_sensitivity_scales_every_step_and_reports_rows():
         {"step_length": {"error_pct": 0.91}, "com_velocity": {"error_pct": -1.59}},
         {"step_length": {"error_pct": -2.0}}]}
     assert module.row("x", summary) == "| x | +0.91 / -1.59 | -2.00 / - | infeasible |"
+    other = {"status": "ok", "steps": [
+        {"step_length": {"error_pct": 0.31}, "com_velocity": {"error_pct": -0.59}}]}
+    lines = module.spread([summary, other], 2)
+    assert lines[0] == ("step 1 (n = 2): step_length +0.61 +- 0.42, "
+                        "com_velocity -1.09 +- 0.71")
+    assert lines[1] == "step 2 (n = 1): step_length -2.00 +- 0.00, com_velocity -"
+
+
+def test_damping_scan_writes_the_set_and_pads_rows(tmp_path):
+    """``tools/damping_scan.py``: the parameter file is Table 2.3 with only the ankle and knee
+    damping replaced (it loads as ``--params``), and a walk that ended early gets '-' cells."""
+    from pygait.analysis.openloop import load_parameter_sets
+    from pygait.plant.parameters import table_2_3
+
+    module = _tool("damping_scan")
+    path = module.parameter_file(tmp_path, 11.0, 20.0)
+    params, _ = load_parameter_sets(str(path))
+    base = table_2_3("ssp")
+    assert params.joints["ankle"].damping == 11.0 and params.joints["knee"].damping == 20.0
+    assert params.joints["ankle"].stiffness == base.joints["ankle"].stiffness
+    assert params.joints["hip"] == base.joints["hip"] and params.heel == base.heel
+    summary = {"status": "fell", "rmse_deg": {}, "pd_tracking": [
+        {"stance_knee_max_error_deg": 2.4}],
+        "steps": [{"step_length": {"error_pct": 0.5}, "com_velocity": {"error_pct": -1.0}}]}
+    assert module.scan_row("11 / 20 | default", summary, 2) == \
+        "| 11 / 20 | default | +0.50 / -1.00 | - | fell | 2.4 | - |"
+    assert module.floats("10, 27.5") == [10.0, 27.5]
 
 
 def test_free_ssp_end_meets_the_step_length():

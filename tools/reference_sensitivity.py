@@ -3,6 +3,7 @@ scaled, one at a time.
 
     python tools/reference_sensitivity.py [--trial DIR | --default] [--steps 2]
                                           [--scale 0.02] [--params P]
+                                          [--prosthesis SPEC]
                                           [--dsp-end free|planned] [--workers 2]
                                           [--set FIELD=VALUE ...]
 
@@ -10,10 +11,14 @@ Walks the plan as measured, then with every step's COM velocity reference and th
 step's step-length reference multiplied by ``1 - scale`` and ``1 + scale`` (five walks, run
 in ``--workers`` processes). Prints one Markdown row per walk (step length / COM velocity
 errors in % per step, and the status), then how many walks are "ok" and the largest
-COM-velocity error per step. ``--set`` changes any other
-:class:`~pygait.control.walker.WalkSettings` field (e.g. ``--set ssp_end=free``). One walk's
-errors are a single sample of a spread of several points (docs/mpc.md, "How robust the first
-stride is to its references"); this measures the spread.
+COM-velocity error per step, then each step's mean and standard deviation of both errors
+over the five walks. ``--set`` changes any other
+:class:`~pygait.control.walker.WalkSettings` field (e.g. ``--set ssp_end=free``);
+``--prosthesis`` is ``pygait walk --prosthesis``. One walk's errors are a single sample of a
+spread of several points (docs/mpc.md, "How robust the first stride is to its references");
+this measures the spread. With a tiny ``--scale`` (``0.0001``: references changed by
+0.07 mm and 0.1 mm/s) it measures the noise floor of one walk (docs/mpc.md, "One walk is one
+sample: the noise floor").
 """
 
 from __future__ import annotations
@@ -27,13 +32,14 @@ from _paths import default_trial
 
 
 def walk(trial: str | None, params: str, steps: int, settings: dict,
-         step_length: float, com_velocity: float) -> dict:
+         step_length: float, com_velocity: float, prosthesis: str = "none") -> dict:
     """The summary of one walk with the plan's references scaled by these factors."""
     warnings.filterwarnings("ignore", category=DeprecationWarning)
     from pygait.analysis.walk import WalkSpec, run_walk
     from pygait.control.walker import WalkSettings
 
-    spec = WalkSpec("sensitivity", trial=trial, params=params, steps=steps)
+    spec = WalkSpec("sensitivity", trial=trial, params=params, steps=steps,
+                    prosthesis=prosthesis)
     return run_walk(spec, WalkSettings(**settings),
                     reference_scale=(step_length, com_velocity)).summary
 
@@ -63,6 +69,26 @@ def row(label: str, summary: dict) -> str:
     return f"| {label} | " + " | ".join(cells) + f" | {summary['status']} |"
 
 
+def spread(summaries: list[dict], steps: int) -> list[str]:
+    """Per step, ``mean +- SD`` (sample standard deviation, %) of the step-length and the
+    COM-velocity errors over the walks that reached that step (``n`` of them)."""
+    import numpy as np
+
+    lines = []
+    for k in range(steps):
+        reached = [sm["steps"][k] for sm in summaries if len(sm["steps"]) > k]
+        cells = []
+        for name in ("step_length", "com_velocity"):
+            values = np.array([st[name]["error_pct"] for st in reached if name in st])
+            if values.size == 0:
+                cells.append(f"{name} -")
+                continue
+            sd = float(values.std(ddof=1)) if values.size > 1 else 0.0
+            cells.append(f"{name} {values.mean():+.2f} +- {sd:.2f}")
+        lines.append(f"step {k + 1} (n = {len(reached)}): " + ", ".join(cells))
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trial", type=Path, default=default_trial())
@@ -70,6 +96,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2)
     parser.add_argument("--scale", type=float, default=0.02)
     parser.add_argument("--params", default="table2.3")
+    parser.add_argument("--prosthesis", default="none", help="as pygait walk --prosthesis")
     parser.add_argument("--dsp-end", choices=("free", "planned"), default="free")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="another WalkSettings field (repeatable), e.g. ssp_ground=model")
@@ -82,11 +109,12 @@ def main() -> None:
              (f"COM velocity x {1 - s:g}", 1.0, 1 - s), (f"COM velocity x {1 + s:g}", 1.0, 1 + s),
              (f"step length x {1 - s:g}", 1 - s, 1.0), (f"step length x {1 + s:g}", 1 + s, 1.0)]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = [pool.submit(walk, trial, args.params, args.steps, settings, sl, v)
-                   for _, sl, v in cases]
+        futures = [pool.submit(walk, trial, args.params, args.steps, settings, sl, v,
+                               args.prosthesis) for _, sl, v in cases]
         summaries = [f.result() for f in futures]
     print(f"{'default walker' if trial is None else Path(trial).name}, {args.steps} steps, "
-          f"--params {args.params}, settings {settings}; step length / COM velocity "
+          f"--params {args.params}, --prosthesis {args.prosthesis}, --scale {s:g}, "
+          f"settings {settings}; step length / COM velocity "
           "errors in %")
     print("| references | " + " | ".join(f"step {k + 1}" for k in range(args.steps)) +
           " | status |")
@@ -101,6 +129,9 @@ def main() -> None:
         worst.append(f"step {k + 1} {max(errors):.2f} %" if errors else f"step {k + 1} -")
     print(f"{ok} of {len(summaries)} walks ok; largest |COM velocity error|: "
           + ", ".join(worst))
+    print("errors in %, mean +- SD over the walks:")
+    for line in spread(summaries, args.steps):
+        print("  " + line)
 
 
 if __name__ == "__main__":
