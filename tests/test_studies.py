@@ -262,19 +262,41 @@ def test_study_bad_input_exits_2(tmp_path, capsys):
     assert main(["study", "speeds", "--trial", str(tmp_path / "none"), "--out",
                  str(tmp_path / "o")]) == 2
     assert main(["study", "speeds", "--steps", "0", "--out", str(tmp_path / "o")]) == 2
+    assert main(["study", "speeds", "--repeats", "0", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
+    assert "--repeats must be >= 1" in err
     assert "Traceback" not in err
 
 
 @pytest.mark.slow
 def test_study_speeds_default_walker(tmp_path, capfd):
     out = tmp_path / "speeds"
-    code = main(["study", "speeds", "--steps", "1", "--quiet", "--out", str(out)])
+    code = main(["study", "speeds", "--steps", "1", "--quiet", "--repeats", "2",
+                 "--out", str(out)])
     payload = json.loads((out / "table.json").read_text())
     runs = payload["runs"]
     assert [r["label"] for r in runs] == ["slow", "ssws", "fast"]
     assert all(r["status"] in STATUSES for r in runs)
-    assert code == (0 if all(r["status"] == "ok" for r in runs) else 3)
+    # --repeats 2: one repeat per speed, its COM-velocity reference nudged by 0.01 %
+    rep = payload["repeats"]
+    assert [r["label"] for r in rep["runs"]] == ["slow~1", "ssws~1", "fast~1"]
+    for base, again in zip(runs, rep["runs"], strict=True):
+        assert again["references"]["com_velocity"] == \
+            pytest.approx(base["references"]["com_velocity"] * (1 - 1e-4))
+        assert again["references"]["step_length"] == base["references"]["step_length"]
+        sp = rep["spread"][base["label"]]
+        assert sp["walks"] == 2
+        assert sp["ok"] == sum(r["status"] == "ok" for r in (base, again))
+        if base["steps"] and again["steps"]:
+            errors = [r["steps"][0]["step_length"]["error_pct"] for r in (base, again)]
+            assert sp["steps"][0]["step_length"]["mean"] == pytest.approx(np.mean(errors))
+    assert (out / "runs" / "slow~1.json").is_file()
+    assert not (out / "runs" / "slow~1.npz").exists()
+    everything = runs + rep["runs"]
+    assert payload["failed"] == [r["label"] for r in (runs[0], rep["runs"][0], runs[1],
+                                                      rep["runs"][1], runs[2], rep["runs"][2])
+                                 if r["status"] != "ok"]
+    assert code == (0 if all(r["status"] == "ok" for r in everything) else 3)
     ss = payload["self_selected"]
     for r in runs:
         ref = speeds.preset(r["label"], speeds.SpeedReference("ssws", ss["com_velocity"],
@@ -288,10 +310,58 @@ def test_study_speeds_default_walker(tmp_path, capfd):
         assert "holds" in tr[key]
     md = (out / "table.md").read_text()
     assert "Tables 7.2-7.3" in md and "Sec. 7.1.2" in md
+    assert "## Spread over 2 walks per variant" in md
     for name in payload["figures"]:
         assert (out / name).stat().st_size > 1000
     assert (out / "runs" / "ssws.npz").is_file()
     assert "[####" not in capfd.readouterr().err
+
+
+def test_repeats_nudge_one_reference_at_a_time():
+    """``--repeats``: the first walk is the spec itself, then the COM velocity down and up,
+    the step length down and up, then twice as far; keys and meta name the original."""
+    from pygait.analysis.spread import perturbations, repeated
+    from pygait.analysis.walk import WalkSpec
+
+    assert perturbations(1) == [(1.0, 1.0)]
+    factors = perturbations(7, 0.01)
+    assert factors == [(1.0, 1.0), (1.0, 0.99), (1.0, 1.01), (0.99, 1.0), (1.01, 1.0),
+                       (1.0, 0.98), (1.0, 1.02)]
+    with pytest.raises(ValueError, match="at least one"):
+        perturbations(0)
+    spec = WalkSpec("ssws", step_length=0.6, com_velocity=1.2, meta={"speed": "ssws"})
+    copies = repeated(spec, 4, 0.01)
+    assert copies[0] is spec
+    assert [c.key for c in copies] == ["ssws", "ssws~1", "ssws~2", "ssws~3"]
+    assert copies[1].com_velocity == pytest.approx(1.188) and copies[1].step_length == 0.6
+    assert copies[3].step_length == pytest.approx(0.594)
+    assert copies[2].meta == {"speed": "ssws", "repeat_of": "ssws",
+                              "step_length_factor": 1.0, "com_velocity_factor": 1.01}
+    with pytest.raises(ValueError, match="constant"):
+        repeated(WalkSpec("plan"), 2)
+
+
+def test_spread_summarises_errors_per_step():
+    """Mean, sample SD, min and max per step over the walks that reached it; a walk that
+    ended early counts in ``walks`` and ``ok`` but not in later steps."""
+    from pygait.analysis.spread import spread
+
+    def walk(status, *errors):
+        return {"status": status, "steps": [
+            {"step_length": {"error_pct": sl}, **({"com_velocity": {"error_pct": v}}
+                                                  if v is not None else {})}
+            for sl, v in errors]}
+
+    out = spread([walk("ok", (1.0, -1.0), (0.2, 0.4)), walk("ok", (3.0, -2.0), (0.4, None)),
+                  walk("fell", (2.0, -3.0))])
+    assert out["walks"] == 3 and out["ok"] == 2
+    first, second = out["steps"]
+    assert first["n"] == 3 and second["n"] == 2
+    assert first["step_length"] == pytest.approx({"mean": 2.0, "sd": 1.0, "min": 1.0,
+                                                  "max": 3.0})
+    assert first["com_velocity"]["mean"] == pytest.approx(-2.0)
+    assert second["com_velocity"] == {"mean": 0.4, "sd": 0.0, "min": 0.4, "max": 0.4}
+    assert spread([walk("error")]) == {"walks": 1, "ok": 0, "steps": []}
 
 
 def test_prosthesis_study_variants_and_rows_per_side():

@@ -13,6 +13,7 @@ EXAMPLES = """examples:
   pygait study speeds --trial ../shared/data/gait10dof18musc-subject01 --out speeds/
   pygait study prosthesis --trial ../shared/data/gait10dof18musc-subject01 --out amputee/
   pygait study speeds --steps 1 --out quick/        # the embedded default walker
+  pygait study prosthesis --side right --repeats 5 --out amputee5/   # with the spread
 
 speeds: slow, self-selected (ssws) and fast walking (Sec. 7.1), only the references
 changed: the self-selected ones from the trial (mean of its steps) or the default walker,
@@ -27,9 +28,17 @@ references; Tables 7.4-7.7 (prosthesis in stance / intact limb in stance). With 
 each table has a first step (the trial's first stance leg carries the prosthesis in one
 walk and swings it in the other).
 
+--repeats N: one walk is one sample of a spread (references changed by 0.01 % move the
+errors by up to a point in a stride, docs/mpc.md). Every variant is walked N times, the
+first as above and the others with one reference at a time scaled by 1 -+ 0.0001 (then
+0.0002, ...); the tables, checks and figures are the first walk's, and a spread table gives
+each variant's per-step error mean, SD, min and max over its N walks. Compare variants
+against it.
+
 Outputs in --out: table.md, table.json, <study>_angles.png, <study>_moments.png (the
-variants' mean step overlaid, Figs. 7.1-7.12) and runs/<variant>.npz + .json (each walk).
-Exit codes: 0 every run ok, 2 bad input, 3 some run was not ok (the tables are written).
+variants' mean step overlaid, Figs. 7.1-7.12) and runs/<variant>.npz + .json (each walk;
+repeats runs/<variant>~K.json). Exit codes: 0 every run ok (repeats included), 2 bad input,
+3 some run was not ok (the tables are written).
 """
 
 STUDIES = ("speeds", "prosthesis")
@@ -48,6 +57,9 @@ def register(sub) -> None:
     p.add_argument("--side", default="both", choices=("both", "right", "left"),
                    help="prosthesis study: the prosthetic side (default both, one after "
                         "the other)")
+    p.add_argument("--repeats", type=int, default=1,
+                   help="walks per variant, the references nudged by 0.01 %% in the "
+                        "repeats (default 1); the spread table summarises them")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(run=run)
@@ -124,6 +136,9 @@ def run(args) -> int:
     t0 = time.perf_counter()
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")
+    repeats = getattr(args, "repeats", 1)
+    if repeats < 1:
+        raise InputError(f"--repeats must be >= 1, got {repeats}")
     out = args.out
     from pygait.analysis.prosthesis import SIDES
 
@@ -133,30 +148,42 @@ def run(args) -> int:
         (out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
+    from pygait.analysis.spread import REPEAT_SCALE, repeated, spread
+
+    walks = [(spec, copy) for spec in specs for copy in repeated(spec, repeats)]
     results: dict[str, Any] = {}
     rows: list[dict[str, Any]] = []
-    for i, spec in enumerate(specs, 1):
+    repeat_rows: dict[str, list[dict[str, Any]]] = {spec.key: [] for spec in specs}
+    for i, (spec, copy) in enumerate(walks, 1):
         progress = None
         if not args.quiet:
             from pygait.cli.walk import Progress
 
-            progress = Progress(False, f"[{i}/{len(specs)}] {spec.key}")
+            progress = Progress(False, f"[{i}/{len(walks)}] {copy.key}")
         w0 = time.perf_counter()
         try:
-            result = run_walk(spec, progress=progress)
+            result = run_walk(copy, progress=progress)
         except Exception as exc:  # noqa: BLE001 - a crashed walk is a failed run, recorded
             if progress is not None:
                 progress.done()
-            rows.append(_error_row(spec, exc, time.perf_counter() - w0))
-            continue
-        if progress is not None:
-            progress.done()
-        result.save(out / "runs" / f"{spec.key}.npz")
-        write_json(out / "runs" / f"{spec.key}.json", result.summary)
-        results[spec.key] = result
-        rows.append(_run_row(spec, result))
+            row = _error_row(copy, exc, time.perf_counter() - w0)
+        else:
+            if progress is not None:
+                progress.done()
+            if copy is spec:  # the repeats keep their summaries only
+                result.save(out / "runs" / f"{copy.key}.npz")
+                results[spec.key] = result
+            write_json(out / "runs" / f"{copy.key}.json", result.summary)
+            row = _run_row(copy, result)
+        if copy is spec:
+            rows.append(row)
+        repeat_rows[spec.key].append(row)
     payload: dict[str, Any] = {"study": args.study, **context, "steps": args.steps,
                                "params": args.params, "runs": rows}
+    if repeats > 1:
+        payload["repeats"] = {"walks": repeats, "scale": REPEAT_SCALE,
+                              "runs": [r for rs in repeat_rows.values() for r in rs[1:]],
+                              "spread": {key: spread(rs) for key, rs in repeat_rows.items()}}
     if args.study == "speeds":
         from pygait.analysis.speeds import speed_trends
 
@@ -177,7 +204,7 @@ def run(args) -> int:
         payload["checks"] = prosthesis_checks(table)
     payload["figures"], payload["figures_left_out"] = _figures(args.study, results, out,
                                                                trial)
-    failed = [r["label"] for r in rows if r["status"] != "ok"]
+    failed = [r["label"] for rs in repeat_rows.values() for r in rs if r["status"] != "ok"]
     payload["failed"] = failed
     payload["wall_time_s"] = time.perf_counter() - t0
     write_json(out / "table.json", payload)
@@ -185,7 +212,7 @@ def run(args) -> int:
     write_text_atomic(out / "table.md", text)
     print(text)
     if failed:
-        raise TaskFailed(f"{len(failed)} of {len(rows)} runs not ok: {', '.join(failed)} "
+        raise TaskFailed(f"{len(failed)} of {len(walks)} runs not ok: {', '.join(failed)} "
                          f"(tables in {out})")
     return 0
 
@@ -306,6 +333,8 @@ def format_study(payload: dict[str, Any]) -> str:
                      f"{_fmt(ch.get('passive'), '+.2f')}, spring {_fmt(ch.get('spring'), '+.2f')}"
                      f"): {_holds(c['intact_barely_affected']['holds'])}")
         lines.append("")
+    if payload.get("repeats"):
+        lines += _spread_markdown(payload["repeats"])
     if payload.get("figures"):
         lines += ["## Figures", ""] + [f"- {f}" for f in payload["figures"]]
         if payload.get("figures_left_out"):
@@ -316,6 +345,33 @@ def format_study(payload: dict[str, Any]) -> str:
     lines.append(f"Runs not ok: {', '.join(failed) if failed else 'none'}. Study wall time "
                  f"{payload.get('wall_time_s', 0.0):.1f} s.")
     return "\n".join(lines) + "\n"
+
+
+def _spread_markdown(rep: dict[str, Any]) -> list[str]:
+    """The spread table of ``--repeats``: per variant and step, the errors' mean +- SD
+    (min to max) over its walks."""
+    lines = [f"## Spread over {rep['walks']} walks per variant", "",
+             f"Every variant walked {rep['walks']} times, the repeats with one reference at "
+             f"a time scaled by 1 -+ {rep['scale']:g} (then twice that, ...). Errors in %: "
+             "mean +- SD (min to max). A difference between variants inside these spreads is "
+             "one walk's noise.", "",
+             "| run | walks ok | step | walks reaching it | step length error | COM velocity "
+             "error |", "| --- | ---: | ---: | ---: | --- | --- |"]
+
+    def cell(st) -> str:
+        if st is None:
+            return "-"
+        return (f"{st['mean']:+.2f} +- {st['sd']:.2f} ({st['min']:+.2f} to "
+                f"{st['max']:+.2f})")
+
+    for label, sp in rep["spread"].items():
+        if not sp["steps"]:
+            lines.append(f"| {label} | {sp['ok']} / {sp['walks']} | - | 0 | - | - |")
+        for st in sp["steps"]:
+            lines.append(f"| {label} | {sp['ok']} / {sp['walks']} | {st['step']} | {st['n']} "
+                         f"| {cell(st['step_length'])} | {cell(st['com_velocity'])} |")
+    lines.append("")
+    return lines
 
 
 def _trends_markdown(tr: dict[str, Any]) -> list[str]:
