@@ -83,6 +83,40 @@ def test_dsp_mpc_reaches_velocity_on_its_model(start_state):
     assert ctrl.stats.solves == n
 
 
+def test_dsp_leading_knee_bound_holds_on_its_model():
+    """``lead_knee_max``: on its own model the DSP MPC reaches the same COM velocity with the
+    leading knee held at or below the bound at every sample, where without it the knee
+    folds (0.67 rad from 0.2)."""
+    model = DSPModel(default_subject(), leading_side="right")
+    s = np.array([0.25, 0.25, 0.5, 0.2])
+    p = np.asarray(model.constraint(s)[0]).ravel()
+    J = np.asarray(model.constraint(s)[1])
+    ds = np.array([1.0, 0.5, -1.0, 0.5])
+    x0 = np.concatenate([s, ds - np.linalg.pinv(J) @ (J @ ds)])
+    step = model.predictor()
+    v0 = float(np.asarray(model.outputs(x0, p)[1]).ravel()[0])
+
+    def walk(bound):
+        ctrl = DSPController(model, lead_knee_max=bound)
+        x, u, knees = x0.copy(), np.zeros(4), []
+        for k in range(20):
+            u = ctrl.solve(x, 20 - k, v0 + 0.1, u, extra=p).moments[0]
+            x = np.asarray(step(x, u, MPC_SAMPLE, p)[0]).ravel()
+            knees.append(x[3])  # DSPModel's leading knee
+        vcom = float(np.asarray(model.outputs(x, p)[1]).ravel()[0])
+        return max(knees), vcom, ctrl
+
+    free_knee, free_v, free = walk(None)
+    held_knee, held_v, held = walk(0.3)
+    assert free_knee > 0.5  # the premise: unbounded, the MPC folds the leading knee
+    assert held_knee <= 0.3 + 1e-6
+    assert abs(held_v - (v0 + 0.1)) < 1e-3 and abs(free_v - (v0 + 0.1)) < 1e-3
+    kinds = [k for k, _ in held._solver_for(20)["kinds"]]
+    assert "lead_knee_max" in kinds
+    assert "lead_knee_max" not in [k for k, _ in free._solver_for(20)["kinds"]]
+    assert held.graph_key() != free.graph_key()  # no NLP sharing across the two
+
+
 def test_bounds_hold_for_an_unreachable_reference(start_state):
     human, plan, q, v = start_state
     model = SSPModel(human.subject, stance_side=plan.first_stance)
@@ -272,3 +306,6 @@ def test_walker_refuses_unknown_ssp_settings():
         Walker(default_subject(), settings=WalkSettings(ssp_end="late"))
     with pytest.raises(ValueError, match="ssp_ground"):
         Walker(default_subject(), settings=WalkSettings(ssp_ground="floor"))
+    for bad in (0.0, -10.0, float("nan")):
+        with pytest.raises(ValueError, match="dsp_lead_knee_max_deg"):
+            Walker(default_subject(), settings=WalkSettings(dsp_lead_knee_max_deg=bad))

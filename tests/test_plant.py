@@ -316,6 +316,22 @@ def test_load_dependent_parameters_round_trip_and_validate(tmp_path):
                         unloaded=params.unloaded, full_load=0.0)
 
 
+def test_ankle11_set_changes_only_the_ankle_damping():
+    """``--params table2.3-ankle11``: Table 2.3's SSP column with the closed-loop scan's
+    ankle damping (11 N m s/rad), everything else equal."""
+    from pygait.analysis.openloop import load_parameter_sets
+    from pygait.plant.parameters import table_2_3
+
+    light, source = load_parameter_sets("table2.3-ankle11")
+    base = table_2_3()
+    assert "closed-loop" in source
+    assert light.joints["ankle"].damping == 11.0
+    assert light.joints["ankle"].stiffness == base.joints["ankle"].stiffness
+    for joint in ("hip", "knee"):
+        assert light.joints[joint] == base.joints[joint]
+    assert light.heel == base.heel and light.toe == base.toe
+
+
 def test_light_ankle_set_changes_only_the_ankle_damping():
     """``--params table2.3-light-ankle``: Table 2.3's SSP column with its DSP column's ankle
     damping, everything else equal."""

@@ -125,7 +125,9 @@ def test_impossible_step_length_exits_3_with_json(tmp_path, capsys):
 @pytest.mark.parametrize("argv", [["--steps", "0"], ["--step-length", "-1"],
                                   ["--prosthesis", "spring:abc"], ["--prosthesis", "wood"],
                                   ["--params", "/nonexistent.json"],
-                                  ["--json", "/nonexistent/dir/x.json"]])
+                                  ["--json", "/nonexistent/dir/x.json"],
+                                  ["--dsp-lead-knee-max", "-5"],
+                                  ["--dsp-lead-knee-max", "nan"]])
 def test_bad_input_exits_2(argv, capsys):
     assert main(["walk", "--quiet", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -388,7 +388,9 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
     ``"table2.3-load"`` (the same column as a load-dependent set: stance values loaded, swing
     values unloaded; the identification's start values) or ``"table2.3-light-ankle"`` (the
     SSP column with the DSP column's ankle damping,
-    :func:`~pygait.plant.parameters.table_2_3_light_ankle`).
+    :func:`~pygait.plant.parameters.table_2_3_light_ankle`) or ``"table2.3-ankle11"`` (the
+    SSP column with the closed-loop scan's ankle damping of 11 N m s/rad,
+    :func:`~pygait.plant.parameters.table_2_3_ankle11`).
 
     A file holding ``{"per_phase": {"ssp": {...}, "dsp": {...}}}`` gives one set per phase
     (the fallback of ``pygait identify --per-phase``); any other file one set.
@@ -405,6 +407,7 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
         ParameterError,
         read_parameter_file,
         table_2_3,
+        table_2_3_ankle11,
         table_2_3_light_ankle,
         table_2_3_load_dependent,
     )
@@ -422,6 +425,10 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
     elif spec == "table2.3-light-ankle":
         return (table_2_3_light_ankle(),
                 "Table 2.3 SSP column (stance/swing averaged), ankle damping from its DSP column")
+    elif spec == "table2.3-ankle11":
+        return (table_2_3_ankle11(),
+                "Table 2.3 SSP column (stance/swing averaged), ankle damping 11 N m s/rad "
+                "(closed-loop scan)")
     elif spec == "table2.3-load":
         return (table_2_3_load_dependent("ssp"),
                 "Table 2.3 SSP column, load-dependent (stance values loaded, swing unloaded)")

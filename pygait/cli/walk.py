@@ -43,7 +43,9 @@ def register(sub) -> None:
                         "'table2.3-load' (Table 2.3 SSP column, joint values following the "
                         "foot load: stance values loaded, swing values unloaded), "
                         "'table2.3-light-ankle' (table2.3 with the DSP column's ankle "
-                        "damping, 6.85 instead of 65 N m s/rad; docs/mpc.md) or "
+                        "damping, 6.85 instead of 65 N m s/rad; docs/mpc.md), "
+                        "'table2.3-ankle11' (table2.3 with the closed-loop scan's ankle "
+                        "damping, 11 N m s/rad; with --dsp-lead-knee-max 35) or "
                         "'subject01' (packaged identified set)")
     p.add_argument("--step-length", type=float, help="reference step length, m (all steps)")
     p.add_argument("--com-velocity", type=float,
@@ -63,6 +65,11 @@ def register(sub) -> None:
                         "planned duration) or 'free' (it also chooses its end; closer step "
                         "lengths, further COM velocities, docs/mpc.md). The phase itself "
                         "ends at the plant's touch-down")
+    p.add_argument("--dsp-lead-knee-max", type=float, default=None, metavar="DEG",
+                   help="bound the double support's leading knee flexion at every predicted "
+                        "sample (deg; default none). With --params table2.3-ankle11 and 35 "
+                        "the next stance knee starts less bent (docs/mpc.md, 'The leading "
+                        "knee kept from folding')")
     p.add_argument("--out", type=Path, help="write the result object (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -155,7 +162,11 @@ def run(args) -> int:
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
     # only what was given: the rest are WalkSettings' defaults
-    options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end, "ssp_end": args.ssp_end}
+    knee_max = getattr(args, "dsp_lead_knee_max", None)
+    if knee_max is not None and not 0.0 < knee_max < 180.0:
+        raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got {knee_max:g}")
+    options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end, "ssp_end": args.ssp_end,
+               "dsp_lead_knee_max_deg": knee_max}
     settings = WalkSettings(**{k: v for k, v in options.items() if v is not None})
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)

@@ -55,12 +55,16 @@ class DSPController(EndPointMPC):
     min_lead_load
         Weight acceptance (fraction of the body weight on the leading foot at the end; 0:
         none).
+    lead_knee_max
+        Upper bound of the leading knee's flexion at every predicted sample (rad; ``None``:
+        none). The leading knee is the next single support's stance knee: folded, it
+        starts that phase bent (docs/mpc.md, "The leading knee kept from folding").
     """
 
     def __init__(self, model: DSPModel | DSPContactModel, basis: Laguerre | None = None,
                  limits: tuple[MomentLimits, ...] = DEFAULT_DSP_LIMITS,
                  effort_weight: float = 1e-3, substeps: int = 1, max_iter: int = 8,
-                 min_lead_load: float = 0.0) -> None:
+                 min_lead_load: float = 0.0, lead_knee_max: float | None = None) -> None:
         basis = basis or Laguerre(0.7, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
@@ -77,12 +81,15 @@ class DSPController(EndPointMPC):
                 "lead_toe_height", [qs], [model.backend.frame_position("lead_toe")(qs)[2]])
         self.substeps = int(substeps)
         self.min_lead_load = float(min_lead_load)
+        self.lead_knee_max = None if lead_knee_max is None else float(lead_knee_max)
         self.heel_x = float(sagittal(model.subject.heel)[0])
         self.toe_x = float(sagittal(model.subject.toe)[0])
         n = model.nq
         xs = cs.SX.sym("x", 2 * n)
         angle, rate = model._angles(xs[:n], xs[n:])
         self._passive = cs.Function("passive_dsp", [xs], [model.passive.torque(angle, rate)])
+        self._lead_knee = cs.Function("lead_knee_angle", [xs[:n]],
+                                      [angle[DSP_INPUTS.index("lead_knee")]])
 
     def _step_function(self):
         return self.model.predictor(substeps=self.substeps)
@@ -118,6 +125,9 @@ class DSPController(EndPointMPC):
             # the leading toe stays out of the ground and is down (foot flat) at the end,
             # so that the next single support starts on a flat stance foot
             path += [(toe.T, "lead_toe"), (self.foot_flat - toe[-1], "foot_flat")]
+        if self.lead_knee_max is not None:
+            knee = self._lead_knee.map(horizon)(X[:self.model.nq, :])
+            path.append(((self.lead_knee_max - knee.T), "lead_knee_max"))
         if self.min_lead_load:
             # weight acceptance: the leading foot carries a share of the body weight when
             # the double support ends (the force at the start of the last sample)
@@ -125,7 +135,7 @@ class DSPController(EndPointMPC):
         return residual, path, {"com_velocity": vcom[0], "lead_force_z": lam[1, 0]}
 
     def _graph_options(self) -> tuple:
-        return (self.substeps, self.foot_flat, self.min_lead_load)
+        return (self.substeps, self.foot_flat, self.min_lead_load, self.lead_knee_max)
 
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":

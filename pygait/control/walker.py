@@ -203,6 +203,12 @@ class WalkSettings:
     ssp_end_tolerance : float
         With a free SSP end, another end is taken only if its predicted step length is
         closer to the reference by more than this (m).
+    dsp_lead_knee_max_deg : float
+        Upper bound of the DSP leading knee's flexion at every predicted sample (deg;
+        default ``inf``: none). The leading knee becomes the next stance knee; the DSP MPC
+        otherwise folds it (43-60 deg of stance-knee error in later steps). Useful with a
+        lighter ankle damping (``--params table2.3-ankle11``, 35 deg); with Table 2.3's it
+        costs the push-off (docs/mpc.md, "The leading knee kept from folding").
     dsp_velocity_map : str
         How the measured plant velocity becomes a loop-consistent DSP velocity
         (:func:`~pygait.internal.state_maps.plant_to_dsp`): ``"com"`` (default: the loop
@@ -247,6 +253,7 @@ class WalkSettings:
     ssp_ground: str = "plant"
     ssp_end: str = "planned"
     ssp_end_tolerance: float = 0.001
+    dsp_lead_knee_max_deg: float = math.inf
 
     def to_dict(self) -> dict:
         return {"gains": self.gains.to_dict(),
@@ -261,6 +268,8 @@ class WalkSettings:
                 "dsp_min_lead_load": self.dsp_min_lead_load,
                 "dsp_end": self.dsp_end, "dsp_end_range": list(self.dsp_end_range),
                 "dsp_end_tolerance": self.dsp_end_tolerance,
+                "dsp_lead_knee_max_deg": (None if math.isinf(self.dsp_lead_knee_max_deg)
+                                          else self.dsp_lead_knee_max_deg),
                 "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
                 "ssp_ground": self.ssp_ground,
                 "dsp_velocity_map": self.dsp_velocity_map,
@@ -360,6 +369,9 @@ class Walker:
             raise ValueError(f"ssp_end must be 'free' or 'planned', got {s.ssp_end!r}")
         if s.ssp_ground not in ("plant", "model"):
             raise ValueError(f"ssp_ground must be 'plant' or 'model', got {s.ssp_ground!r}")
+        if not s.dsp_lead_knee_max_deg > 0.0:  # also refuses NaN
+            raise ValueError(f"dsp_lead_knee_max_deg must be > 0, got "
+                             f"{s.dsp_lead_knee_max_deg!r}")
         lo, hi = s.dsp_end_range
         if not 0.0 < lo <= 1.0 <= hi:
             raise ValueError(f"dsp_end_range must satisfy 0 < low <= 1 <= high, got "
@@ -401,7 +413,10 @@ class Walker:
                                                self._limits(DEFAULT_DSP_LIMITS, model),
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter,
-                                               min_lead_load=s.dsp_min_lead_load)
+                                               min_lead_load=s.dsp_min_lead_load,
+                                               lead_knee_max=(None if math.isinf(
+                                                   s.dsp_lead_knee_max_deg)
+                                                   else math.radians(s.dsp_lead_knee_max_deg)))
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
 
@@ -651,7 +666,9 @@ class Walker:
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
                     "failures": int(len(solve_ok) - sum(solve_ok)),
                     "effort_weight": s.effort_weight, "max_iter": s.max_iter,
-                    "dsp_end": s.dsp_end, "ssp_end": s.ssp_end, "ssp_ground": s.ssp_ground},
+                    "dsp_end": s.dsp_end, "ssp_end": s.ssp_end, "ssp_ground": s.ssp_ground,
+                    "dsp_lead_knee_max_deg": (None if math.isinf(s.dsp_lead_knee_max_deg)
+                                              else s.dsp_lead_knee_max_deg)},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},

@@ -53,7 +53,7 @@ import numpy as np
 
 __all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
            "table_2_3_roles", "table_2_3_load_dependent", "table_2_3_light_ankle",
-           "ParameterError"]
+           "table_2_3_ankle11", "CLOSED_LOOP_ANKLE_DAMPING", "ParameterError"]
 
 DEG = math.pi / 180.0
 JOINTS = ("hip", "knee", "ankle")
@@ -313,6 +313,30 @@ def table_2_3_light_ankle() -> PlantParameters:
     light = table_2_3("dsp").joints["ankle"].damping
     joints = dict(base.joints)
     joints["ankle"] = replace(joints["ankle"], damping=light)
+    return replace(base, joints=joints)
+
+
+#: Ankle damping of ``--params table2.3-ankle11`` (N m s/rad): the closed-loop scan's
+#: (``tools/damping_scan.py``, docs/mpc.md "Lighter damping in closed loop").
+CLOSED_LOOP_ANKLE_DAMPING = 11.0
+
+
+def table_2_3_ankle11() -> PlantParameters:
+    """Table 2.3's SSP column (stance/swing averaged) with the ankle's damping 11 instead of
+    65.0 N m s/rad (stiffness, knee, hip and contact unchanged).
+
+    Chosen in closed loop, not fitted: a scan of ankle and knee damping walking both
+    walkers (``tools/damping_scan.py``) found the default walker "ok" with step lengths
+    within 0.55 % for ankle damping 7-13 N m s/rad at the knee's 27.5, and subject01's
+    kinematics closest to the data there. Table 2.3's other entries for the ankle (swing
+    3.7, double support 5.7 and 8.0 N m s/rad) are all lighter than its averaged 65; the
+    stance value 126 sets that average. With the double support's leading knee bounded
+    (``WalkSettings.dsp_lead_knee_max_deg = 35``) it is the opt-in configuration of
+    docs/mpc.md, "The leading knee kept from folding".
+    """
+    base = table_2_3("ssp")
+    joints = dict(base.joints)
+    joints["ankle"] = replace(joints["ankle"], damping=CLOSED_LOOP_ANKLE_DAMPING)
     return replace(base, joints=joints)
 
 
