@@ -263,8 +263,10 @@ def test_study_bad_input_exits_2(tmp_path, capsys):
                  str(tmp_path / "o")]) == 2
     assert main(["study", "speeds", "--steps", "0", "--out", str(tmp_path / "o")]) == 2
     assert main(["study", "speeds", "--repeats", "0", "--out", str(tmp_path / "o")]) == 2
+    assert main(["study", "speeds", "--dsp-lead-knee-max", "-1", "--out",
+                 str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "--repeats must be >= 1" in err
+    assert "--repeats must be >= 1" in err and "--dsp-lead-knee-max" in err
     assert "Traceback" not in err
 
 

@@ -57,6 +57,9 @@ def register(sub) -> None:
     p.add_argument("--side", default="both", choices=("both", "right", "left"),
                    help="prosthesis study: the prosthetic side (default both, one after "
                         "the other)")
+    p.add_argument("--dsp-lead-knee-max", type=float, default=None, metavar="DEG",
+                   help="as pygait walk: bound the double support's leading knee flexion "
+                        "(deg; default none)")
     p.add_argument("--repeats", type=int, default=1,
                    help="walks per variant, the references nudged by 0.01 %% in the "
                         "repeats (default 1); the spread table summarises them")
@@ -139,6 +142,13 @@ def run(args) -> int:
     repeats = getattr(args, "repeats", 1)
     if repeats < 1:
         raise InputError(f"--repeats must be >= 1, got {repeats}")
+    from pygait.control.walker import WalkSettings
+
+    knee_max = getattr(args, "dsp_lead_knee_max", None)
+    if knee_max is not None and not 0.0 < knee_max < 180.0:
+        raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got {knee_max:g}")
+    settings = WalkSettings() if knee_max is None else \
+        WalkSettings(dsp_lead_knee_max_deg=knee_max)
     out = args.out
     from pygait.analysis.prosthesis import SIDES
 
@@ -162,7 +172,7 @@ def run(args) -> int:
             progress = Progress(False, f"[{i}/{len(walks)}] {copy.key}")
         w0 = time.perf_counter()
         try:
-            result = run_walk(copy, progress=progress)
+            result = run_walk(copy, settings, progress=progress)
         except Exception as exc:  # noqa: BLE001 - a crashed walk is a failed run, recorded
             if progress is not None:
                 progress.done()
@@ -179,7 +189,8 @@ def run(args) -> int:
             rows.append(row)
         repeat_rows[spec.key].append(row)
     payload: dict[str, Any] = {"study": args.study, **context, "steps": args.steps,
-                               "params": args.params, "runs": rows}
+                               "params": args.params, "dsp_lead_knee_max_deg": knee_max,
+                               "runs": rows}
     if repeats > 1:
         payload["repeats"] = {"walks": repeats, "scale": REPEAT_SCALE,
                               "runs": [r for rs in repeat_rows.values() for r in rs[1:]],
@@ -262,7 +273,9 @@ def format_study(payload: dict[str, Any]) -> str:
     lines = [f"# pygait study {study}: {who}", "",
              f"Self-selected references (mean of the plan's steps): COM velocity "
              f"{ss['com_velocity']:.4f} m/s, step length {ss['step_length']:.4f} m. "
-             f"{payload['steps']} step(s) per walk, parameters {payload['params']}.", ""]
+             f"{payload['steps']} step(s) per walk, parameters {payload['params']}"
+             + (f", double-support leading knee at most {payload['dsp_lead_knee_max_deg']:g} "
+                "deg" if payload.get("dsp_lead_knee_max_deg") is not None else "") + ".", ""]
     if study == "speeds":
         rel = payload["relation"]
         lines += [f"Step length - speed relation: L / L_ss = {rel['alpha']:.4f} + "
