@@ -1,7 +1,7 @@
 """One walk is one sample: repeat a walk with its references nudged, and summarise the spread.
 
 The closed loop amplifies tiny differences. References changed by 0.01 % (0.07 mm of step
-length) move subject01's step-1 COM-velocity error over 1.3 points and step 4's over 8
+length) move subject01's step-1 COM-velocity error over 1.3 points and step 4's over 8.8
 (docs/mpc.md, "One walk is one sample: the noise floor"). A difference between two variants
 of a study means something only against that spread, so ``pygait study --repeats N`` walks
 every variant ``N`` times, the first as specified and the others with the references scaled
