@@ -25,6 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from _paths import default_trial
+from reference_sensitivity import row
 
 
 def parameter_file(folder: Path, ankle: float, knee: float) -> Path:
@@ -51,21 +52,11 @@ def walk(trial: str | None, params: str, steps: int) -> dict:
 def scan_row(label: str, summary: dict, steps: int) -> str:
     """A Markdown row: per step ``step length / COM velocity`` errors (%; ``-`` for a step
     not reached), the status, the stance knee's PD errors (deg) and the full-step RMSE."""
-    cells = []
-    for k in range(steps):
-        if k >= len(summary["steps"]):
-            cells.append("-")
-            continue
-        step = summary["steps"][k]
-        com = step.get("com_velocity", {}).get("error_pct")
-        cells.append(f"{step['step_length']['error_pct']:+.2f} / "
-                     + ("-" if com is None else f"{com:+.2f}"))
     knee = ", ".join("-" if x["stance_knee_max_error_deg"] is None
                      else f"{x['stance_knee_max_error_deg']:.1f}"
                      for x in summary["pd_tracking"])
     rmse = ", ".join(f"{v['full']:.1f}" for v in (summary.get("rmse_deg") or {}).values())
-    return (f"| {label} | " + " | ".join(cells) +
-            f" | {summary['status']} | {knee or '-'} | {rmse or '-'} |")
+    return row(label, summary, steps) + f" {knee or '-'} | {rmse or '-'} |"
 
 
 def floats(text: str) -> list[float]:

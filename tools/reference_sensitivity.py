@@ -47,45 +47,49 @@ def walk(trial: str | None, params: str, steps: int, settings: dict,
 def settings_from(pairs: list[str]) -> dict:
     """``FIELD=VALUE`` pairs as WalkSettings keyword arguments, each value converted to its
     field's default's type."""
+    from dataclasses import fields
+
     from pygait.control.walker import WalkSettings
 
     defaults = WalkSettings()
+    names = {f.name for f in fields(WalkSettings)}
     out = {}
     for pair in pairs:
         name, sep, value = pair.partition("=")
-        if not sep or not hasattr(defaults, name):
+        if not sep or name not in names:
             raise SystemExit(f"--set {pair!r}: expected FIELD=VALUE with a WalkSettings field")
         out[name] = type(getattr(defaults, name))(value)
     return out
 
 
-def row(label: str, summary: dict) -> str:
-    """A Markdown table row: per step ``step length / COM velocity`` errors (%)."""
+def row(label: str, summary: dict, steps: int = 0) -> str:
+    """A Markdown table row: per step ``step length / COM velocity`` errors (%), then the
+    status; with ``steps``, a ``-`` cell for each step the walk did not reach."""
     cells = []
     for step in summary["steps"]:
         com = step.get("com_velocity", {}).get("error_pct")
         com = "-" if com is None else f"{com:+.2f}"
         cells.append(f"{step['step_length']['error_pct']:+.2f} / {com}")
+    cells += ["-"] * (steps - len(cells))
     return f"| {label} | " + " | ".join(cells) + f" | {summary['status']} |"
 
 
 def spread(summaries: list[dict], steps: int) -> list[str]:
     """Per step, ``mean +- SD`` (sample standard deviation, %) of the step-length and the
-    COM-velocity errors over the walks that reached that step (``n`` of them)."""
-    import numpy as np
+    COM-velocity errors over the walks that reached that step (``n`` of them), from
+    :func:`pygait.analysis.spread.spread`."""
+    from pygait.analysis.spread import spread as summarise
 
+    per_step = summarise(summaries)["steps"]
     lines = []
     for k in range(steps):
-        reached = [sm["steps"][k] for sm in summaries if len(sm["steps"]) > k]
+        entry = per_step[k] if k < len(per_step) else {"n": 0}
         cells = []
         for name in ("step_length", "com_velocity"):
-            values = np.array([st[name]["error_pct"] for st in reached if name in st])
-            if values.size == 0:
-                cells.append(f"{name} -")
-                continue
-            sd = float(values.std(ddof=1)) if values.size > 1 else 0.0
-            cells.append(f"{name} {values.mean():+.2f} +- {sd:.2f}")
-        lines.append(f"step {k + 1} (n = {len(reached)}): " + ", ".join(cells))
+            st = entry.get(name)
+            cells.append(f"{name} -" if st is None else
+                         f"{name} {st['mean']:+.2f} +- {st['sd']:.2f}")
+        lines.append(f"step {k + 1} (n = {entry['n']}): " + ", ".join(cells))
     return lines
 
 

@@ -142,11 +142,10 @@ def run(args) -> int:
     repeats = getattr(args, "repeats", 1)
     if repeats < 1:
         raise InputError(f"--repeats must be >= 1, got {repeats}")
+    from pygait.cli.walk import lead_knee_max
     from pygait.control.walker import WalkSettings
 
-    knee_max = getattr(args, "dsp_lead_knee_max", None)
-    if knee_max is not None and not 0.0 < knee_max < 180.0:
-        raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got {knee_max:g}")
+    knee_max = lead_knee_max(args)
     settings = WalkSettings() if knee_max is None else \
         WalkSettings(dsp_lead_knee_max_deg=knee_max)
     out = args.out

@@ -162,9 +162,7 @@ def run(args) -> int:
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
     # only what was given: the rest are WalkSettings' defaults
-    knee_max = getattr(args, "dsp_lead_knee_max", None)
-    if knee_max is not None and not 0.0 < knee_max < 180.0:
-        raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got {knee_max:g}")
+    knee_max = lead_knee_max(args)
     options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end, "ssp_end": args.ssp_end,
                "dsp_lead_knee_max_deg": knee_max}
     settings = WalkSettings(**{k: v for k, v in options.items() if v is not None})
@@ -180,6 +178,15 @@ def run(args) -> int:
     if result.status != "ok":
         raise TaskFailed(f"status {result.status}: {result.message}")
     return 0
+
+
+def lead_knee_max(args) -> float | None:
+    """``--dsp-lead-knee-max`` (deg) of ``pygait walk`` and ``pygait study``, checked: a
+    flexion bound between 0 and 180 deg, or ``None`` (not given)."""
+    value = getattr(args, "dsp_lead_knee_max", None)
+    if value is not None and not 0.0 < value < 180.0:
+        raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got {value:g}")
+    return value
 
 
 def format_summary(summary: dict) -> str:

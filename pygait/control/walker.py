@@ -255,6 +255,11 @@ class WalkSettings:
     ssp_end_tolerance: float = 0.001
     dsp_lead_knee_max_deg: float = math.inf
 
+    @property
+    def lead_knee_bound_deg(self) -> float | None:
+        """:attr:`dsp_lead_knee_max_deg`, or ``None`` for no bound (the default ``inf``)."""
+        return None if math.isinf(self.dsp_lead_knee_max_deg) else self.dsp_lead_knee_max_deg
+
     def to_dict(self) -> dict:
         return {"gains": self.gains.to_dict(),
                 "ssp_basis": {"a": self.ssp_basis.a, "order": self.ssp_basis.order},
@@ -268,8 +273,7 @@ class WalkSettings:
                 "dsp_min_lead_load": self.dsp_min_lead_load,
                 "dsp_end": self.dsp_end, "dsp_end_range": list(self.dsp_end_range),
                 "dsp_end_tolerance": self.dsp_end_tolerance,
-                "dsp_lead_knee_max_deg": (None if math.isinf(self.dsp_lead_knee_max_deg)
-                                          else self.dsp_lead_knee_max_deg),
+                "dsp_lead_knee_max_deg": self.lead_knee_bound_deg,
                 "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
                 "ssp_ground": self.ssp_ground,
                 "dsp_velocity_map": self.dsp_velocity_map,
@@ -414,9 +418,9 @@ class Walker:
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter,
                                                min_lead_load=s.dsp_min_lead_load,
-                                               lead_knee_max=(None if math.isinf(
-                                                   s.dsp_lead_knee_max_deg)
-                                                   else math.radians(s.dsp_lead_knee_max_deg)))
+                                               lead_knee_max=(None if s.lead_knee_bound_deg is None
+                                                              else math.radians(
+                                                                  s.lead_knee_bound_deg)))
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
 
@@ -667,8 +671,7 @@ class Walker:
                     "failures": int(len(solve_ok) - sum(solve_ok)),
                     "effort_weight": s.effort_weight, "max_iter": s.max_iter,
                     "dsp_end": s.dsp_end, "ssp_end": s.ssp_end, "ssp_ground": s.ssp_ground,
-                    "dsp_lead_knee_max_deg": (None if math.isinf(s.dsp_lead_knee_max_deg)
-                                              else s.dsp_lead_knee_max_deg)},
+                    "dsp_lead_knee_max_deg": s.lead_knee_bound_deg},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},

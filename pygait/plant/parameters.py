@@ -309,11 +309,7 @@ def table_2_3_light_ankle() -> PlantParameters:
     value is 11-56 times that. A walking experiment (docs/mpc.md, "Lighter ankle
     damping"), not an identified set.
     """
-    base = table_2_3("ssp")
-    light = table_2_3("dsp").joints["ankle"].damping
-    joints = dict(base.joints)
-    joints["ankle"] = replace(joints["ankle"], damping=light)
-    return replace(base, joints=joints)
+    return table_2_3("ssp").with_joint("ankle", damping=table_2_3("dsp").joints["ankle"].damping)
 
 
 #: Ankle damping of ``--params table2.3-ankle11`` (N m s/rad): the closed-loop scan's
@@ -334,10 +330,7 @@ def table_2_3_ankle11() -> PlantParameters:
     (``WalkSettings.dsp_lead_knee_max_deg = 35``) it is the opt-in configuration of
     docs/mpc.md, "The leading knee kept from folding".
     """
-    base = table_2_3("ssp")
-    joints = dict(base.joints)
-    joints["ankle"] = replace(joints["ankle"], damping=CLOSED_LOOP_ANKLE_DAMPING)
-    return replace(base, joints=joints)
+    return table_2_3("ssp").with_joint("ankle", damping=CLOSED_LOOP_ANKLE_DAMPING)
 
 
 def table_2_3_load_dependent(phase: str = "ssp") -> PlantParameters:
