@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from pygait.control.dsp_mpc import DSPController
+from pygait.control.dsp_mpc import DSPController as _DSPController
+from pygait.control.mpc import MomentLimits
 from pygait.control.ssp_mpc import SSPController
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp import DSPModel
@@ -234,6 +236,12 @@ def test_free_end_keeps_the_end_whose_prediction_is_closest(start_state):
     v0 = float(np.asarray(model.outputs(x, p)[1]).ravel()[0])
     reference = v0 + 0.5  # out of reach in 6 samples: more time gets closer
     candidates = [6, 7, 5]
+    # bounds under which the premise holds on this state (the defaults' trailing leg is
+    # strong enough to get as close in 6 samples as in 7)
+    limits = tuple(MomentLimits(m, 3000.0) for m in (200.0, 120.0, 120.0, 120.0))
+
+    def DSPController(model):  # noqa: N802 - the class, with this test's bounds
+        return _DSPController(model, limits=limits)
 
     def alone(samples):
         ctrl = DSPController(model)
@@ -299,6 +307,42 @@ def test_ssp_bounds_move_to_the_plants_ground(start_state):
     assert 0.004 - 1e-4 <= landing_height(0.004) <= 0.004 + ctrl.touchdown_tolerance + 1e-4
 
 
+def test_ssp_landing_on_the_ground_extrapolates_the_heel(start_state):
+    """``landing="ground"``: the predicted step length is the heel's position at the plan's
+    end moved on along its final velocity to the plant's ground, ``x + h v_x / sqrt(v_z^2 +
+    0.1^2)``; ``landing="end"`` is the heel's position (Eq. 5.5's ``f_sl``). Checked on the
+    same plan against the model rolled out by hand."""
+    from pygait.control.ssp_mpc import LANDING_SPEED_FLOOR
+
+    human, plan, q, v = start_state
+    model = SSPModel(human.subject, stance_side=plan.first_stance, hip_reaction=1.0)
+    at_end, on_ground = SSPController(model), SSPController(model, landing="ground")
+    with pytest.raises(ValueError, match="landing"):
+        SSPController(model, landing="toe")
+    x0 = plant_to_ssp(human, q, v, plan.first_stance, model).x
+    samples, ground = 20, 0.004
+    entry = at_end._solver_for(samples)
+    horizon = entry["horizon"]
+    c = at_end.fit(plan.prior("ssp", 0, horizon))
+    dts = np.where(np.arange(horizon) < samples, MPC_SAMPLE, 0.0)
+    p = np.concatenate([x0, [ground], [0.6], dts])
+    moments = (entry["B"] @ c).reshape(4, horizon).T
+    step, x = model.predictor(), x0.copy()
+    for k in range(samples):
+        x = np.asarray(step(x, moments[k], MPC_SAMPLE)).ravel()
+    sl, heel, *_ = (float(np.asarray(o).ravel()[0]) for o in model.outputs(x))
+    vx, vz = np.asarray(at_end._heel_velocity(x)).ravel()[:2]
+    predicted = {}
+    for ctrl in (at_end, on_ground):
+        e = ctrl._solver_for(samples)
+        values = [float(np.asarray(o).ravel()[0]) for o in e["predicted"](c, p)]
+        predicted[ctrl.landing] = dict(zip(e["names"], values, strict=True))
+    assert predicted["end"]["step_length"] == pytest.approx(sl, abs=1e-9)
+    extrapolated = sl + (heel - ground) * vx / np.hypot(vz, LANDING_SPEED_FLOOR)
+    assert predicted["ground"]["step_length"] == pytest.approx(extrapolated, abs=1e-9)
+    assert abs(predicted["ground"]["step_length"] - sl) > 1e-4  # the test can tell them apart
+
+
 def test_walker_refuses_unknown_ssp_settings():
     from pygait.control.walker import Walker, WalkSettings
 
@@ -309,3 +353,12 @@ def test_walker_refuses_unknown_ssp_settings():
     for bad in (0.0, -10.0, float("nan")):
         with pytest.raises(ValueError, match="dsp_lead_knee_max_deg"):
             Walker(default_subject(), settings=WalkSettings(dsp_lead_knee_max_deg=bad))
+    with pytest.raises(ValueError, match="ssp_landing"):
+        Walker(default_subject(), settings=WalkSettings(ssp_landing="toe"))
+    for bad in (0.0, float("nan")):
+        with pytest.raises(ValueError, match="ssp_touchdown_tolerance"):
+            Walker(default_subject(), settings=WalkSettings(ssp_touchdown_tolerance=bad))
+    for bad in ((250.0, 200.0, 120.0), (250.0, 200.0, 120.0, float("inf")),
+                (250.0, 0.0, 120.0, 120.0)):
+        with pytest.raises(ValueError, match="dsp_max_moments"):
+            Walker(default_subject(), settings=WalkSettings(dsp_max_moments=bad))

@@ -127,7 +127,11 @@ def test_impossible_step_length_exits_3_with_json(tmp_path, capsys):
                                   ["--params", "/nonexistent.json"],
                                   ["--json", "/nonexistent/dir/x.json"],
                                   ["--dsp-lead-knee-max", "-5"],
-                                  ["--dsp-lead-knee-max", "nan"]])
+                                  ["--dsp-lead-knee-max", "nan"],
+                                  ["--dsp-lead-knee-max", "loose"],
+                                  ["--dsp-max-moments", "250,200,120"],
+                                  ["--dsp-max-moments", "250,200,120,-1"],
+                                  ["--dsp-max-moments", "a,b,c,d"]])
 def test_bad_input_exits_2(argv, capsys):
     assert main(["walk", "--quiet", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -273,3 +277,26 @@ def test_reference_sensitivity_takes_walk_settings():
         module.settings_from(["bogus=1"])
     with pytest.raises(SystemExit, match="FIELD=VALUE"):
         module.settings_from(["ssp_end"])
+
+
+def test_controller_options_map_to_walk_settings():
+    """``--dsp-lead-knee-max none`` lifts the bound; the other controller options arrive as
+    the WalkSettings fields they name; options not given stay the defaults."""
+    import argparse
+    import math
+
+    from pygait.cli.walk import controller_arguments, controller_options
+    from pygait.control.walker import WalkSettings
+
+    parser = argparse.ArgumentParser()
+    controller_arguments(parser)
+    assert controller_options(parser.parse_args([])) == {}
+    options = controller_options(parser.parse_args(
+        ["--dsp-lead-knee-max", "none", "--ssp-landing", "end",
+         "--dsp-max-moments", "200,120,120,120"]))
+    assert options == {"dsp_lead_knee_max_deg": math.inf, "ssp_landing": "end",
+                       "dsp_max_moments": (200.0, 120.0, 120.0, 120.0)}
+    settings = WalkSettings(**options)
+    assert settings.lead_knee_bound_deg is None
+    assert controller_options(parser.parse_args(["--dsp-lead-knee-max", "30"])) == {
+        "dsp_lead_knee_max_deg": 30.0}

@@ -33,9 +33,9 @@ def main() -> None:
 
     from pygait.control.walker import Walker
     from pygait.model import HumanModel
-    from pygait.plant.parameters import table_2_3
+    from pygait.plant.parameters import walking_default
 
-    params = table_2_3()
+    params = walking_default()
     if not args.default and (args.trial / "trial.toml").exists():
         from pygait.cli.model import subject_from_trial
         from pygait.control.plans import initial_state_from_trial, plan_from_trial

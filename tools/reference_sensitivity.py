@@ -46,7 +46,7 @@ def walk(trial: str | None, params: str, steps: int, settings: dict,
 
 def settings_from(pairs: list[str]) -> dict:
     """``FIELD=VALUE`` pairs as WalkSettings keyword arguments, each value converted to its
-    field's default's type."""
+    field's default's type (a tuple field takes comma-separated values)."""
     from dataclasses import fields
 
     from pygait.control.walker import WalkSettings
@@ -58,7 +58,9 @@ def settings_from(pairs: list[str]) -> dict:
         name, sep, value = pair.partition("=")
         if not sep or name not in names:
             raise SystemExit(f"--set {pair!r}: expected FIELD=VALUE with a WalkSettings field")
-        out[name] = type(getattr(defaults, name))(value)
+        default = getattr(defaults, name)
+        out[name] = (tuple(type(default[0])(v) for v in value.split(","))
+                     if isinstance(default, tuple) else type(default)(value))
     return out
 
 
@@ -99,13 +101,17 @@ def main() -> None:
     parser.add_argument("--default", action="store_true", help="the embedded default walker")
     parser.add_argument("--steps", type=int, default=2)
     parser.add_argument("--scale", type=float, default=0.02)
-    parser.add_argument("--params", default="table2.3")
+    parser.add_argument("--params", default=None, help="as pygait walk (default: its default)")
     parser.add_argument("--prosthesis", default="none", help="as pygait walk --prosthesis")
     parser.add_argument("--dsp-end", choices=("free", "planned"), default="free")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="another WalkSettings field (repeatable), e.g. ssp_ground=model")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
+    if args.params is None:
+        from pygait.plant.parameters import WALKING_DEFAULT
+
+        args.params = WALKING_DEFAULT
     settings = {"dsp_end": args.dsp_end, **settings_from(args.set)}
     trial = None if args.default else str(args.trial)
     s = args.scale

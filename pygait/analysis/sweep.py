@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from pygait.analysis.walk import WalkSpec, run_walk
+from pygait.plant.parameters import WALKING_DEFAULT
 
 __all__ = ["result_row", "error_row", "run_fingerprint", "run_point", "sweep_specs",
            "run_sweep", "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key",
@@ -206,7 +207,7 @@ def spec_key(stiffness: float | None, speed: str) -> str:
 
 def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
                 trial: str | None = None, steps: int = 2, side: str = "right",
-                params: str = "table2.3") -> list[WalkSpec]:
+                params: str = WALKING_DEFAULT) -> list[WalkSpec]:
     """The grid ``stiffnesses x speeds`` as walk specifications.
 
     Parameters

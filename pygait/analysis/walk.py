@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from pygait.plant.parameters import WALKING_DEFAULT
+
 __all__ = ["WalkSpec", "WalkSetup", "prepare", "self_selected_references", "run_walk"]
 
 
@@ -44,7 +46,7 @@ class WalkSpec:
 
     key: str
     trial: str | None = None
-    params: str = "table2.3"
+    params: str = WALKING_DEFAULT
     steps: int = 2
     step_length: float | None = None
     com_velocity: float | None = None
@@ -76,7 +78,7 @@ class WalkSetup:
     phase_params: Any = None  # (phase, stance_side) -> params, for table2.3-phases
 
 
-def prepare(trial: str | os.PathLike | None = None, params: str = "table2.3",
+def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAULT,
             prosthesis: str = "none") -> WalkSetup:
     """Subject, parameters (with the prosthesis), plan and initial state, as ``pygait walk``.
 

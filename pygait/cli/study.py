@@ -8,6 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from pygait.cli import InputError, TaskFailed, write_json, write_text_atomic
+from pygait.cli.walk import controller_arguments, controller_options
+from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
   pygait study speeds --trial ../shared/data/gait10dof18musc-subject01 --out speeds/
@@ -52,14 +54,13 @@ def register(sub) -> None:
     p.add_argument("study", choices=STUDIES, help="which study")
     p.add_argument("--trial", type=Path, help="trial folder or trial.toml (default: the "
                                               "embedded default walker)")
-    p.add_argument("--params", default="table2.3", help="passive parameters, as pygait walk")
+    p.add_argument("--params", default=WALKING_DEFAULT,
+                   help=f"passive parameters, as pygait walk (default {WALKING_DEFAULT})")
     p.add_argument("--steps", type=int, default=2, help="steps per walk (default 2, a stride)")
     p.add_argument("--side", default="both", choices=("both", "right", "left"),
                    help="prosthesis study: the prosthetic side (default both, one after "
                         "the other)")
-    p.add_argument("--dsp-lead-knee-max", type=float, default=None, metavar="DEG",
-                   help="as pygait walk: bound the double support's leading knee flexion "
-                        "(deg; default none)")
+    controller_arguments(p)
     p.add_argument("--repeats", type=int, default=1,
                    help="walks per variant, the references nudged by 0.01 %% in the "
                         "repeats (default 1); the spread table summarises them")
@@ -142,12 +143,9 @@ def run(args) -> int:
     repeats = getattr(args, "repeats", 1)
     if repeats < 1:
         raise InputError(f"--repeats must be >= 1, got {repeats}")
-    from pygait.cli.walk import lead_knee_max
     from pygait.control.walker import WalkSettings
 
-    knee_max = lead_knee_max(args)
-    settings = WalkSettings() if knee_max is None else \
-        WalkSettings(dsp_lead_knee_max_deg=knee_max)
+    settings = WalkSettings(**controller_options(args))
     out = args.out
     from pygait.analysis.prosthesis import SIDES
 
@@ -188,7 +186,10 @@ def run(args) -> int:
             rows.append(row)
         repeat_rows[spec.key].append(row)
     payload: dict[str, Any] = {"study": args.study, **context, "steps": args.steps,
-                               "params": args.params, "dsp_lead_knee_max_deg": knee_max,
+                               "params": args.params,
+                               "dsp_lead_knee_max_deg": settings.lead_knee_bound_deg,
+                               "ssp_landing": settings.ssp_landing,
+                               "dsp_max_moments": list(settings.dsp_max_moments),
                                "runs": rows}
     if repeats > 1:
         payload["repeats"] = {"walks": repeats, "scale": REPEAT_SCALE,

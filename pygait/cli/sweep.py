@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from pygait.cli import InputError, TaskFailed
+from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
   pygait sweep --prosthesis-stiffness 0,270,540,810 --speed slow,ssws,fast --out sweep/
@@ -43,7 +44,8 @@ def register(sub) -> None:
                         "slow,ssws,fast)")
     p.add_argument("--trial", type=Path, help="trial folder or trial.toml (default: the "
                                               "embedded default walker)")
-    p.add_argument("--params", default="table2.3", help="passive parameters, as pygait walk")
+    p.add_argument("--params", default=WALKING_DEFAULT,
+                   help=f"passive parameters, as pygait walk (default {WALKING_DEFAULT})")
     p.add_argument("--side", default="right", choices=("right", "left"),
                    help="prosthetic side (default right)")
     p.add_argument("--steps", type=int, default=2, help="steps per walk (default 2, a stride)")

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from pygait.cli import InputError, TaskFailed, write_json
+from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
   pygait walk --json walk.json                      # embedded default subject, no data needed
@@ -35,17 +36,17 @@ def register(sub) -> None:
                                    "the HAT upright and the stance knee at its reference.",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--trial", type=Path, help="trial folder or trial.toml")
-    p.add_argument("--params", default="table2.3",
+    p.add_argument("--params", default=WALKING_DEFAULT,
                    help="passive parameters: a JSON file from 'pygait identify', 'table2.3' "
-                        "(default: Table 2.3 SSP column, stance/swing averaged, one set for "
+                        "(Table 2.3 SSP column, stance/swing averaged, one set for "
                         "the cycle), 'table2.3-phases' (Table 2.3 as the dissertation used "
                         "it: per phase and leg role, switched at every phase change), "
                         "'table2.3-load' (Table 2.3 SSP column, joint values following the "
                         "foot load: stance values loaded, swing values unloaded), "
                         "'table2.3-light-ankle' (table2.3 with the DSP column's ankle "
                         "damping, 6.85 instead of 65 N m s/rad; docs/mpc.md), "
-                        "'table2.3-ankle11' (table2.3 with the closed-loop scan's ankle "
-                        "damping, 11 N m s/rad; with --dsp-lead-knee-max 35) or "
+                        "'table2.3-ankle11' (default: table2.3 with the closed-loop scan's "
+                        "ankle damping, 11 N m s/rad; docs/mpc.md) or "
                         "'subject01' (packaged identified set)")
     p.add_argument("--step-length", type=float, help="reference step length, m (all steps)")
     p.add_argument("--com-velocity", type=float,
@@ -65,11 +66,7 @@ def register(sub) -> None:
                         "planned duration) or 'free' (it also chooses its end; closer step "
                         "lengths, further COM velocities, docs/mpc.md). The phase itself "
                         "ends at the plant's touch-down")
-    p.add_argument("--dsp-lead-knee-max", type=float, default=None, metavar="DEG",
-                   help="bound the double support's leading knee flexion at every predicted "
-                        "sample (deg; default none). With --params table2.3-ankle11 and 35 "
-                        "the next stance knee starts less bent (docs/mpc.md, 'The leading "
-                        "knee kept from folding')")
+    controller_arguments(p)
     p.add_argument("--out", type=Path, help="write the result object (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -162,9 +159,8 @@ def run(args) -> int:
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
     # only what was given: the rest are WalkSettings' defaults
-    knee_max = lead_knee_max(args)
     options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end, "ssp_end": args.ssp_end,
-               "dsp_lead_knee_max_deg": knee_max}
+               **controller_options(args)}
     settings = WalkSettings(**{k: v for k, v in options.items() if v is not None})
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
@@ -180,13 +176,52 @@ def run(args) -> int:
     return 0
 
 
-def lead_knee_max(args) -> float | None:
-    """``--dsp-lead-knee-max`` (deg) of ``pygait walk`` and ``pygait study``, checked: a
-    flexion bound between 0 and 180 deg, or ``None`` (not given)."""
-    value = getattr(args, "dsp_lead_knee_max", None)
-    if value is not None and not 0.0 < value < 180.0:
-        raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got {value:g}")
-    return value
+def controller_arguments(p: argparse.ArgumentParser) -> None:
+    """The controller options that ``pygait walk`` and ``pygait study`` share."""
+    p.add_argument("--dsp-lead-knee-max", default=None, metavar="DEG|none",
+                   help="bound of the double support's leading knee flexion at every "
+                        "predicted sample (deg; default 35; 'none': unbounded, the MPC then "
+                        "folds the next stance knee; docs/mpc.md)")
+    p.add_argument("--ssp-landing", choices=("ground", "end"), default=None,
+                   help="the single support's predicted step length: 'ground' (default: "
+                        "where the swing heel meets the ground) or 'end' (where it is at "
+                        "the plan's end, the dissertation's; lands about 2 %% long)")
+    p.add_argument("--dsp-max-moments", default=None, metavar="TA,TK,LK,LA",
+                   help="the double support's moment bounds, N m: trailing ankle, trailing "
+                        "knee, leading knee, leading ankle (default 250,200,120,120)")
+
+
+def controller_options(args) -> dict:
+    """The given controller options as :class:`~pygait.control.walker.WalkSettings`
+    fields, checked (:class:`~pygait.cli.InputError` names a bad one)."""
+    out = {}
+    knee = getattr(args, "dsp_lead_knee_max", None)
+    if knee is not None:
+        if knee.strip().lower() == "none":
+            out["dsp_lead_knee_max_deg"] = math.inf
+        else:
+            try:
+                value = float(knee)
+            except ValueError:
+                raise InputError(f"--dsp-lead-knee-max: expected degrees or 'none', got "
+                                 f"{knee!r}") from None
+            if not 0.0 < value < 180.0:
+                raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got "
+                                 f"{knee}")
+            out["dsp_lead_knee_max_deg"] = value
+    if getattr(args, "ssp_landing", None) is not None:
+        out["ssp_landing"] = args.ssp_landing
+    moments = getattr(args, "dsp_max_moments", None)
+    if moments is not None:
+        try:
+            values = tuple(float(v) for v in moments.split(","))
+        except ValueError:
+            values = ()
+        if len(values) != 4 or not all(math.isfinite(v) and v > 0 for v in values):
+            raise InputError(f"--dsp-max-moments: expected four moments > 0 N m "
+                             f"(TA,TK,LK,LA), got {moments!r}")
+        out["dsp_max_moments"] = values
+    return out
 
 
 def format_summary(summary: dict) -> str:

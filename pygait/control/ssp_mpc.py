@@ -5,7 +5,11 @@ hip, swing knee, swing ankle. Objective ``((f_sl(x_N) - R_sl) / 1 cm)^2`` (a res
 the Gauss-Newton SQP) plus the documented effort term (:mod:`pygait.control.mpc`). Path
 constraints (Eq. 5.5): the swing heel and toe stay above the ground at every predicted sample
 and the heel touches down at the phase end
-(``d <= heel height <= d + touchdown_tolerance`` at ``N``). ``d`` is the plant's ground in the
+(``d <= heel height <= d + touchdown_tolerance`` at ``N``). The step length is where the
+heel is at ``N`` (``landing="end"``, the dissertation's ``f_sl``) or where it meets the
+ground ``d``, extrapolated along its final velocity (``landing="ground"``): a heel that
+ends its plan ``h`` above the ground still travels ``h v_x / |v_z|`` before the plant's
+touch-down (docs/mpc.md, "Where the heel lands"). ``d`` is the plant's ground in the
 model's frame (the walker passes how far the plant's stance foot has sunk into its penalty
 ground, :meth:`SSPController.heights`; 0: the model's own ground). At the phase start the
 swing toe has just left the ground, so for the first samples the lower bound is relaxed to
@@ -28,6 +32,11 @@ from pygait.internal.ssp import SSP_COORDINATES, SSPModel
 from pygait.internal.urdf_models import sagittal
 
 __all__ = ["SSPController", "DEFAULT_SSP_LIMITS"]
+
+#: predicted step lengths (:class:`SSPController` ``landing``)
+LANDINGS = ("end", "ground")
+#: m/s: the heel speed under which the landing extrapolation stops growing
+LANDING_SPEED_FLOOR = 0.1
 
 #: Moment and rate limits (stance ankle, swing hip, knee, ankle): about 1.5x the peaks of
 #: healthy walking (Winter 2009: ankle plantarflexion ~1.6 N m/kg, hip/knee ~1 N m/kg for a
@@ -52,6 +61,10 @@ class SSPController(EndPointMPC):
         Weight of the effort regularisation.
     touchdown_tolerance
         Upper bound of the heel height at the phase end (m).
+    landing
+        The predicted step length: ``"end"`` (the heel at the phase end, Eq. 5.5's
+        ``f_sl``) or ``"ground"`` (where the heel meets the plant's ground, extrapolated
+        along the heel's final velocity; see the module docstring).
     relaxed_samples
         Samples at the phase start whose foot-height bound is the measured height.
     clearance, approach_samples
@@ -70,13 +83,17 @@ class SSPController(EndPointMPC):
                  relaxed_samples: int = 4, substeps: int = 1, max_iter: int = 8,
                  clearance: float = 0.01, approach_samples: int = 8,
                  min_swing_knee: float = 0.0,
-                 touchdown_speed: tuple[float, float] | None = (0.8, 0.3)) -> None:
+                 touchdown_speed: tuple[float, float] | None = (0.8, 0.3),
+                 landing: str = "end") -> None:
+        if landing not in LANDINGS:
+            raise ValueError(f"landing must be one of {LANDINGS}, got {landing!r}")
         basis = basis or Laguerre(0.9, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(SSP_COORDINATES, (basis,) * 4, limits, MPC_SAMPLE, effort_weight,
                          scale, max_iter)
         self.model = model
         self.touchdown_tolerance = float(touchdown_tolerance)
+        self.landing = landing
         self.relaxed_samples = int(relaxed_samples)
         self.clearance = float(clearance)
         self.approach_samples = int(approach_samples)
@@ -86,6 +103,7 @@ class SSPController(EndPointMPC):
         self.substeps = int(substeps)
         self._outputs = model.outputs
         self.n_state = 2 * model.nq
+        self.n_param = 1  # the plant's ground in the model's frame (SSPController.heights)
         self.pivot = model.nq == 5
         #: heel and toe x relative to the ankle (m), for the centre-of-pressure bounds
         self.heel_x = float(sagittal(model.subject.heel)[0])
@@ -99,13 +117,31 @@ class SSPController(EndPointMPC):
             "swing_heel_velocity", [xs], [cs.jtimes(heel(xs), xs[:n], xs[n:])])
 
     def _step_function(self) -> cs.Function:
-        return self.model.predictor(substeps=self.substeps)
+        # the ground parameter does not enter the dynamics, only the landing output
+        step = self.model.predictor(substeps=self.substeps)
+        x, u = cs.SX.sym("x", self.n_state), cs.SX.sym("u", self.n_u)
+        dt, ground = cs.SX.sym("dt"), cs.SX.sym("ground", self.n_param)
+        return cs.Function("ssp_step", [x, u, dt, ground], [step(x, u, dt)])
+
+    def solve(self, x0, samples, reference, u_prev, extra=None, context=None, prior=None):
+        """:meth:`EndPointMPC.solve`, with the ground of ``context`` (from
+        :meth:`heights`) as the NLP's parameter unless ``extra`` gives it."""
+        if extra is None:
+            extra = np.array([(context or {}).get("ground", 0.0)])
+        return super().solve(x0, samples, reference, u_prev, extra=extra, context=context,
+                             prior=prior)
 
     def _phase_terms(self, X, U, x0, extra, reference, horizon, aux):
         out = self._outputs.map(horizon)
         step_length, heel, toe, _com, _vcom = out(X)
         final = X[:, -1]
         sl_end, heel_end, _toe_end, _c, vcom_end = self._outputs(final)
+        if self.landing == "ground":
+            # the heel still travels h v_x / |v_z| before it meets the ground; the 0.1 m/s
+            # keeps a heel that hovers (v_z ~ 0) from an infinite step
+            velocity = self._heel_velocity(final)
+            sl_end = sl_end + (heel_end - extra[0]) * velocity[0] / cs.sqrt(
+                velocity[1] ** 2 + LANDING_SPEED_FLOOR ** 2)
         residual = (sl_end - reference) / 0.01
         path = [(heel.T, "heel"), (toe.T, "toe"), (heel_end, "touchdown"),
                 (-heel_end, "touchdown_max")]
@@ -134,7 +170,7 @@ class SSPController(EndPointMPC):
         return residual, path, predicted
 
     def _graph_options(self) -> tuple:
-        return (self.substeps, self.min_swing_knee, self.touchdown_speed)
+        return (self.substeps, self.min_swing_knee, self.touchdown_speed, self.landing)
 
     def _bounds(self, kind, size, active, context):
         ground = context.get("ground", 0.0)  # the plant's, in the model's frame

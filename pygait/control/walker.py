@@ -38,7 +38,7 @@ from pygait.control.dsp_mpc import DEFAULT_DSP_LIMITS, DSPController
 from pygait.control.laguerre import Laguerre
 from pygait.control.mpc import EndPointMPC, MomentLimits, Plan
 from pygait.control.pd import PDGains
-from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS, SSPController
+from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS, LANDINGS, SSPController
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp import DSPModel
 from pygait.internal.dsp_contact import DSPContactModel, contact_parameters
@@ -47,7 +47,7 @@ from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel
 from pygait.plant.dynamics import Plant
 from pygait.plant.integrator import Simulator
-from pygait.plant.parameters import PlantParameters, table_2_3
+from pygait.plant.parameters import PlantParameters, walking_default
 from pygait.urdf import plant_urdf
 
 __all__ = ["GaitPlan", "WalkSettings", "Walker", "other_side", "clear_shared_graphs"]
@@ -209,6 +209,20 @@ class WalkSettings:
         otherwise folds it (43-60 deg of stance-knee error in later steps). Useful with a
         lighter ankle damping (``--params table2.3-ankle11``, 35 deg); with Table 2.3's it
         costs the push-off (docs/mpc.md, "The leading knee kept from folding").
+    ssp_landing : str
+        The SSP MPC's predicted step length: ``"end"`` (default: where the swing heel is at
+        the plan's end, the dissertation's ``f_sl``) or ``"ground"`` (where the heel meets
+        the plant's ground, extrapolated along its final velocity). With ``"end"`` the plan
+        ends with the heel at the top of its touch-down band, and the plant's heel travels
+        on for a sample or two before it lands: subject01's first step is 1.9 % long
+        (docs/mpc.md, "Where the heel lands").
+    ssp_touchdown_tolerance : float
+        The touch-down band: at the plan's end the swing heel is at most this far above the
+        plant's ground (m).
+    dsp_max_moments : tuple of float
+        The DSP MPC's moment bounds (N m), in
+        :data:`~pygait.internal.dsp.DSP_INPUTS` order (trailing ankle, trailing knee,
+        leading knee, leading ankle).
     dsp_velocity_map : str
         How the measured plant velocity becomes a loop-consistent DSP velocity
         (:func:`~pygait.internal.state_maps.plant_to_dsp`): ``"com"`` (default: the loop
@@ -253,7 +267,11 @@ class WalkSettings:
     ssp_ground: str = "plant"
     ssp_end: str = "planned"
     ssp_end_tolerance: float = 0.001
-    dsp_lead_knee_max_deg: float = math.inf
+    dsp_lead_knee_max_deg: float = 35.0
+    ssp_landing: str = "ground"
+    ssp_touchdown_tolerance: float = 0.010
+    dsp_max_moments: tuple[float, float, float, float] = tuple(
+        lim.max_moment for lim in DEFAULT_DSP_LIMITS)
 
     @property
     def lead_knee_bound_deg(self) -> float | None:
@@ -274,6 +292,9 @@ class WalkSettings:
                 "dsp_end": self.dsp_end, "dsp_end_range": list(self.dsp_end_range),
                 "dsp_end_tolerance": self.dsp_end_tolerance,
                 "dsp_lead_knee_max_deg": self.lead_knee_bound_deg,
+                "ssp_landing": self.ssp_landing,
+                "ssp_touchdown_tolerance": self.ssp_touchdown_tolerance,
+                "dsp_max_moments": list(self.dsp_max_moments),
                 "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
                 "ssp_ground": self.ssp_ground,
                 "dsp_velocity_map": self.dsp_velocity_map,
@@ -333,8 +354,9 @@ class Walker:
     subject
         The walker (plant and internal models are built from it).
     params
-        Plant passive parameters (default :func:`~pygait.plant.parameters.table_2_3`, one
-        set for the whole cycle); the internal models take the same joint springs.
+        Plant passive parameters (default
+        :func:`~pygait.plant.parameters.walking_default`, one set for the whole cycle); the
+        internal models take the same joint springs.
     settings
         Controller settings.
     phase_params
@@ -355,7 +377,7 @@ class Walker:
                  prosthesis_side: str | None = None,
                  phase_params: Callable[[str, str], PlantParameters] | None = None) -> None:
         self.subject = subject
-        self.params = params or table_2_3()
+        self.params = params or walking_default()
         self.settings = settings or WalkSettings()
         self.human = HumanModel(subject)
         self.plant = Plant(self.human, self.params)
@@ -376,6 +398,15 @@ class Walker:
         if not s.dsp_lead_knee_max_deg > 0.0:  # also refuses NaN
             raise ValueError(f"dsp_lead_knee_max_deg must be > 0, got "
                              f"{s.dsp_lead_knee_max_deg!r}")
+        if s.ssp_landing not in LANDINGS:
+            raise ValueError(f"ssp_landing must be one of {LANDINGS}, got {s.ssp_landing!r}")
+        if not s.ssp_touchdown_tolerance > 0.0:
+            raise ValueError(f"ssp_touchdown_tolerance must be > 0 m, got "
+                             f"{s.ssp_touchdown_tolerance!r}")
+        if len(s.dsp_max_moments) != len(DEFAULT_DSP_LIMITS) or not all(
+                math.isfinite(v) and v > 0.0 for v in s.dsp_max_moments):
+            raise ValueError(f"dsp_max_moments must be {len(DEFAULT_DSP_LIMITS)} finite "
+                             f"moments > 0 N m, got {s.dsp_max_moments!r}")
         lo, hi = s.dsp_end_range
         if not 0.0 < lo <= 1.0 <= hi:
             raise ValueError(f"dsp_end_range must satisfy 0 < low <= 1 <= high, got "
@@ -398,7 +429,9 @@ class Walker:
             self._ssp[stance] = SSPController(model, s.ssp_basis,
                                               self._limits(DEFAULT_SSP_LIMITS, model),
                                               effort_weight=s.effort_weight,
-                                              max_iter=s.max_iter)
+                                              max_iter=s.max_iter,
+                                              touchdown_tolerance=s.ssp_touchdown_tolerance,
+                                              landing=s.ssp_landing)
             _share_graphs(self._ssp[stance])
         return self._ssp[stance]
 
@@ -414,7 +447,7 @@ class Walker:
                                  trailing_foot=s.dsp_trailing_foot,
                                  leading_foot=s.dsp_leading_foot)
             self._dsp[leading] = DSPController(model, s.dsp_basis,
-                                               self._limits(DEFAULT_DSP_LIMITS, model),
+                                               self._limits(self._dsp_limits(), model),
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter,
                                                min_lead_load=s.dsp_min_lead_load,
@@ -423,6 +456,11 @@ class Walker:
                                                                   s.lead_knee_bound_deg)))
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
+
+    def _dsp_limits(self) -> tuple[MomentLimits, ...]:
+        """The DSP moment bounds of the settings, with the default rate bounds."""
+        return tuple(MomentLimits(float(v), lim.max_rate) for v, lim in
+                     zip(self.settings.dsp_max_moments, DEFAULT_DSP_LIMITS, strict=True))
 
     def _limits(self, defaults: tuple[MomentLimits, ...], model) -> tuple[MomentLimits, ...]:
         """Moment limits of a controller: zero at the prosthetic ankle, whatever its role."""
@@ -671,7 +709,10 @@ class Walker:
                     "failures": int(len(solve_ok) - sum(solve_ok)),
                     "effort_weight": s.effort_weight, "max_iter": s.max_iter,
                     "dsp_end": s.dsp_end, "ssp_end": s.ssp_end, "ssp_ground": s.ssp_ground,
-                    "dsp_lead_knee_max_deg": s.lead_knee_bound_deg},
+                    "dsp_lead_knee_max_deg": s.lead_knee_bound_deg,
+                    "ssp_landing": s.ssp_landing,
+                    "ssp_touchdown_tolerance": s.ssp_touchdown_tolerance,
+                    "dsp_max_moments": list(s.dsp_max_moments)},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},

@@ -53,7 +53,8 @@ import numpy as np
 
 __all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
            "table_2_3_roles", "table_2_3_load_dependent", "table_2_3_light_ankle",
-           "table_2_3_ankle11", "CLOSED_LOOP_ANKLE_DAMPING", "ParameterError"]
+           "table_2_3_ankle11", "CLOSED_LOOP_ANKLE_DAMPING", "ParameterError",
+           "walking_default", "WALKING_DEFAULT"]
 
 DEG = math.pi / 180.0
 JOINTS = ("hip", "knee", "ankle")
@@ -327,10 +328,26 @@ def table_2_3_ankle11() -> PlantParameters:
     kinematics closest to the data there. Table 2.3's other entries for the ankle (swing
     3.7, double support 5.7 and 8.0 N m s/rad) are all lighter than its averaged 65; the
     stance value 126 sets that average. With the double support's leading knee bounded
-    (``WalkSettings.dsp_lead_knee_max_deg = 35``) it is the opt-in configuration of
-    docs/mpc.md, "The leading knee kept from folding".
+    (``WalkSettings.dsp_lead_knee_max_deg = 35``) it is the walking default
+    (:func:`walking_default`, docs/mpc.md "Where the heel lands").
     """
     return table_2_3("ssp").with_joint("ankle", damping=CLOSED_LOOP_ANKLE_DAMPING)
+
+
+#: ``--params`` of ``pygait walk``, ``study`` and ``sweep`` when none is given.
+WALKING_DEFAULT = "table2.3-ankle11"
+
+
+def walking_default() -> PlantParameters:
+    """The passive parameters a walk uses unless told otherwise: :func:`table_2_3_ankle11`.
+
+    Table 2.3's averaged ankle damping (65 N m s/rad) takes about 130 N m of the push-off
+    in closed loop; with the closed-loop scan's 11 N m s/rad and the default controller
+    settings both walkers walk four steps more reliably and closer to subject01's
+    kinematics (docs/mpc.md, "Where the heel lands"). ``--params table2.3`` is the
+    dissertation's set.
+    """
+    return table_2_3_ankle11()
 
 
 def table_2_3_load_dependent(phase: str = "ssp") -> PlantParameters:
