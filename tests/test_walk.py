@@ -131,7 +131,9 @@ def test_impossible_step_length_exits_3_with_json(tmp_path, capsys):
                                   ["--dsp-lead-knee-max", "loose"],
                                   ["--dsp-max-moments", "250,200,120"],
                                   ["--dsp-max-moments", "250,200,120,-1"],
-                                  ["--dsp-max-moments", "a,b,c,d"]])
+                                  ["--dsp-max-moments", "a,b,c,d"],
+                                  ["--ssp-touchdown-tolerance", "0"],
+                                  ["--ssp-touchdown-tolerance", "nan"]])
 def test_bad_input_exits_2(argv, capsys):
     assert main(["walk", "--quiet", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -293,8 +295,9 @@ def test_controller_options_map_to_walk_settings():
     assert controller_options(parser.parse_args([])) == {}
     options = controller_options(parser.parse_args(
         ["--dsp-lead-knee-max", "none", "--ssp-landing", "end",
-         "--dsp-max-moments", "200,120,120,120"]))
+         "--ssp-touchdown-tolerance", "3", "--dsp-max-moments", "200,120,120,120"]))
     assert options == {"dsp_lead_knee_max_deg": math.inf, "ssp_landing": "end",
+                       "ssp_touchdown_tolerance": 0.003,
                        "dsp_max_moments": (200.0, 120.0, 120.0, 120.0)}
     settings = WalkSettings(**options)
     assert settings.lead_knee_bound_deg is None

@@ -189,6 +189,7 @@ def run(args) -> int:
                                "params": args.params,
                                "dsp_lead_knee_max_deg": settings.lead_knee_bound_deg,
                                "ssp_landing": settings.ssp_landing,
+                               "ssp_touchdown_tolerance": settings.ssp_touchdown_tolerance,
                                "dsp_max_moments": list(settings.dsp_max_moments),
                                "runs": rows}
     if repeats > 1:

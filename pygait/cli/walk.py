@@ -186,6 +186,10 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="the single support's predicted step length: 'ground' (default: "
                         "where the swing heel meets the ground) or 'end' (where it is at "
                         "the plan's end, the dissertation's; lands about 2 %% long)")
+    p.add_argument("--ssp-touchdown-tolerance", type=float, default=None, metavar="MM",
+                   help="the touch-down band: at the single support plan's end the swing heel "
+                        "is at most this far above the ground (mm; default 10; 3 before the "
+                        "tenth session)")
     p.add_argument("--dsp-max-moments", default=None, metavar="TA,TK,LK,LA",
                    help="the double support's moment bounds, N m: trailing ankle, trailing "
                         "knee, leading knee, leading ankle (default 250,200,120,120)")
@@ -211,6 +215,11 @@ def controller_options(args) -> dict:
             out["dsp_lead_knee_max_deg"] = value
     if getattr(args, "ssp_landing", None) is not None:
         out["ssp_landing"] = args.ssp_landing
+    band = getattr(args, "ssp_touchdown_tolerance", None)
+    if band is not None:
+        if not (math.isfinite(band) and band > 0.0):
+            raise InputError(f"--ssp-touchdown-tolerance must be > 0 mm, got {band:g}")
+        out["ssp_touchdown_tolerance"] = band / 1000.0
     moments = getattr(args, "dsp_max_moments", None)
     if moments is not None:
         try:
