@@ -12,7 +12,10 @@ processes. Prints one Markdown row per walk: status, step length / COM velocity 
 per step, the stance knee's largest PD error per step after 0.1 s (deg), and for subject01
 the full-step kinematic RMSE per joint role (deg). This is the first step of identifying
 the passive set in closed loop (docs/mpc.md, "Lighter damping in closed loop"); one walk is
-one sample of a spread (``tools/reference_sensitivity.py --scale 0.0001`` measures it).
+one sample of a spread (``tools/reference_sensitivity.py --scale 0.0001`` measures it). The
+walks use the default controller settings: the scan's table in docs/mpc.md was measured with
+the ninth session's, before the landing, leading-knee and trailing-leg defaults of "Where
+the heel lands".
 """
 
 from __future__ import annotations
