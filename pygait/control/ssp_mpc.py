@@ -136,19 +136,19 @@ class SSPController(EndPointMPC):
         step_length, heel, toe, _com, _vcom = out(X)
         final = X[:, -1]
         sl_end, heel_end, _toe_end, _c, vcom_end = self._outputs(final)
+        heel_velocity = self._heel_velocity(final)
+        vx, vz = heel_velocity[0], heel_velocity[1]
         if self.landing == "ground":
             # the heel still travels h v_x / |v_z| before it meets the ground; the 0.1 m/s
             # keeps a heel that hovers (v_z ~ 0) from an infinite step
-            velocity = self._heel_velocity(final)
-            sl_end = sl_end + (heel_end - extra[0]) * velocity[0] / cs.sqrt(
-                velocity[1] ** 2 + LANDING_SPEED_FLOOR ** 2)
+            sl_end = sl_end + (heel_end - extra[0]) * vx / cs.sqrt(
+                vz ** 2 + LANDING_SPEED_FLOOR ** 2)
         residual = (sl_end - reference) / 0.01
         path = [(heel.T, "heel"), (toe.T, "toe"), (heel_end, "touchdown"),
                 (-heel_end, "touchdown_max")]
         if self.touchdown_speed is not None:
             # a soft landing: the plant's heel pad is heavily damped (Table 2.3), so a heel
             # that arrives fast stops dead and takes the body's momentum with it
-            vx, vz = self._heel_velocity(final)[0], self._heel_velocity(final)[1]
             path += [(vz + self.touchdown_speed[1], "touchdown_vz"),
                      (self.touchdown_speed[0] - vx, "touchdown_vx")]
         # the flat stance foot must not tip: centre of pressure between heel and toe

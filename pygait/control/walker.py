@@ -205,7 +205,7 @@ class WalkSettings:
         closer to the reference by more than this (m).
     dsp_lead_knee_max_deg : float
         Upper bound of the DSP leading knee's flexion at every predicted sample (deg;
-        default ``inf``: none). The leading knee becomes the next stance knee; the DSP MPC
+        default 35; ``inf``: none). The leading knee becomes the next stance knee; the DSP MPC
         otherwise folds it (43-60 deg of stance-knee error in later steps). Useful with a
         lighter ankle damping (``--params table2.3-ankle11``, 35 deg); with Table 2.3's it
         costs the push-off (docs/mpc.md, "The leading knee kept from folding").
@@ -275,7 +275,7 @@ class WalkSettings:
 
     @property
     def lead_knee_bound_deg(self) -> float | None:
-        """:attr:`dsp_lead_knee_max_deg`, or ``None`` for no bound (the default ``inf``)."""
+        """:attr:`dsp_lead_knee_max_deg`, or ``None`` for no bound (``inf``)."""
         return None if math.isinf(self.dsp_lead_knee_max_deg) else self.dsp_lead_knee_max_deg
 
     def to_dict(self) -> dict:
@@ -340,6 +340,13 @@ class _PhaseTorque:
             tau[self.a_st_hip] = half
             tau[self.a_sw_hip] = half
         return tau
+
+
+#: The settings a walk's summary repeats in its ``mpc`` block (from
+#: :meth:`WalkSettings.to_dict`; the whole set is in the result's ``settings``).
+_MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
+                          "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
+                          "dsp_max_moments")
 
 
 class _Fell(Exception):  # noqa: N818 - an outcome
@@ -446,14 +453,14 @@ class Walker:
                 model = DSPModel(self.subject, params, leading_side=leading,
                                  trailing_foot=s.dsp_trailing_foot,
                                  leading_foot=s.dsp_leading_foot)
+            knee_max = (None if s.lead_knee_bound_deg is None
+                        else math.radians(s.lead_knee_bound_deg))
             self._dsp[leading] = DSPController(model, s.dsp_basis,
                                                self._limits(self._dsp_limits(), model),
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter,
                                                min_lead_load=s.dsp_min_lead_load,
-                                               lead_knee_max=(None if s.lead_knee_bound_deg is None
-                                                              else math.radians(
-                                                                  s.lead_knee_bound_deg)))
+                                               lead_knee_max=knee_max)
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
 
@@ -698,6 +705,7 @@ class Walker:
                 message = (f"a reference was missed by {worst:.1f} % (more than "
                            f"{s.reference_tolerance_pct:g} %)")
         wall = time.perf_counter() - wall0
+        reported = s.to_dict()
         ms = np.asarray(solve_ms, dtype=float)
         summary = {
             "status": status, "message": message,
@@ -707,12 +715,7 @@ class Walker:
                     "median_solve_ms": float(np.median(ms)) if ms.size else 0.0,
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
                     "failures": int(len(solve_ok) - sum(solve_ok)),
-                    "effort_weight": s.effort_weight, "max_iter": s.max_iter,
-                    "dsp_end": s.dsp_end, "ssp_end": s.ssp_end, "ssp_ground": s.ssp_ground,
-                    "dsp_lead_knee_max_deg": s.lead_knee_bound_deg,
-                    "ssp_landing": s.ssp_landing,
-                    "ssp_touchdown_tolerance": s.ssp_touchdown_tolerance,
-                    "dsp_max_moments": list(s.dsp_max_moments)},
+                    **{k: reported[k] for k in _MPC_SETTINGS_REPORTED}},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
@@ -723,7 +726,7 @@ class Walker:
                           urdf=plant_urdf(self.subject), phases=phases,
                           references=[plan.step(k) for k in range(steps)], summary=summary,
                           subject=self.subject.summary(), params=self._params_record(),
-                          settings={**s.to_dict(), "plan_source": plan.source,
+                          settings={**reported, "plan_source": plan.source,
                                     "hat_reference": plan.hat_reference,
                                     "knee_reference": plan.knee_reference},
                           status=status, message=message)
