@@ -496,10 +496,10 @@ def test_dsp_contact_state_map_and_parameters(human, subject, leading):
     assert vcom == pytest.approx(human.com(q, v)[1][[0, 2]], abs=1e-9)
 
 
-def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
-    """From a double-support state of the plant (trailing toe and leading heel loaded), one
-    1/120 s sample of the model with the plant's passive law and the same held moments
-    (no PD loops) predicts the plant's COM velocity and leading-foot force."""
+def _heel_strike(human, dsp_contact):
+    """A double-support state of the plant (trailing toe and leading heel loaded), with
+    the plant, its simulator, held moments ``u`` (model order) and ``tau`` (plant order),
+    the mapped model state ``st`` and the model parameters ``p``."""
     from pygait.internal.dsp_contact import contact_parameters
     from pygait.model import CONTACT_POINTS
     from pygait.plant.dynamics import Plant
@@ -546,6 +546,16 @@ def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
         tau[ACTUATED_JOINTS.index(name)] = value
     st = plant_to_dsp(human, state.q, state.v, "right", model=dsp_contact, velocity="com")
     p = contact_parameters(human, state.q, state.anchors, "right")
+    return plant, sim, state, u, tau, st, p
+
+
+def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
+    """From a double-support state of the plant (trailing toe and leading heel loaded), one
+    1/120 s sample of the model with the plant's passive law and the same held moments
+    (no PD loops) predicts the plant's COM velocity and leading-foot force."""
+    from pygait.model import CONTACT_POINTS
+
+    plant, sim, state, u, tau, st, p = _heel_strike(human, dsp_contact)
     x_next, force = dsp_contact.predictor()(st.x, u, MPC_SAMPLE, p)
     after = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_: tau)
     model_v = np.array(dsp_contact.outputs(x_next, p)[1]).ravel()
@@ -555,8 +565,39 @@ def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
     assert np.array(force).ravel() == pytest.approx(
         [ev.fx[lead].sum(), ev.fz[lead].sum()], rel=1e-6, abs=1e-6)
     # the model pins the trailing toe, the plant's toe sits on a penalty contact
-    # (measured: 1.4e-3 and 1.2e-3 m/s, under a 2.9 kN heel force)
+    # (measured: 6.1e-4 and 5.4e-4 m/s, under a 2.9 kN heel force; 1.4e-3 and 1.2e-3
+    # with the first-order Euler step)
     assert model_v == pytest.approx(plant_v, abs=3e-3)
+
+
+def test_dsp_contact_extrapolated_predictor_is_second_order(human, dsp_contact):
+    """With the leading foot in the air (smooth dynamics) the default, extrapolated step
+    converges at second order towards the model's fine solution and the Euler step at
+    first order. At heel strike (contact forces switching within the sample) one
+    extrapolated sample is closer to the plant than one Euler sample."""
+    _plant, sim, state, u, tau, st, p = _heel_strike(human, dsp_contact)
+
+    def com_velocity(method, substeps, params):
+        x_next = dsp_contact.predictor(substeps=substeps, method=method)(
+            st.x, u, MPC_SAMPLE, params)[0]
+        return np.array(dsp_contact.outputs(x_next, params)[1]).ravel()
+
+    airborne = p.copy()
+    airborne[0] -= 0.5  # the ground half a metre down: the leading foot is free
+    airborne[[2, 4]] = 0.0  # and not anchored
+    fine = com_velocity("extrapolated", 256, airborne)
+    for method, order in (("euler", 2.0), ("extrapolated", 4.0)):
+        coarse, finer = (np.linalg.norm(com_velocity(method, n, airborne) - fine)
+                         for n in (2, 4))
+        # measured: 1.98 and 3.89
+        assert coarse / finer == pytest.approx(order, rel=0.1)
+    after = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_: tau)
+    plant_v = human.com(after.q, after.v)[1][[0, 2]]
+    euler, extrapolated = (np.linalg.norm(com_velocity(m, 1, p) - plant_v)
+                           for m in ("euler", "extrapolated"))
+    assert extrapolated < 0.6 * euler  # measured: 8.1e-4 against 1.9e-3 m/s
+    with pytest.raises(ValueError, match="method"):
+        dsp_contact.predictor(method="rk4")
 
 
 def test_dsp_contact_load_dependent_legs_follow_the_foot_force(subject):

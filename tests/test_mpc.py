@@ -362,3 +362,8 @@ def test_walker_refuses_unknown_ssp_settings():
                 (250.0, 0.0, 120.0, 120.0)):
         with pytest.raises(ValueError, match="dsp_max_moments"):
             Walker(default_subject(), settings=WalkSettings(dsp_max_moments=bad))
+    with pytest.raises(ValueError, match="dsp_predictor must be one of"):
+        Walker(default_subject(), settings=WalkSettings(dsp_predictor="rk4"))
+    with pytest.raises(ValueError, match="free leading foot"):
+        Walker(default_subject(), settings=WalkSettings(dsp_predictor="euler",
+                                                        dsp_leading_foot="heel"))

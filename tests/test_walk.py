@@ -295,10 +295,12 @@ def test_controller_options_map_to_walk_settings():
     assert controller_options(parser.parse_args([])) == {}
     options = controller_options(parser.parse_args(
         ["--dsp-lead-knee-max", "none", "--ssp-landing", "end",
-         "--ssp-touchdown-tolerance", "3", "--dsp-max-moments", "200,120,120,120"]))
+         "--ssp-touchdown-tolerance", "3", "--dsp-max-moments", "200,120,120,120",
+         "--dsp-predictor", "euler"]))
     assert options == {"dsp_lead_knee_max_deg": math.inf, "ssp_landing": "end",
                        "ssp_touchdown_tolerance": 0.003,
-                       "dsp_max_moments": (200.0, 120.0, 120.0, 120.0)}
+                       "dsp_max_moments": (200.0, 120.0, 120.0, 120.0),
+                       "dsp_predictor": "euler"}
     settings = WalkSettings(**options)
     assert settings.lead_knee_bound_deg is None
     assert controller_options(parser.parse_args(["--dsp-lead-knee-max", "30"])) == {

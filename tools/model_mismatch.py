@@ -46,11 +46,14 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
         subject = default_subject()
     if "per_phase_role" in result.params:
         raise SystemExit("per-phase parameter sets are not supported by this tool")
-    # a walk recorded before the leading foot was in the settings used the heel model
-    recorded = {"dsp_leading_foot": "heel", **result.settings}
+    # a walk recorded before the leading foot (the DSP predictor) was in the settings used
+    # the heel model (the Euler step)
+    recorded = {"dsp_leading_foot": "heel", "dsp_predictor": "euler", **result.settings}
+    if recorded["dsp_leading_foot"] != "contact":
+        recorded["dsp_predictor"] = "extrapolated"  # the setting's default; not used
     settings = WalkSettings(**{k: recorded[k] for k in (
         "dsp_velocity_map", "ssp_velocity_map", "ssp_stance_foot", "dsp_trailing_foot",
-        "dsp_leading_foot") if k in recorded})
+        "dsp_leading_foot", "dsp_predictor") if k in recorded})
     walker = Walker(subject, PlantParameters.from_dict(result.params), settings)
     human = HumanModel(subject)
     rows = []
@@ -76,7 +79,8 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
                 p = (contact_parameters(human, q, result.anchors[i], leading)
                      if model.leading_foot == "contact" else st.p)
                 return st.x, p, np.array(model.outputs(st.x, p)[1]).ravel()
-        step = model.predictor()
+        step = (model.predictor(method=settings.dsp_predictor)
+                if getattr(model, "leading_foot", None) == "contact" else model.predictor())
         # every sample mapped once: it is the start of one prediction and the end of another
         mapped = {i: velocity(i) for i in np.union1d(samples, samples + 1)}
         errors, forces = [], []

@@ -193,6 +193,10 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dsp-max-moments", default=None, metavar="TA,TK,LK,LA",
                    help="the double support's moment bounds, N m: trailing ankle, trailing "
                         "knee, leading knee, leading ankle (default 250,200,120,120)")
+    p.add_argument("--dsp-predictor", choices=("extrapolated", "euler"), default=None,
+                   help="how the double support's model steps over a sample: "
+                        "'extrapolated' (default: second order) or 'euler' (first order, "
+                        "the default before the eleventh session)")
 
 
 def controller_options(args) -> dict:
@@ -230,6 +234,8 @@ def controller_options(args) -> dict:
             raise InputError(f"--dsp-max-moments: expected four moments > 0 N m "
                              f"(TA,TK,LK,LA), got {moments!r}")
         out["dsp_max_moments"] = values
+    if getattr(args, "dsp_predictor", None) is not None:
+        out["dsp_predictor"] = args.dsp_predictor
     return out
 
 

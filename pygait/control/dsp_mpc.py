@@ -64,12 +64,16 @@ class DSPController(EndPointMPC):
         Upper bound of the leading knee's flexion at every predicted sample (rad; ``None``:
         none). The leading knee is the next single support's stance knee: folded, it
         starts that phase bent (docs/mpc.md, "The leading knee kept from folding").
+    predictor_method
+        The model's ``predictor(method=...)`` (``None``: the model's default; for the
+        free-foot model ``"extrapolated"``, second order).
     """
 
     def __init__(self, model: DSPModel | DSPContactModel, basis: Laguerre | None = None,
                  limits: tuple[MomentLimits, ...] = DEFAULT_DSP_LIMITS,
                  effort_weight: float = 1e-3, substeps: int = 1, max_iter: int = 8,
-                 min_lead_load: float = 0.0, lead_knee_max: float | None = None) -> None:
+                 min_lead_load: float = 0.0, lead_knee_max: float | None = None,
+                 predictor_method: str | None = None) -> None:
         basis = basis or Laguerre(0.7, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
@@ -85,6 +89,7 @@ class DSPController(EndPointMPC):
             self._lead_toe = cs.Function(
                 "lead_toe_height", [qs], [model.backend.frame_position("lead_toe")(qs)[2]])
         self.substeps = int(substeps)
+        self.predictor_method = predictor_method
         self.min_lead_load = float(min_lead_load)
         self.lead_knee_max = None if lead_knee_max is None else float(lead_knee_max)
         self.heel_x = float(sagittal(model.subject.heel)[0])
@@ -97,7 +102,9 @@ class DSPController(EndPointMPC):
                                       [angle[DSP_INPUTS.index("lead_knee")]])
 
     def _step_function(self):
-        return self.model.predictor(substeps=self.substeps)
+        if self.predictor_method is None:
+            return self.model.predictor(substeps=self.substeps)
+        return self.model.predictor(substeps=self.substeps, method=self.predictor_method)
 
     def _phase_terms(self, X, U, x0, extra, reference, horizon, aux):
         outputs = self.model.outputs
@@ -140,7 +147,8 @@ class DSPController(EndPointMPC):
         return residual, path, {"com_velocity": vcom[0], "lead_force_z": lam[1, 0]}
 
     def _graph_options(self) -> tuple:
-        return (self.substeps, self.foot_flat, self.min_lead_load, self.lead_knee_max)
+        return (self.substeps, self.predictor_method, self.foot_flat, self.min_lead_load,
+                self.lead_knee_max)
 
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":

@@ -41,7 +41,7 @@ from pygait.control.pd import PDGains
 from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS, LANDINGS, SSPController
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp import DSPModel
-from pygait.internal.dsp_contact import DSPContactModel, contact_parameters
+from pygait.internal.dsp_contact import CONTACT_METHODS, DSPContactModel, contact_parameters
 from pygait.internal.ssp import SSPModel
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel
@@ -223,6 +223,13 @@ class WalkSettings:
         The DSP MPC's moment bounds (N m), in
         :data:`~pygait.internal.dsp.DSP_INPUTS` order (trailing ankle, trailing knee,
         leading knee, leading ankle).
+    dsp_predictor : str
+        How the free-foot DSP model (``dsp_leading_foot="contact"``) steps over a sample
+        (:data:`~pygait.internal.dsp_contact.CONTACT_METHODS`): ``"extrapolated"``
+        (default: linearly implicit Euler extrapolated once, second order) or ``"euler"``
+        (the first-order step, the default before the eleventh session: 0.027 m/s of COM
+        velocity off the plant's in the last sample, subject01's second step +1.85 %;
+        docs/mpc.md, "The double support's predictor is second order").
     dsp_velocity_map : str
         How the measured plant velocity becomes a loop-consistent DSP velocity
         (:func:`~pygait.internal.state_maps.plant_to_dsp`): ``"com"`` (default: the loop
@@ -272,6 +279,7 @@ class WalkSettings:
     ssp_touchdown_tolerance: float = 0.010
     dsp_max_moments: tuple[float, float, float, float] = tuple(
         lim.max_moment for lim in DEFAULT_DSP_LIMITS)
+    dsp_predictor: str = "extrapolated"
 
     @property
     def lead_knee_bound_deg(self) -> float | None:
@@ -295,6 +303,7 @@ class WalkSettings:
                 "ssp_landing": self.ssp_landing,
                 "ssp_touchdown_tolerance": self.ssp_touchdown_tolerance,
                 "dsp_max_moments": list(self.dsp_max_moments),
+                "dsp_predictor": self.dsp_predictor,
                 "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
                 "ssp_ground": self.ssp_ground,
                 "dsp_velocity_map": self.dsp_velocity_map,
@@ -346,7 +355,7 @@ class _PhaseTorque:
 #: :meth:`WalkSettings.to_dict`; the whole set is in the result's ``settings``).
 _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
-                          "dsp_max_moments")
+                          "dsp_max_moments", "dsp_predictor")
 
 
 class _Fell(Exception):  # noqa: N818 - an outcome
@@ -414,6 +423,12 @@ class Walker:
                 math.isfinite(v) and v > 0.0 for v in s.dsp_max_moments):
             raise ValueError(f"dsp_max_moments must be {len(DEFAULT_DSP_LIMITS)} finite "
                              f"moments > 0 N m, got {s.dsp_max_moments!r}")
+        if s.dsp_predictor not in CONTACT_METHODS:
+            raise ValueError(f"dsp_predictor must be one of {CONTACT_METHODS}, got "
+                             f"{s.dsp_predictor!r}")
+        if s.dsp_predictor != "extrapolated" and s.dsp_leading_foot != "contact":
+            raise ValueError("dsp_predictor applies to the free leading foot "
+                             "(dsp_leading_foot='contact')")
         lo, hi = s.dsp_end_range
         if not 0.0 < lo <= 1.0 <= hi:
             raise ValueError(f"dsp_end_range must satisfy 0 < low <= 1 <= high, got "
@@ -460,7 +475,10 @@ class Walker:
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter,
                                                min_lead_load=s.dsp_min_lead_load,
-                                               lead_knee_max=knee_max)
+                                               lead_knee_max=knee_max,
+                                               predictor_method=(
+                                                   s.dsp_predictor if model.leading_foot
+                                                   == "contact" else None))
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
 

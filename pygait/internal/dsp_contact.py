@@ -18,7 +18,7 @@ from its position at the start of the prediction. The trailing toe stays a pivot
 
 The contact is far too stiff for an explicit step at the 1/120 s sample, so the predictor is
 linearly implicit in the contact's and the joints' stiffness and damping (the Jacobians of
-the point forces, mapped through the point Jacobians).
+the point forces, mapped through the point Jacobians), and extrapolated once to second order.
 
 Parameters ``p`` (model frame: origin at the trailing toe point, world axes):
 ``(ground_z, heel_x0, heel_anchored, toe_x0, toe_anchored)``.
@@ -40,12 +40,15 @@ from pygait.internal.ssp import SIDE_LETTER, _other
 from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, dsp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
 
-__all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS"]
+__all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS", "CONTACT_METHODS"]
 
 G = float(np.linalg.norm(GRAVITY[:3]))  # m/s^2
 
 #: Number of model parameters (``p``).
 N_CONTACT_PARAMS = 5
+
+#: The predictor's integration methods (:meth:`DSPContactModel.predictor`).
+CONTACT_METHODS = ("extrapolated", "euler")
 
 
 def _point_force(kz: float, bz: float, kx: float, bx: float, mu: float) -> cs.Function:
@@ -192,29 +195,51 @@ class DSPContactModel(TreeAccessors):
         return unloaded + share * (loaded - unloaded), Bu + share * (Bl - Bu)
 
     # ------------------------------------------------------------------ functions
-    def predictor(self, substeps: int = 1, expand: bool = True) -> cs.Function:
+    def predictor(self, substeps: int = 1, method: str = "extrapolated",
+                  expand: bool = True) -> cs.Function:
         """Discrete-time model ``dsp_step(x, u, dt, p) -> (x_next, force)``.
 
-        One linearly implicit Euler step per substep: ``(M + h D + h^2 K) v+ = M v + h (f +
-        D_c v)``, ``q+ = q + h v+``, with ``D``, ``K`` the joints' damping and the contact's
-        damping and stiffness (``D_c`` the contact's, whose force ``f`` holds at ``v``).
+        The step is linearly implicit Euler: ``(M + h D + h^2 K) v+ = M v + h (f + D_c v)``,
+        ``q+ = q + h v+``, with ``D``, ``K`` the joints' damping and the contact's damping
+        and stiffness (``D_c`` the contact's, whose force ``f`` holds at ``v``).
+        ``method`` (one of :data:`CONTACT_METHODS`):
+
+        * ``"extrapolated"`` (default): one Richardson extrapolation of it, ``2 x(h/2, twice)
+          - x(h)``: second order, and stable however stiff the contact, as the Euler step
+          is (the entry ``T22`` of the extrapolated linearly implicit Euler method with the
+          step sequence 1, 2; Deuflhard 1985, Hairer & Wanner, *Solving ODEs II*, Sec.
+          IV.9). Three Euler evaluations per substep. Over the last sample of subject01's
+          double supports the Euler step's COM velocity is 0.027 m/s off the plant's, this
+          one's 0.002 (docs/mpc.md, "The double support's predictor is second order");
+        * ``"euler"``: the Euler step itself, once per substep (first order).
+
         ``force`` is the leading foot's ground force (x, z; N) at the start of the sample.
         """
+        if method not in CONTACT_METHODS:
+            raise ValueError(f"method must be one of {CONTACT_METHODS}, got {method!r}")
+        if substeps < 1:
+            raise ValueError("substeps must be >= 1")
         x = cs.SX.sym("x", 2 * self.nq)
         u = cs.SX.sym("u", 4)
         dt = cs.SX.sym("dt")
         p = cs.SX.sym("p", N_CONTACT_PARAMS)
-        if substeps < 1:
-            raise ValueError("substeps must be >= 1")
         g = self._semi_implicit
-        h = dt / substeps
-        # the first substep's foot force is the one at the start of the sample: one
-        # evaluation of the contact serves the step and the output
-        x_next, force = g(x, u, p, h)
-        for _ in range(substeps - 1):
-            x_next = g(x_next, u, p, h)[0]
+
+        def euler(n):
+            # the first substep's foot force is the one at the start of the sample: one
+            # evaluation of the contact serves the step and the output
+            x_next, force = g(x, u, p, dt / n)
+            for _ in range(n - 1):
+                x_next = g(x_next, u, p, dt / n)[0]
+            return x_next, force
+
+        x_next, force = euler(substeps)
+        if method == "extrapolated":
+            x_next = 2 * euler(2 * substeps)[0] - x_next
+        # the Euler steps from x share M(q), the bias and the contact Jacobians: eliminated
+        # once here, not in every sample of an NLP
         F = cs.Function("dsp_contact_step", [x, u, dt, p], [x_next, force],
-                        ["x", "u", "dt", "p"], ["x_next", "force"])
+                        ["x", "u", "dt", "p"], ["x_next", "force"], {"cse": True})
         return F.expand() if expand else F
 
     @cached_property
