@@ -577,15 +577,18 @@ def test_dsp_contact_extrapolated_predictor_is_second_order(human, dsp_contact):
     extrapolated sample is closer to the plant than one Euler sample."""
     _plant, sim, state, u, tau, st, p = _heel_strike(human, dsp_contact)
 
-    def com_velocity(method, substeps, params):
-        x_next = dsp_contact.predictor(substeps=substeps, method=method)(
-            st.x, u, MPC_SAMPLE, params)[0]
-        return np.array(dsp_contact.outputs(x_next, params)[1]).ravel()
+    def com_velocity(method, substeps, params, calls=1):
+        # ``calls`` predictor calls of MPC_SAMPLE / calls each: the reference solution
+        # (hundreds of substeps in one graph would take long to build)
+        step, x = dsp_contact.predictor(substeps=substeps, method=method), st.x
+        for _ in range(calls):
+            x = step(x, u, MPC_SAMPLE / calls, params)[0]
+        return np.array(dsp_contact.outputs(x, params)[1]).ravel()
 
     airborne = p.copy()
     airborne[0] -= 0.5  # the ground half a metre down: the leading foot is free
     airborne[[2, 4]] = 0.0  # and not anchored
-    fine = com_velocity("extrapolated", 256, airborne)
+    fine = com_velocity("extrapolated", 1, airborne, calls=256)
     for method, order in (("euler", 2.0), ("extrapolated", 4.0)):
         coarse, finer = (np.linalg.norm(com_velocity(method, n, airborne) - fine)
                          for n in (2, 4))
