@@ -191,6 +191,7 @@ def run(args) -> int:
                                "ssp_landing": settings.ssp_landing,
                                "ssp_touchdown_tolerance": settings.ssp_touchdown_tolerance,
                                "dsp_max_moments": list(settings.dsp_max_moments),
+                               "dsp_predictor": settings.dsp_predictor,
                                "runs": rows}
     if repeats > 1:
         payload["repeats"] = {"walks": repeats, "scale": REPEAT_SCALE,
