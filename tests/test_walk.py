@@ -107,6 +107,30 @@ def test_result_reloads_exactly(default_walk, tmp_path):
     assert kinds[0] == "ssp"
 
 
+def test_result_records_each_plans_prediction(default_walk, tmp_path):
+    """Every MPC sample records its kept plan's predicted end-point output: the step length
+    in a single support, the COM velocity in a double support, each near its reference
+    while the plans reach it. A result written before the field existed loads with NaN."""
+    _, out = default_walk
+    result = WalkResult.load(out / "w.npz")
+    assert result.predicted_end.shape == result.solve_ms.shape
+    assert np.all(np.isfinite(result.predicted_end))
+    # one solve per recorded sample but the final state's
+    assert len(result.solve_ms) == len(result.time) - 1
+    phase = result.phase_index[:-1]
+    reference = result.references[0]
+    for index, key in ((0, "step_length"), (1, "com_velocity")):
+        predicted = result.predicted_end[phase == index]
+        assert predicted.size > 5
+        # measured: median deviations 6e-5 % (step length) and 0.15 % (COM velocity)
+        assert np.median(np.abs(predicted / reference[key] - 1.0)) < 0.01, key
+    with np.load(out / "w.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files if k != "predicted_end"}
+    older = tmp_path / "older.npz"
+    np.savez_compressed(older, **arrays)
+    assert np.isnan(WalkResult.load(older).predicted_end).all()
+
+
 def test_impossible_step_length_exits_3_with_json(tmp_path, capsys):
     code = main(["walk", "--step-length", "3.0", "--steps", "1", "--quiet", "--json",
                  str(tmp_path / "imp.json")])

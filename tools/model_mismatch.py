@@ -1,6 +1,7 @@
 """One-step model mismatch of a walk: each internal model's prediction against the plant.
 
-    python tools/model_mismatch.py RESULT.npz [--trial DIR] [--forces]
+    python tools/model_mismatch.py RESULT.npz [--trial DIR] [--forces] [--samples]
+        [--dsp-predictor extrapolated|euler] [--dsp-substeps N]
 
 For every recorded MPC sample of a saved walk (``pygait walk --out RESULT.npz``) it maps the
 plant state into the phase's internal model (as the walker does), predicts one sample ahead
@@ -24,10 +25,13 @@ from pathlib import Path
 import numpy as np
 
 
-def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
-    """Per phase: ``kind``, ``step``, ``samples``, ``mean`` and ``rms`` (x, z) in m/s; a
-    double support also has ``forces``: per sample ``(time, model lambda_x, lambda_z,
-    plant F_x, plant F_z)`` of the leading foot (N)."""
+def mismatch(path: Path, trial: Path | None = None, dsp_predictor: str | None = None,
+             dsp_substeps: int = 1) -> list[dict]:
+    """Per phase: ``kind``, ``step``, ``samples``, ``mean`` and ``rms`` (x, z) in m/s, and
+    ``errors``: per sample ``(time, error x, error z)``; a double support also has
+    ``forces``: per sample ``(time, model lambda_x, lambda_z, plant F_x, plant F_z)`` of the
+    leading foot (N). ``dsp_predictor`` (``None``: the walk's) and ``dsp_substeps`` choose
+    how the free-foot DSP model steps."""
     from pygait.analysis.result import WalkResult
     from pygait.control.walker import Walker, WalkSettings, _gather
     from pygait.internal.common import MPC_SAMPLE
@@ -51,6 +55,11 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
     recorded = {"dsp_leading_foot": "heel", "dsp_predictor": "euler", **result.settings}
     if recorded["dsp_leading_foot"] != "contact":
         recorded["dsp_predictor"] = "extrapolated"  # the setting's default; not used
+        if dsp_predictor is not None or dsp_substeps != 1:
+            raise SystemExit("--dsp-predictor and --dsp-substeps need a walk with the "
+                             "free-foot DSP model")
+    elif dsp_predictor is not None:
+        recorded["dsp_predictor"] = dsp_predictor
     settings = WalkSettings(**{k: recorded[k] for k in (
         "dsp_velocity_map", "ssp_velocity_map", "ssp_stance_foot", "dsp_trailing_foot",
         "dsp_leading_foot", "dsp_predictor") if k in recorded})
@@ -79,7 +88,7 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
                 p = (contact_parameters(human, q, result.anchors[i], leading)
                      if model.leading_foot == "contact" else st.p)
                 return st.x, p, np.array(model.outputs(st.x, p)[1]).ravel()
-        step = (model.predictor(method=settings.dsp_predictor)
+        step = (model.predictor(substeps=dsp_substeps, method=settings.dsp_predictor)
                 if getattr(model, "leading_foot", None) == "contact" else model.predictor())
         # every sample mapped once: it is the start of one prediction and the end of another
         mapped = {i: velocity(i) for i in np.union1d(samples, samples + 1)}
@@ -102,7 +111,8 @@ def mismatch(path: Path, trial: Path | None = None) -> list[dict]:
         errors = np.array(errors)
         row = {"kind": phase["kind"], "step": phase["step"] + 1,
                "samples": len(errors), "mean": errors.mean(axis=0),
-               "rms": np.sqrt(np.mean(errors ** 2, axis=0))}
+               "rms": np.sqrt(np.mean(errors ** 2, axis=0)),
+               "errors": np.column_stack([result.time[samples], errors])}
         if forces:
             row["forces"] = np.array(forces)
         rows.append(row)
@@ -115,14 +125,29 @@ def main() -> None:
     parser.add_argument("--trial", type=Path, help="the trial the walk was made from")
     parser.add_argument("--forces", action="store_true",
                         help="also print the DSP model's leading-foot force beside the plant's")
+    parser.add_argument("--samples", action="store_true",
+                        help="also print every double-support sample's error")
+    parser.add_argument("--dsp-predictor", choices=("extrapolated", "euler"),
+                        help="step the free-foot DSP model this way (default: the walk's)")
+    parser.add_argument("--dsp-substeps", type=int, default=1,
+                        help="substeps of the DSP predictor per sample (default 1)")
     args = parser.parse_args()
+    if args.dsp_substeps < 1:
+        parser.error("--dsp-substeps must be >= 1")
     warnings.filterwarnings("ignore", category=DeprecationWarning)
     print(f"{'phase':<8}{'samples':>8}{'mean vx':>9}{'mean vz':>9}{'rms vx':>9}{'rms vz':>9}"
           "   (predicted - plant, m/s per 1/120 s sample)")
-    rows = mismatch(args.result, args.trial)
+    rows = mismatch(args.result, args.trial, args.dsp_predictor, args.dsp_substeps)
     for row in rows:
         print(f"{row['kind']} {row['step']:<4}{row['samples']:8d}"
               + "".join(f"{v:9.4f}" for v in (*row["mean"], *row["rms"])))
+    if args.samples:
+        for row in rows:
+            if row["kind"] != "dsp":
+                continue
+            print(f"\ndsp {row['step']}: predicted - plant COM velocity, m/s  (t s, x, z)")
+            for t, ex, ez in row["errors"]:
+                print(f"  {t:7.3f} {ex:+8.4f} {ez:+8.4f}")
     if args.forces:
         for row in rows:
             if "forces" not in row:

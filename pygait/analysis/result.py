@@ -18,7 +18,12 @@ Arrays (``n`` samples at the MPC rate, 120 Hz, plus the final state):
   touched down, m; NaN while a point is not in contact, the one field where NaN is a value);
 * ``phase_index`` ``(n,)``: index into :attr:`WalkResult.phases` of the phase each sample
   belongs to;
-* ``solve_ms`` ``(m,)``: wall time of every MPC solve (ms); ``solve_ok`` ``(m,)`` bool.
+* ``solve_ms`` ``(m,)``: wall time of every MPC solve (ms); ``solve_ok`` ``(m,)`` bool;
+  ``predicted_end`` ``(m,)``: the end-point output each solve's kept plan predicted for
+  its phase's end (step length in m in a single support, COM velocity in m/s in a double
+  support; NaN where a plan had none, and in results written before it was recorded). Set
+  beside the step's reference it shows where in a phase the plans lost their target
+  (docs/mpc.md, "The double support's predictor is second order").
 
 Metadata: ``urdf`` (the plant URDF the walk used, so the model can be rebuilt without
 the subject's data), ``subject`` (its summary), ``params`` (plant passive parameters),
@@ -45,12 +50,13 @@ __all__ = ["WalkResult", "ResultError", "ARRAY_FIELDS"]
 
 #: The array fields, in file order.
 ARRAY_FIELDS = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "anchors",
-                "phase_index", "solve_ms", "solve_ok")
-#: Array fields in which NaN is a value (a point not in contact), not a failure.
-_NAN_MEANS_NONE = ("anchors",)
+                "phase_index", "solve_ms", "solve_ok", "predicted_end")
+#: Array fields in which NaN is a value (a point not in contact, a plan without a
+#: prediction), not a failure.
+_NAN_MEANS_NONE = ("anchors", "predicted_end")
 
 _FORMAT = "pygait-walk-result"
-_VERSION = 2  # 2: anchors
+_VERSION = 3  # 2: anchors; 3: predicted_end
 
 
 class ResultError(ValueError):
@@ -73,6 +79,7 @@ class WalkResult:
     solve_ok: np.ndarray
     urdf: str
     anchors: np.ndarray | None = None  # None: not recorded (NaN)
+    predicted_end: np.ndarray | None = None  # None: not recorded (NaN)
     phases: list[dict[str, Any]] = field(default_factory=list)
     references: list[dict[str, Any]] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
@@ -85,6 +92,8 @@ class WalkResult:
     def __post_init__(self) -> None:
         if self.anchors is None:
             self.anchors = np.full((len(self.time), 4), np.nan)
+        if self.predicted_end is None:
+            self.predicted_end = np.full(len(self.solve_ms), np.nan)
 
     # ------------------------------------------------------------------ access
     @property
@@ -148,7 +157,8 @@ class WalkResult:
         try:
             with np.load(path, allow_pickle=False) as npz:
                 meta = json.loads(bytes(npz["meta"]).decode())
-                # version 1 did not record the anchors (None: NaN)
+                # version 1 did not record the anchors, versions 1-2 the predictions
+                # (None: NaN)
                 arrays = {name: npz[name] for name in ARRAY_FIELDS
                           if name in npz.files or name not in _NAN_MEANS_NONE}
         except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:

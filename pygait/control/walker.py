@@ -536,6 +536,7 @@ class Walker:
         solve_ms: list[float] = []  # per MPC sample (a free DSP end solves several NLPs)
         nlp_solves = 0
         solve_ok: list[bool] = []
+        predicted_end: list[float] = []  # per MPC sample: the kept plan's end-point output
         guesses = dict(initial_guess or {})
         u_prev = np.zeros(4)
 
@@ -611,6 +612,7 @@ class Walker:
                         first_coefficients = plan_.coefficients.copy()
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
+                    predicted_end.append(_finite_or_nan(plan_.predicted.get("step_length")))
                     u_prev = plan_.moments[0]
                     mpc = _scatter(ctrl.model.plant_joints, u_prev)
                     knee_ref = plan.knee_reference + (knee0 - plan.knee_reference) * \
@@ -677,6 +679,7 @@ class Walker:
                     j += 1
                     solve_ms.append(plan_.solve_ms)
                     solve_ok.append(plan_.ok)
+                    predicted_end.append(_finite_or_nan(plan_.predicted.get("com_velocity")))
                     u_dsp_prev = plan_.moments[0]
                     mpc = _scatter(dctrl.model.plant_joints, u_dsp_prev)
                     torque = _PhaseTorque(human, s.gains, "dsp", stance, mpc,
@@ -741,6 +744,7 @@ class Walker:
         arrays = {k: np.asarray(v) for k, v in rec.items()}
         arrays["phase_index"] = arrays["phase_index"].astype(np.int64)
         return WalkResult(**arrays, solve_ms=ms, solve_ok=np.asarray(solve_ok, dtype=bool),
+                          predicted_end=np.asarray(predicted_end, dtype=float),
                           urdf=plant_urdf(self.subject), phases=phases,
                           references=[plan.step(k) for k in range(steps)], summary=summary,
                           subject=self.subject.summary(), params=self._params_record(),
@@ -845,6 +849,14 @@ def _solve_sample(ctrl: EndPointMPC, x: np.ndarray, j: int, n_end: int, free: bo
                                          prior=prior)
     plan.solve_ms = ms
     return plan, j + left, ctrl.stats.solves - solved
+
+
+def _finite_or_nan(value) -> float:
+    """A plan's predicted output as a float; NaN where it has none or it is not finite."""
+    if value is None:
+        return math.nan
+    value = float(value)
+    return value if math.isfinite(value) else math.nan
 
 
 def _scatter(joints: tuple[str, ...], values: np.ndarray) -> np.ndarray:
