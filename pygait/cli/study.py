@@ -186,12 +186,7 @@ def run(args) -> int:
             rows.append(row)
         repeat_rows[spec.key].append(row)
     payload: dict[str, Any] = {"study": args.study, **context, "steps": args.steps,
-                               "params": args.params,
-                               "dsp_lead_knee_max_deg": settings.lead_knee_bound_deg,
-                               "ssp_landing": settings.ssp_landing,
-                               "ssp_touchdown_tolerance": settings.ssp_touchdown_tolerance,
-                               "dsp_max_moments": list(settings.dsp_max_moments),
-                               "dsp_predictor": settings.dsp_predictor,
+                               "params": args.params, **settings.controller_summary(),
                                "runs": rows}
     if repeats > 1:
         payload["repeats"] = {"walks": repeats, "scale": REPEAT_SCALE,

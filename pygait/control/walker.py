@@ -311,6 +311,12 @@ class WalkSettings:
                 "ssp_stance_foot": self.ssp_stance_foot,
                 "sample_s": MPC_SAMPLE}
 
+    def controller_summary(self) -> dict:
+        """The settings a walk's summary repeats in its ``mpc`` block, and a study's table
+        in its payload (a part of :meth:`to_dict`)."""
+        reported = self.to_dict()
+        return {k: reported[k] for k in _MPC_SETTINGS_REPORTED}
+
 
 class _PhaseTorque:
     """Plant torque input of one MPC sample: the MPC moments held, the PD loops live."""
@@ -351,8 +357,8 @@ class _PhaseTorque:
         return tau
 
 
-#: The settings a walk's summary repeats in its ``mpc`` block (from
-#: :meth:`WalkSettings.to_dict`; the whole set is in the result's ``settings``).
+#: The settings a walk's summary repeats in its ``mpc`` block
+#: (:meth:`WalkSettings.controller_summary`; the whole set is in the result's ``settings``).
 _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
                           "dsp_max_moments", "dsp_predictor")
@@ -736,7 +742,7 @@ class Walker:
                     "median_solve_ms": float(np.median(ms)) if ms.size else 0.0,
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
                     "failures": int(len(solve_ok) - sum(solve_ok)),
-                    **{k: reported[k] for k in _MPC_SETTINGS_REPORTED}},
+                    **s.controller_summary()},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
