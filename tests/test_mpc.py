@@ -364,6 +364,94 @@ def test_walker_refuses_unknown_ssp_settings():
             Walker(default_subject(), settings=WalkSettings(dsp_max_moments=bad))
     with pytest.raises(ValueError, match="dsp_predictor must be one of"):
         Walker(default_subject(), settings=WalkSettings(dsp_predictor="rk4"))
+    with pytest.raises(ValueError, match="stance_knee must be one of"):
+        Walker(default_subject(), settings=WalkSettings(stance_knee="straight"))
     with pytest.raises(ValueError, match="free leading foot"):
         Walker(default_subject(), settings=WalkSettings(dsp_predictor="euler",
                                                         dsp_leading_foot="heel"))
+
+
+def test_end_limits_bound_the_last_moment_and_stay_reachable(start_state):
+    """``end_limits`` bounds each joint's moment at the horizon's last sample (and no other),
+    and never asks for more than the rate bound can undo from the previous moment."""
+    human, plan, q, v = start_state
+    model = SSPModel(human.subject, stance_side=plan.first_stance)
+    ctrl = SSPController(model)
+    x = plant_to_ssp(human, q, v, plan.first_stance).x
+    free = ctrl.solve(x, 20, 0.62, np.zeros(4), context=ctrl.heights(x))
+    last = np.abs(free.moments[-1])
+    assert last.max() > 5.0  # the unbounded plan ends with a moment to cut
+    bound = np.where(last > 5.0, 0.5 * last, np.inf)
+    ctrl.reset()
+    ctrl.end_limits = bound
+    held = ctrl.solve(x, 20, 0.62, np.zeros(4), context=ctrl.heights(x))
+    assert np.all(np.abs(held.moments[-1]) <= bound + 1e-6)
+    assert np.all(np.abs(held.moments) <= [lim.max_moment + 1e-9 for lim in ctrl.limits])
+    # from a previous moment the rate bound cannot bring to zero in 3 samples, the end
+    # bound gives way to what is reachable
+    ctrl.reset()
+    ctrl.end_limits = np.zeros(4)
+    rate = np.array([lim.max_rate * MPC_SAMPLE for lim in ctrl.limits])
+    u_prev = np.array([150.0, 0.0, 0.0, 0.0])
+    plan3 = ctrl.solve(x, 3, 0.62, u_prev, context=ctrl.heights(x))
+    assert np.all(np.isfinite(plan3.moments))
+    assert plan3.moments[-1, 0] == pytest.approx(150.0 - 3 * rate[0], abs=1e-3)
+
+
+def test_walker_end_limits_are_the_next_phases_bounds():
+    """A phase's last-sample bounds are the next phase's bounds of the same plant joint plus
+    one sample of its rate bound; a joint the next phase's PD loop drives is unbounded; a
+    prosthetic ankle is 0 in either role."""
+    from pygait.control.dsp_mpc import DEFAULT_DSP_LIMITS
+    from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS
+    from pygait.control.walker import Walker
+
+    walker = Walker(default_subject())
+    # the double support with the right leg leading ends in the right leg's single support
+    dsp_joints = ("ankle_angle_l", "knee_angle_l", "knee_angle_r", "ankle_angle_r")
+    out = walker._end_limits(dsp_joints, "ssp", "right")
+    swing_ankle, swing_knee, stance_ankle = (DEFAULT_SSP_LIMITS[3], DEFAULT_SSP_LIMITS[2],
+                                             DEFAULT_SSP_LIMITS[0])
+    assert out[0] == pytest.approx(swing_ankle.max_moment + swing_ankle.max_rate * MPC_SAMPLE)
+    assert out[1] == pytest.approx(swing_knee.max_moment + swing_knee.max_rate * MPC_SAMPLE)
+    assert np.isinf(out[2])  # the next stance knee is the PD loop's
+    assert out[3] == pytest.approx(stance_ankle.max_moment +
+                                   stance_ankle.max_rate * MPC_SAMPLE)
+    # the left single support ends in the double support with the left leg trailing
+    ssp_joints = ("ankle_angle_l", "hip_flexion_r", "knee_angle_r", "ankle_angle_r")
+    out = walker._end_limits(ssp_joints, "dsp", "left")
+    lead_knee = DEFAULT_DSP_LIMITS[2]
+    assert out[0] == pytest.approx(DEFAULT_DSP_LIMITS[0].max_moment +
+                                   DEFAULT_DSP_LIMITS[0].max_rate * MPC_SAMPLE)
+    assert np.isinf(out[1])  # both hips hold the HAT in the double support
+    assert out[2] == pytest.approx(lead_knee.max_moment + lead_knee.max_rate * MPC_SAMPLE)
+    amputee = Walker(default_subject(), prosthesis_side="left")
+    assert amputee._end_limits(dsp_joints, "ssp", "right")[0] == 0.0
+    assert amputee._end_limits(ssp_joints, "dsp", "left")[0] == 0.0
+
+
+def test_stance_knee_pattern_stretches_over_the_planned_phase():
+    """The habitual stance-knee reference: interpolated over the phase fraction, clamped
+    outside it; the constant reference without a pattern or when not asked for."""
+    import math
+
+    from pygait.control.plans import default_plan
+    from pygait.control.walker import GaitPlan
+
+    plan = GaitPlan(step_length=(0.6,), com_velocity=(1.2,), ssp_duration=(0.45,),
+                    dsp_duration=(0.17,), knee_reference=0.1, knee_pattern=(0.3, 0.1, -0.05))
+    assert plan.knee_target(0.0, True) == pytest.approx(0.3)
+    assert plan.knee_target(0.25, True) == pytest.approx(0.2)
+    assert plan.knee_target(0.75, True) == pytest.approx(0.025)
+    assert plan.knee_target(1.4, True) == pytest.approx(-0.05)
+    assert plan.knee_target(0.25, False) == 0.1
+    from dataclasses import replace
+    assert replace(plan, knee_pattern=()).knee_target(0.5, True) == 0.1
+    # the embedded gait carries subject01's: from the bent knee of weight acceptance to
+    # nearly straight at heel rise
+    embedded, coordinates, _ = default_plan()
+    pattern = np.degrees(embedded.knee_pattern)
+    assert len(pattern) > 10
+    assert pattern[0] == pytest.approx(math.degrees(coordinates[
+        f"knee_angle_{embedded.first_stance[0]}"]), abs=0.5)
+    assert pattern.max() > 10.0 and pattern[-1] < 2.0

@@ -56,3 +56,21 @@ def test_step_lengths_and_com_velocity(trial_and_model):
     t = np.linspace(0.62, 1.85, 60)
     mean_v = np.mean([com_velocity_at(trial, human, ti) for ti in t])
     assert mean_v == pytest.approx(1.08, abs=0.05)
+
+
+def test_plan_knee_pattern_is_the_measured_stance_knee(trial_and_model):
+    """The plan's habitual stance-knee pattern samples the measured stance knee over the
+    first single support, from its start to its end."""
+    from pygait.control.plans import KNEE_PATTERN_POINTS, plan_from_trial
+    from pygait.data.coordinates import COORDINATES
+
+    trial, human = trial_and_model
+    plan = plan_from_trial(trial, human)
+    ssp = next(p for p in trial.phases() if p.kind == "ssp")
+    column = COORDINATES.index(f"knee_angle_{ssp.stance_side[0]}")
+    assert len(plan.knee_pattern) == KNEE_PATTERN_POINTS
+    for fraction in (0.0, 0.5, 1.0):
+        measured = trial.state_at(ssp.start + fraction * ssp.duration)[0][column]
+        assert plan.knee_target(fraction, True) == pytest.approx(measured, abs=1e-9)
+    # the mean of the pattern is the constant reference (subject01's is positive)
+    assert np.mean(plan.knee_pattern) == pytest.approx(plan.knee_reference, abs=0.01)

@@ -71,8 +71,14 @@ def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
     ssp = result.phases[0]
     knee = result.coordinate(f"knee_angle_{ssp['stance_side'][0]}")
     late = (result.phase_index == 0) & (result.time >= ssp["start"] + 0.1)
+    if ref["stance_knee"] == "pattern":  # the habitual pattern over the planned phase
+        fraction = (result.time[late] - ssp["start"]) / result.references[0]["ssp_duration"]
+        pattern = np.asarray(ref["knee_pattern"])
+        target = np.interp(np.clip(fraction, 0, 1), np.linspace(0, 1, len(pattern)), pattern)
+    else:
+        target = ref["knee_reference"]
     assert row["stance_knee_max_error_deg"] == pytest.approx(
-        np.degrees(np.abs(knee[late] - ref["knee_reference"]).max()), rel=1e-9)
+        np.degrees(np.abs(knee[late] - target).max()), rel=1e-9)
     assert 0 < row["hat_max_error_deg"] < 10 and 0 < row["stance_knee_max_error_deg"] < 10
 
 
@@ -299,6 +305,11 @@ def test_reference_sensitivity_takes_walk_settings():
     module = _tool("reference_sensitivity")
     assert module.settings_from(["ssp_end=free", "max_iter=5", "dsp_end_tolerance=0.01"]) == \
         {"ssp_end": "free", "max_iter": 5, "dsp_end_tolerance": 0.01}
+    # a boolean field reads its words, not Python's truthiness of a non-empty string
+    assert module.settings_from(["moment_continuity=false"]) == {"moment_continuity": False}
+    assert module.settings_from(["moment_continuity=on"]) == {"moment_continuity": True}
+    with pytest.raises(SystemExit, match="boolean"):
+        module.settings_from(["moment_continuity=maybe"])
     with pytest.raises(SystemExit, match="bogus"):
         module.settings_from(["bogus=1"])
     with pytest.raises(SystemExit, match="FIELD=VALUE"):
@@ -320,11 +331,16 @@ def test_controller_options_map_to_walk_settings():
     options = controller_options(parser.parse_args(
         ["--dsp-lead-knee-max", "none", "--ssp-landing", "end",
          "--ssp-touchdown-tolerance", "3", "--dsp-max-moments", "200,120,120,120",
-         "--dsp-predictor", "euler"]))
+         "--dsp-predictor", "euler", "--stance-knee", "constant",
+         "--moment-continuity", "off"]))
     assert options == {"dsp_lead_knee_max_deg": math.inf, "ssp_landing": "end",
                        "ssp_touchdown_tolerance": 0.003,
                        "dsp_max_moments": (200.0, 120.0, 120.0, 120.0),
-                       "dsp_predictor": "euler"}
+                       "dsp_predictor": "euler", "stance_knee": "constant",
+                       "moment_continuity": False}
+    assert controller_options(parser.parse_args(
+        ["--stance-knee", "pattern", "--moment-continuity", "on"])) == {
+        "stance_knee": "pattern", "moment_continuity": True}
     settings = WalkSettings(**options)
     assert settings.lead_knee_bound_deg is None
     assert controller_options(parser.parse_args(["--dsp-lead-knee-max", "30"])) == {

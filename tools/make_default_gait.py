@@ -4,8 +4,9 @@
 
 From the trial's first single support (subject01 by default): joint angles and rates and
 the base velocity at its start, the phase durations, the step length and COM velocity
-references, the HAT and stance-knee PD references and the nominal active moment patterns
-(N m/kg) of the single and the following double support. With these, ``pygait walk`` runs
+references, the HAT and stance-knee PD references (the constant and the pattern over the
+phase) and the nominal active moment patterns (N m/kg) of the single and the following
+double support. With these, ``pygait walk`` runs
 without any data for any subject (the joint angles are subject-independent; the moments
 scale with body mass).
 """
@@ -52,6 +53,7 @@ def main() -> None:
         "dsp_duration": plan.dsp_duration[0],
         "hat_reference_deg": math.degrees(plan.hat_reference),
         "knee_reference_deg": math.degrees(plan.knee_reference),
+        "knee_pattern_deg": [round(math.degrees(k), 4) for k in plan.knee_pattern],
         "coordinates": {n: float(x) for n, x in zip(COORDINATES, q, strict=True)
                         if n not in skip},
         "rates": {n: float(x) for n, x in zip(COORDINATES, v, strict=True) if n != "pelvis_ty"},

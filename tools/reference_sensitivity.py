@@ -59,6 +59,11 @@ def settings_from(pairs: list[str]) -> dict:
         if not sep or name not in names:
             raise SystemExit(f"--set {pair!r}: expected FIELD=VALUE with a WalkSettings field")
         default = getattr(defaults, name)
+        if isinstance(default, bool):  # bool("off") is True
+            if value.lower() not in ("true", "false", "on", "off", "1", "0"):
+                raise SystemExit(f"--set {pair!r}: expected a boolean (true/false)")
+            out[name] = value.lower() in ("true", "on", "1")
+            continue
         out[name] = (tuple(type(default[0])(v) for v in value.split(","))
                      if isinstance(default, tuple) else type(default)(value))
     return out

@@ -197,6 +197,14 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="how the double support's model steps over a sample: "
                         "'extrapolated' (default: second order) or 'euler' (first order, "
                         "the default before the eleventh session)")
+    p.add_argument("--moment-continuity", choices=("on", "off"), default=None,
+                   help="'on': bound each phase's last moments by the next phase's bounds (plus "
+                        "one sample of their rate bound), so the rate bound holds across the "
+                        "phase switch; 'off' (default)")
+    p.add_argument("--stance-knee", choices=("constant", "pattern"), default=None,
+                   help="the single support's stance-knee reference: 'pattern' (default: the "
+                        "habitual stance-knee angle over the phase) or 'constant' (its mean, "
+                        "the default before the twelfth session)")
 
 
 def controller_options(args) -> dict:
@@ -236,6 +244,10 @@ def controller_options(args) -> dict:
         out["dsp_max_moments"] = values
     if getattr(args, "dsp_predictor", None) is not None:
         out["dsp_predictor"] = args.dsp_predictor
+    if getattr(args, "moment_continuity", None) is not None:
+        out["moment_continuity"] = args.moment_continuity == "on"
+    if getattr(args, "stance_knee", None) is not None:
+        out["stance_knee"] = args.stance_knee
     return out
 
 

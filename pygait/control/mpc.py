@@ -209,6 +209,9 @@ class EndPointMPC:
         self._solvers: dict[int, dict] = {}
         self._previous: np.ndarray | None = None
         self.stats = SolveStats()
+        #: optional per-joint moment bound at the horizon's last sample (N m; ``None``:
+        #: none), so that the phase ends within the next phase's bounds
+        self.end_limits: np.ndarray | None = None
         #: joints without an actuator (zero moment bound) and their coefficients
         self._unactuated = np.array([lim.max_moment == 0.0 for lim in self.limits])
         self._fixed = np.repeat(self._unactuated, [b.order for b in self.bases])
@@ -355,6 +358,12 @@ class EndPointMPC:
         B, R = entry["B"], entry["R"]
         hi_u = np.repeat(limit_u, horizon)
         du = np.repeat([lim.max_rate * self.sample for lim in self.limits], horizon)
+        if self.end_limits is not None:
+            # never tighter than the rate bound lets the moment fall to from u_prev
+            rate = np.array([lim.max_rate * self.sample for lim in self.limits])
+            reachable = np.abs(u_prev) - samples * rate
+            last = np.arange(self.n_u) * horizon + samples - 1
+            hi_u[last] = np.minimum(hi_u[last], np.maximum(self.end_limits, reachable))
         rate_offset = np.zeros(self.n_u * horizon)
         rate_offset[::horizon] = u_prev  # first increment is against the applied moment
         # effort residual E c (active samples only), see the module docstring

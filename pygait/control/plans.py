@@ -29,6 +29,8 @@ __all__ = ["plan_from_trial", "default_plan", "initial_state_from_trial",
            "initial_state_on_ground", "DEFAULT_GAIT"]
 
 DEFAULT_GAIT = "default_gait.json"
+#: Points of the habitual stance-knee pattern over a single support.
+KNEE_PATTERN_POINTS = 41
 
 
 def plan_from_trial(trial: Trial, human: HumanModel, params: PlantParameters | None = None
@@ -64,11 +66,14 @@ def plan_from_trial(trial: Trial, human: HumanModel, params: PlantParameters | N
     tilt = float(np.mean(trial.coordinates[:, COORDINATES.index("pelvis_tilt")]))
     knee_col = COORDINATES.index(f"knee_angle_{s0.stance_side[0]}")
     knee = float(np.mean(trial.coordinates[mask, knee_col]))
+    pattern = tuple(float(trial.state_at(t)[0][knee_col])
+                    for t in np.linspace(s0.start, s0.end, KNEE_PATTERN_POINTS))
     return GaitPlan(step_length=tuple(lengths), com_velocity=tuple(velocities),
                     ssp_duration=tuple(p.duration for p in ssp),
                     dsp_duration=tuple(p.duration for p in dsp),
                     first_stance=s0.stance_side, hat_reference=tilt,
-                    knee_reference=max(knee, 0.0), source=f"trial {trial.name}",
+                    knee_reference=max(knee, 0.0), knee_pattern=pattern,
+                    source=f"trial {trial.name}",
                     nominal=nominal)
 
 
@@ -151,5 +156,7 @@ def default_plan(mass: float | None = None) -> tuple[GaitPlan, dict, dict]:
                     first_stance=data["first_stance"],
                     hat_reference=math.radians(data["hat_reference_deg"]),
                     knee_reference=math.radians(data["knee_reference_deg"]),
+                    knee_pattern=tuple(math.radians(k)
+                                       for k in data.get("knee_pattern_deg", ())),
                     source=f"default ({data['source']})", nominal=nominal)
     return plan, data["coordinates"], data["rates"]

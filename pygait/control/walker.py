@@ -77,7 +77,12 @@ class GaitPlan:
     hat_reference : float
         HAT pitch held by the PD loop (``pelvis_tilt``, rad).
     knee_reference : float
-        Stance knee angle held in single support (rad).
+        Stance knee angle held in single support (rad), with
+        ``WalkSettings.stance_knee="constant"``.
+    knee_pattern : tuple of float
+        The habitual stance-knee angle over a single support (rad, evenly spaced from its
+        start to its end; the trial's first single support): the stance-knee reference with
+        ``WalkSettings.stance_knee="pattern"``, stretched to each step's planned duration.
     source : str
         Where the plan came from (``"trial NAME"``, ``"default"``).
     nominal : dict
@@ -94,6 +99,7 @@ class GaitPlan:
     first_stance: str = "left"
     hat_reference: float = 0.0
     knee_reference: float = math.radians(5.0)
+    knee_pattern: tuple[float, ...] = field(default=(), repr=False)
     source: str = ""
     nominal: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -104,6 +110,15 @@ class GaitPlan:
             return None
         idx = np.clip(np.arange(start, start + samples), 0, len(pattern) - 1)
         return np.asarray(pattern)[idx]
+
+    def knee_target(self, fraction: float, pattern: bool) -> float:
+        """Stance-knee reference (rad) at ``fraction`` (0-1) of a single support: the
+        habitual pattern, interpolated, or the constant :attr:`knee_reference`."""
+        if not pattern or not self.knee_pattern:
+            return self.knee_reference
+        values = np.asarray(self.knee_pattern, dtype=float)
+        grid = np.linspace(0.0, 1.0, len(values))
+        return float(np.interp(min(max(fraction, 0.0), 1.0), grid, values))
 
     def step(self, k: int) -> dict:
         """References and durations of step ``k`` (0-based)."""
@@ -129,6 +144,10 @@ class GaitPlan:
         if com_velocity is not None:
             out = replace(out, com_velocity=(float(com_velocity),))
         return out
+
+
+#: Stance-knee references of :attr:`WalkSettings.stance_knee`.
+STANCE_KNEE_REFERENCES = ("constant", "pattern")
 
 
 @dataclass(frozen=True)
@@ -245,8 +264,24 @@ class WalkSettings:
         plant's stance knee and HAT).
     knee_ramp : float
         Time constant (s) with which the stance-knee reference moves from the knee angle at
-        the phase start to :attr:`GaitPlan.knee_reference` (a step change would jerk the
-        knee straight at the start of every single support).
+        the phase start to its target (a step change would jerk the knee straight at the
+        start of every single support).
+    stance_knee : str
+        The stance-knee loop's target in single support: ``"pattern"`` (default since the
+        twelfth session: the habitual stance-knee angle over the phase,
+        :attr:`GaitPlan.knee_pattern`, stretched to the planned duration; subject01 goes
+        from 17 deg at weight acceptance to -3 deg before heel rise) or ``"constant"``
+        (:attr:`GaitPlan.knee_reference`, the mean of that pattern: the dissertation's
+        "stance knee straight"). With ``"constant"`` the plant's knee stays bent in late
+        stance and the stance ankle dorsiflexes 10 deg more than the data's to carry the
+        body as far (docs/mpc.md, "The stance knee follows its habit").
+    moment_continuity : bool
+        Bound every phase's moments at its last sample by the next phase's bounds of the
+        same joints, plus one sample of their rate bound, so that the rate bound (Eq. 5.4)
+        holds across the phase switch (default ``False``). Without it the double support
+        ends with the trailing ankle at up to -230 N m, and the next single support's swing
+        ankle starts from its 80 N m bound. With it the kinematics are closer to the data,
+        and the COM velocity falls short (docs/mpc.md).
     reference_tolerance_pct : float
         A completed walk whose step length or COM velocity misses its reference by more
         than this (%) is reported ``"infeasible"`` (it could not meet the reference).
@@ -280,6 +315,8 @@ class WalkSettings:
     dsp_max_moments: tuple[float, float, float, float] = tuple(
         lim.max_moment for lim in DEFAULT_DSP_LIMITS)
     dsp_predictor: str = "extrapolated"
+    stance_knee: str = "pattern"
+    moment_continuity: bool = False
 
     @property
     def lead_knee_bound_deg(self) -> float | None:
@@ -303,7 +340,8 @@ class WalkSettings:
                 "ssp_landing": self.ssp_landing,
                 "ssp_touchdown_tolerance": self.ssp_touchdown_tolerance,
                 "dsp_max_moments": list(self.dsp_max_moments),
-                "dsp_predictor": self.dsp_predictor,
+                "dsp_predictor": self.dsp_predictor, "stance_knee": self.stance_knee,
+                "moment_continuity": self.moment_continuity,
                 "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
                 "ssp_ground": self.ssp_ground,
                 "dsp_velocity_map": self.dsp_velocity_map,
@@ -360,6 +398,7 @@ class _PhaseTorque:
 #: The settings a walk's summary repeats in its ``mpc`` block
 #: (:meth:`WalkSettings.controller_summary`; the whole set is in the result's ``settings``).
 _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
+                          "stance_knee", "moment_continuity",
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
                           "dsp_max_moments", "dsp_predictor")
 
@@ -435,6 +474,9 @@ class Walker:
         if s.dsp_predictor != "extrapolated" and s.dsp_leading_foot != "contact":
             raise ValueError("dsp_predictor applies to the free leading foot "
                              "(dsp_leading_foot='contact')")
+        if s.stance_knee not in STANCE_KNEE_REFERENCES:
+            raise ValueError(f"stance_knee must be one of {STANCE_KNEE_REFERENCES}, got "
+                             f"{s.stance_knee!r}")
         lo, hi = s.dsp_end_range
         if not 0.0 < lo <= 1.0 <= hi:
             raise ValueError(f"dsp_end_range must satisfy 0 < low <= 1 <= high, got "
@@ -495,11 +537,34 @@ class Walker:
 
     def _limits(self, defaults: tuple[MomentLimits, ...], model) -> tuple[MomentLimits, ...]:
         """Moment limits of a controller: zero at the prosthetic ankle, whatever its role."""
+        return self._joint_limits(defaults, model.plant_joints)
+
+    def _joint_limits(self, defaults: tuple[MomentLimits, ...], joints: tuple[str, ...]
+                      ) -> tuple[MomentLimits, ...]:
         if self.prosthesis_side is None:
             return tuple(defaults)
         prosthetic = f"ankle_angle_{LETTER[self.prosthesis_side]}"
         return tuple(MomentLimits(0.0, 0.0) if joint == prosthetic else limit
-                     for joint, limit in zip(model.plant_joints, defaults, strict=True))
+                     for joint, limit in zip(joints, defaults, strict=True))
+
+    def _end_limits(self, joints: tuple[str, ...], next_kind: str, next_stance: str
+                    ) -> np.ndarray:
+        """Moment bounds at a phase's last sample (N m, per controlled joint): the next
+        phase's bound of the same plant joint plus one sample of its rate bound, so that the
+        rate bound (Eq. 5.4) holds across the phase switch; ``inf`` where the next phase's
+        PD loop drives that joint."""
+        st, sw = LETTER[next_stance], LETTER[other_side(next_stance)]
+        if next_kind == "ssp":
+            names = (f"ankle_angle_{st}", f"hip_flexion_{sw}", f"knee_angle_{sw}",
+                     f"ankle_angle_{sw}")
+            limits = self._joint_limits(DEFAULT_SSP_LIMITS, names)
+        else:  # the next double support: trailing = this stance leg
+            names = (f"ankle_angle_{st}", f"knee_angle_{st}", f"knee_angle_{sw}",
+                     f"ankle_angle_{sw}")
+            limits = self._joint_limits(self._dsp_limits(), names)
+        bound = {n: lim.max_moment + lim.max_rate * MPC_SAMPLE
+                 for n, lim in zip(names, limits, strict=True)}
+        return np.array([bound.get(j, np.inf) for j in joints])
 
     # ------------------------------------------------------------------ the walk
     def walk(self, q0: np.ndarray, v0: np.ndarray, plan: GaitPlan, steps: int = 2,
@@ -530,6 +595,7 @@ class Walker:
             raise ValueError("steps must be >= 1")
         wall0 = time.perf_counter()
         human, plant, s = self.human, self.plant, self.settings
+        pattern = s.stance_knee == "pattern"
         sim = Simulator(plant, tolerance=s.tolerance)
         state = sim.initial_state(q0, v0)
         rec: dict[str, list] = {k: [] for k in ("time", "q", "v", "tau", "tau_passive", "grf",
@@ -581,6 +647,8 @@ class Walker:
                 sim.plant = self._plant_for("ssp", stance)
                 ctrl = self.ssp_controller(stance)
                 ctrl.reset()
+                ctrl.end_limits = (self._end_limits(ctrl.model.plant_joints, "dsp", stance)
+                                   if s.moment_continuity else None)
                 if rec["tau"]:  # the rate bound starts from the moments applied last
                     u_prev = _gather(ctrl.model.plant_joints, rec["tau"][-1])
                 if "ssp" in guesses:
@@ -621,8 +689,12 @@ class Walker:
                     predicted_end.append(_finite_or_nan(plan_.predicted.get("step_length")))
                     u_prev = plan_.moments[0]
                     mpc = _scatter(ctrl.model.plant_joints, u_prev)
-                    knee_ref = plan.knee_reference + (knee0 - plan.knee_reference) * \
-                        math.exp(-(state.t - phases[-1]["start"]) / s.knee_ramp)
+                    # the reference starts at the knee the double support left and moves to
+                    # its target with the ramp's time constant
+                    elapsed = state.t - phases[-1]["start"]
+                    knee_ref = plan.knee_target(j / n_planned, pattern) + \
+                        (knee0 - plan.knee_target(0.0, pattern)) * \
+                        math.exp(-elapsed / s.knee_ramp)
                     torque = _PhaseTorque(human, s.gains, "ssp", stance, mpc,
                                           plan.hat_reference, knee_ref, hip_limit=250.0)
                     record(state, torque(state.t, state.q, state.v))
@@ -662,6 +734,8 @@ class Walker:
                 sim.plant = self._plant_for("dsp", stance)
                 dctrl = self.dsp_controller(swing)
                 dctrl.reset()
+                dctrl.end_limits = (self._end_limits(dctrl.model.plant_joints, "ssp", swing)
+                                    if s.moment_continuity else None)
                 if "dsp" in guesses:
                     dctrl.warm_start(guesses["dsp"])
                 phases.append({"kind": "dsp", "step": k, "start": state.t,
@@ -744,7 +818,7 @@ class Walker:
                     "failures": int(len(solve_ok) - sum(solve_ok)),
                     **s.controller_summary()},
             "pd_gains": s.gains.to_dict(),
-            "pd_tracking": _pd_tracking(rec, phases, plan),
+            "pd_tracking": _pd_tracking(rec, phases, plan, pattern),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
         }
         arrays = {k: np.asarray(v) for k, v in rec.items()}
@@ -756,7 +830,8 @@ class Walker:
                           subject=self.subject.summary(), params=self._params_record(),
                           settings={**reported, "plan_source": plan.source,
                                     "hat_reference": plan.hat_reference,
-                                    "knee_reference": plan.knee_reference},
+                                    "knee_reference": plan.knee_reference,
+                                    "knee_pattern": list(plan.knee_pattern)},
                           status=status, message=message)
 
     # ------------------------------------------------------------------ helpers
@@ -883,7 +958,8 @@ def _gather(joints: tuple[str, ...], tau: np.ndarray) -> np.ndarray:
 KNEE_SETTLE = 0.1
 
 
-def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan) -> list[dict]:
+def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan,
+                 pattern: bool = False) -> list[dict]:
     """Per step, the largest PD-loop errors (deg): HAT pitch against its reference over the
     whole step, and the stance knee against its reference in the single support after its
     first :data:`KNEE_SETTLE` s (the issue's targets: 3 deg each)."""
@@ -904,8 +980,11 @@ def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan) -> list[dict]:
         if phase["kind"] == "ssp":
             knee = q[:, COORDINATES.index(f"knee_angle_{LETTER[phase['stance_side']]}")]
             late = mask & (time >= phase["start"] + KNEE_SETTLE)
+            planned = plan.step(phase["step"])["ssp_duration"]
+            target = np.array([plan.knee_target((t - phase["start"]) / planned, pattern)
+                               for t in time[late]])
             row["stance_knee_max_error_deg"] = (
-                float(np.degrees(np.abs(knee[late] - plan.knee_reference).max()))
+                float(np.degrees(np.abs(knee[late] - target).max()))
                 if late.any() else None)
     return [out[k] for k in sorted(out)]
 
