@@ -408,8 +408,10 @@ def test_walker_end_limits_are_the_next_phases_bounds():
 
     walker = Walker(default_subject())
     # the double support with the right leg leading ends in the right leg's single support
-    dsp_joints = ("ankle_angle_l", "knee_angle_l", "knee_angle_r", "ankle_angle_r")
-    out = walker._end_limits(dsp_joints, "ssp", "right")
+    dsp = walker.dsp_controller("right")
+    assert dsp.model.plant_joints == ("ankle_angle_l", "knee_angle_l", "knee_angle_r",
+                                      "ankle_angle_r")
+    out = walker._end_limits(dsp, walker.ssp_controller("right"))
     swing_ankle, swing_knee, stance_ankle = (DEFAULT_SSP_LIMITS[3], DEFAULT_SSP_LIMITS[2],
                                              DEFAULT_SSP_LIMITS[0])
     assert out[0] == pytest.approx(swing_ankle.max_moment + swing_ankle.max_rate * MPC_SAMPLE)
@@ -418,16 +420,19 @@ def test_walker_end_limits_are_the_next_phases_bounds():
     assert out[3] == pytest.approx(stance_ankle.max_moment +
                                    stance_ankle.max_rate * MPC_SAMPLE)
     # the left single support ends in the double support with the left leg trailing
-    ssp_joints = ("ankle_angle_l", "hip_flexion_r", "knee_angle_r", "ankle_angle_r")
-    out = walker._end_limits(ssp_joints, "dsp", "left")
+    ssp = walker.ssp_controller("left")
+    assert ssp.model.plant_joints == ("ankle_angle_l", "hip_flexion_r", "knee_angle_r",
+                                      "ankle_angle_r")
+    out = walker._end_limits(ssp, dsp)
     lead_knee = DEFAULT_DSP_LIMITS[2]
     assert out[0] == pytest.approx(DEFAULT_DSP_LIMITS[0].max_moment +
                                    DEFAULT_DSP_LIMITS[0].max_rate * MPC_SAMPLE)
     assert np.isinf(out[1])  # both hips hold the HAT in the double support
     assert out[2] == pytest.approx(lead_knee.max_moment + lead_knee.max_rate * MPC_SAMPLE)
     amputee = Walker(default_subject(), prosthesis_side="left")
-    assert amputee._end_limits(dsp_joints, "ssp", "right")[0] == 0.0
-    assert amputee._end_limits(ssp_joints, "dsp", "left")[0] == 0.0
+    amputee_dsp = amputee.dsp_controller("right")
+    assert amputee._end_limits(amputee_dsp, amputee.ssp_controller("right"))[0] == 0.0
+    assert amputee._end_limits(amputee.ssp_controller("left"), amputee_dsp)[0] == 0.0
 
 
 def test_stance_knee_pattern_stretches_over_the_planned_phase():
@@ -440,13 +445,15 @@ def test_stance_knee_pattern_stretches_over_the_planned_phase():
 
     plan = GaitPlan(step_length=(0.6,), com_velocity=(1.2,), ssp_duration=(0.45,),
                     dsp_duration=(0.17,), knee_reference=0.1, knee_pattern=(0.3, 0.1, -0.05))
-    assert plan.knee_target(0.0, True) == pytest.approx(0.3)
-    assert plan.knee_target(0.25, True) == pytest.approx(0.2)
-    assert plan.knee_target(0.75, True) == pytest.approx(0.025)
-    assert plan.knee_target(1.4, True) == pytest.approx(-0.05)
-    assert plan.knee_target(0.25, False) == 0.1
+    assert plan.knee_target(0.0) == pytest.approx(0.3)
+    assert plan.knee_target(0.25) == pytest.approx(0.2)
+    assert plan.knee_target(0.75) == pytest.approx(0.025)
+    assert plan.knee_target(1.4) == pytest.approx(-0.05)
+    assert plan.knee_target(np.array([0.25, 0.75])) == pytest.approx([0.2, 0.025])
     from dataclasses import replace
-    assert replace(plan, knee_pattern=()).knee_target(0.5, True) == 0.1
+    # without a pattern (the walker drops it for stance_knee="constant"): the constant
+    assert replace(plan, knee_pattern=()).knee_target(0.25) == 0.1
+    assert replace(plan, knee_pattern=()).knee_target(0.5) == 0.1
     # the embedded gait carries subject01's: from the bent knee of weight acceptance to
     # nearly straight at heel rise
     embedded, coordinates, _ = default_plan()

@@ -71,6 +71,6 @@ def test_plan_knee_pattern_is_the_measured_stance_knee(trial_and_model):
     assert len(plan.knee_pattern) == KNEE_PATTERN_POINTS
     for fraction in (0.0, 0.5, 1.0):
         measured = trial.state_at(ssp.start + fraction * ssp.duration)[0][column]
-        assert plan.knee_target(fraction, True) == pytest.approx(measured, abs=1e-9)
+        assert plan.knee_target(fraction) == pytest.approx(measured, abs=1e-9)
     # the mean of the pattern is the constant reference (subject01's is positive)
     assert np.mean(plan.knee_pattern) == pytest.approx(plan.knee_reference, abs=0.01)

@@ -357,10 +357,10 @@ class EndPointMPC:
                                for kind, size in entry["kinds"]])
         B, R = entry["B"], entry["R"]
         hi_u = np.repeat(limit_u, horizon)
-        du = np.repeat([lim.max_rate * self.sample for lim in self.limits], horizon)
+        rate = np.array([lim.max_rate * self.sample for lim in self.limits])
+        du = np.repeat(rate, horizon)
         if self.end_limits is not None:
             # never tighter than the rate bound lets the moment fall to from u_prev
-            rate = np.array([lim.max_rate * self.sample for lim in self.limits])
             reachable = np.abs(u_prev) - samples * rate
             last = np.arange(self.n_u) * horizon + samples - 1
             hi_u[last] = np.minimum(hi_u[last], np.maximum(self.end_limits, reachable))

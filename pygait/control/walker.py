@@ -111,14 +111,15 @@ class GaitPlan:
         idx = np.clip(np.arange(start, start + samples), 0, len(pattern) - 1)
         return np.asarray(pattern)[idx]
 
-    def knee_target(self, fraction: float, pattern: bool) -> float:
-        """Stance-knee reference (rad) at ``fraction`` (0-1) of a single support: the
-        habitual pattern, interpolated, or the constant :attr:`knee_reference`."""
-        if not pattern or not self.knee_pattern:
+    def knee_target(self, fraction: float | np.ndarray) -> float | np.ndarray:
+        """Stance-knee reference (rad) at ``fraction`` (0-1, clamped) of a single support:
+        the habitual pattern, interpolated, or without one the constant
+        :attr:`knee_reference`."""
+        if not self.knee_pattern:
             return self.knee_reference
         values = np.asarray(self.knee_pattern, dtype=float)
         grid = np.linspace(0.0, 1.0, len(values))
-        return float(np.interp(min(max(fraction, 0.0), 1.0), grid, values))
+        return np.interp(np.clip(fraction, 0.0, 1.0), grid, values)
 
     def step(self, k: int) -> dict:
         """References and durations of step ``k`` (0-based)."""
@@ -537,34 +538,22 @@ class Walker:
 
     def _limits(self, defaults: tuple[MomentLimits, ...], model) -> tuple[MomentLimits, ...]:
         """Moment limits of a controller: zero at the prosthetic ankle, whatever its role."""
-        return self._joint_limits(defaults, model.plant_joints)
-
-    def _joint_limits(self, defaults: tuple[MomentLimits, ...], joints: tuple[str, ...]
-                      ) -> tuple[MomentLimits, ...]:
         if self.prosthesis_side is None:
             return tuple(defaults)
         prosthetic = f"ankle_angle_{LETTER[self.prosthesis_side]}"
         return tuple(MomentLimits(0.0, 0.0) if joint == prosthetic else limit
-                     for joint, limit in zip(joints, defaults, strict=True))
+                     for joint, limit in zip(model.plant_joints, defaults, strict=True))
 
-    def _end_limits(self, joints: tuple[str, ...], next_kind: str, next_stance: str
-                    ) -> np.ndarray:
-        """Moment bounds at a phase's last sample (N m, per controlled joint): the next
-        phase's bound of the same plant joint plus one sample of its rate bound, so that the
-        rate bound (Eq. 5.4) holds across the phase switch; ``inf`` where the next phase's
-        PD loop drives that joint."""
-        st, sw = LETTER[next_stance], LETTER[other_side(next_stance)]
-        if next_kind == "ssp":
-            names = (f"ankle_angle_{st}", f"hip_flexion_{sw}", f"knee_angle_{sw}",
-                     f"ankle_angle_{sw}")
-            limits = self._joint_limits(DEFAULT_SSP_LIMITS, names)
-        else:  # the next double support: trailing = this stance leg
-            names = (f"ankle_angle_{st}", f"knee_angle_{st}", f"knee_angle_{sw}",
-                     f"ankle_angle_{sw}")
-            limits = self._joint_limits(self._dsp_limits(), names)
-        bound = {n: lim.max_moment + lim.max_rate * MPC_SAMPLE
-                 for n, lim in zip(names, limits, strict=True)}
-        return np.array([bound.get(j, np.inf) for j in joints])
+    @staticmethod
+    def _end_limits(ctrl: EndPointMPC, following: EndPointMPC) -> np.ndarray:
+        """Moment bounds at the last sample of ``ctrl``'s phase (N m, per controlled
+        joint): the ``following`` phase controller's bound of the same plant joint plus one
+        sample of its rate bound, so that the rate bound (Eq. 5.4) holds across the phase
+        switch; ``inf`` where the following phase's PD loop drives that joint."""
+        bound = {joint: lim.max_moment + lim.max_rate * MPC_SAMPLE
+                 for joint, lim in zip(following.model.plant_joints, following.limits,
+                                       strict=True)}
+        return np.array([bound.get(joint, np.inf) for joint in ctrl.model.plant_joints])
 
     # ------------------------------------------------------------------ the walk
     def walk(self, q0: np.ndarray, v0: np.ndarray, plan: GaitPlan, steps: int = 2,
@@ -595,7 +584,8 @@ class Walker:
             raise ValueError("steps must be >= 1")
         wall0 = time.perf_counter()
         human, plant, s = self.human, self.plant, self.settings
-        pattern = s.stance_knee == "pattern"
+        if s.stance_knee == "constant":  # the knee loop holds knee_reference
+            plan = replace(plan, knee_pattern=())
         sim = Simulator(plant, tolerance=s.tolerance)
         state = sim.initial_state(q0, v0)
         rec: dict[str, list] = {k: [] for k in ("time", "q", "v", "tau", "tau_passive", "grf",
@@ -647,7 +637,7 @@ class Walker:
                 sim.plant = self._plant_for("ssp", stance)
                 ctrl = self.ssp_controller(stance)
                 ctrl.reset()
-                ctrl.end_limits = (self._end_limits(ctrl.model.plant_joints, "dsp", stance)
+                ctrl.end_limits = (self._end_limits(ctrl, self.dsp_controller(swing))
                                    if s.moment_continuity else None)
                 if rec["tau"]:  # the rate bound starts from the moments applied last
                     u_prev = _gather(ctrl.model.plant_joints, rec["tau"][-1])
@@ -663,7 +653,10 @@ class Walker:
                                  CONTACT_POINTS.index(f"toe_{LETTER[stance]}")]
                 touched = False
                 first_coefficients = None
-                knee0 = float(state.q[human.index(f"knee_angle_{LETTER[stance]}")])
+                # the knee reference starts at the knee the double support left and moves
+                # to its target with the ramp's time constant
+                knee_offset = float(state.q[human.index(f"knee_angle_{LETTER[stance]}")]) \
+                    - plan.knee_target(0.0)
                 n_end = n_planned
                 for j in range(n_max):
                     x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model,
@@ -689,12 +682,9 @@ class Walker:
                     predicted_end.append(_finite_or_nan(plan_.predicted.get("step_length")))
                     u_prev = plan_.moments[0]
                     mpc = _scatter(ctrl.model.plant_joints, u_prev)
-                    # the reference starts at the knee the double support left and moves to
-                    # its target with the ramp's time constant
                     elapsed = state.t - phases[-1]["start"]
-                    knee_ref = plan.knee_target(j / n_planned, pattern) + \
-                        (knee0 - plan.knee_target(0.0, pattern)) * \
-                        math.exp(-elapsed / s.knee_ramp)
+                    knee_ref = float(plan.knee_target(j / n_planned)) + \
+                        knee_offset * math.exp(-elapsed / s.knee_ramp)
                     torque = _PhaseTorque(human, s.gains, "ssp", stance, mpc,
                                           plan.hat_reference, knee_ref, hip_limit=250.0)
                     record(state, torque(state.t, state.q, state.v))
@@ -734,7 +724,7 @@ class Walker:
                 sim.plant = self._plant_for("dsp", stance)
                 dctrl = self.dsp_controller(swing)
                 dctrl.reset()
-                dctrl.end_limits = (self._end_limits(dctrl.model.plant_joints, "ssp", swing)
+                dctrl.end_limits = (self._end_limits(dctrl, self.ssp_controller(swing))
                                     if s.moment_continuity else None)
                 if "dsp" in guesses:
                     dctrl.warm_start(guesses["dsp"])
@@ -818,7 +808,7 @@ class Walker:
                     "failures": int(len(solve_ok) - sum(solve_ok)),
                     **s.controller_summary()},
             "pd_gains": s.gains.to_dict(),
-            "pd_tracking": _pd_tracking(rec, phases, plan, pattern),
+            "pd_tracking": _pd_tracking(rec, phases, plan),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
         }
         arrays = {k: np.asarray(v) for k, v in rec.items()}
@@ -958,8 +948,7 @@ def _gather(joints: tuple[str, ...], tau: np.ndarray) -> np.ndarray:
 KNEE_SETTLE = 0.1
 
 
-def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan,
-                 pattern: bool = False) -> list[dict]:
+def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan) -> list[dict]:
     """Per step, the largest PD-loop errors (deg): HAT pitch against its reference over the
     whole step, and the stance knee against its reference in the single support after its
     first :data:`KNEE_SETTLE` s (the issue's targets: 3 deg each)."""
@@ -981,8 +970,7 @@ def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan,
             knee = q[:, COORDINATES.index(f"knee_angle_{LETTER[phase['stance_side']]}")]
             late = mask & (time >= phase["start"] + KNEE_SETTLE)
             planned = plan.step(phase["step"])["ssp_duration"]
-            target = np.array([plan.knee_target((t - phase["start"]) / planned, pattern)
-                               for t in time[late]])
+            target = plan.knee_target((time[late] - phase["start"]) / planned)
             row["stance_knee_max_error_deg"] = (
                 float(np.degrees(np.abs(knee[late] - target).max()))
                 if late.any() else None)
