@@ -225,8 +225,9 @@ def controller_options(args) -> dict:
                 raise InputError(f"--dsp-lead-knee-max must be between 0 and 180 deg, got "
                                  f"{knee}")
             out["dsp_lead_knee_max_deg"] = value
-    if getattr(args, "ssp_landing", None) is not None:
-        out["ssp_landing"] = args.ssp_landing
+    for name in _CHOSEN_AS_GIVEN:  # argparse checked the choice
+        if getattr(args, name, None) is not None:
+            out[name] = getattr(args, name)
     band = getattr(args, "ssp_touchdown_tolerance", None)
     if band is not None:
         if not (math.isfinite(band) and band > 0.0):
@@ -242,13 +243,13 @@ def controller_options(args) -> dict:
             raise InputError(f"--dsp-max-moments: expected four moments > 0 N m "
                              f"(TA,TK,LK,LA), got {moments!r}")
         out["dsp_max_moments"] = values
-    if getattr(args, "dsp_predictor", None) is not None:
-        out["dsp_predictor"] = args.dsp_predictor
     if getattr(args, "moment_continuity", None) is not None:
         out["moment_continuity"] = args.moment_continuity == "on"
-    if getattr(args, "stance_knee", None) is not None:
-        out["stance_knee"] = args.stance_knee
     return out
+
+
+#: Controller options whose argparse choice is the WalkSettings field's value itself.
+_CHOSEN_AS_GIVEN = ("ssp_landing", "dsp_predictor", "stance_knee")
 
 
 def format_summary(summary: dict) -> str:
