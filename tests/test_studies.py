@@ -366,6 +366,29 @@ def test_spread_summarises_errors_per_step():
     assert spread([walk("error")]) == {"walks": 1, "ok": 0, "steps": []}
 
 
+def test_spread_summarises_pd_tracking_and_rmse_where_walks_have_them():
+    """Walks compared with a trial: the PD loops' errors per step and the full-step RMSE per
+    joint role, over the walks that have them (a step without a knee figure is left out)."""
+    from pygait.analysis.spread import spread
+
+    def walk(knees, ankle_rmse):
+        return {"status": "ok",
+                "steps": [{"step_length": {"error_pct": 0.0}} for _ in knees],
+                "pd_tracking": [{"step": k + 1, "hat_max_error_deg": 1.0 + k,
+                                 "stance_knee_max_error_deg": knee}
+                                for k, knee in enumerate(knees)],
+                "rmse_deg": {"stance_ankle": {"full": ankle_rmse, "ssp": 0.0, "dsp": 0.0}}}
+
+    out = spread([walk((1.0, 5.0), 4.0), walk((3.0, None), 6.0)])
+    first, second = out["steps"]
+    assert first["stance_knee_max_error_deg"] == {"mean": 2.0, "sd": pytest.approx(2 ** 0.5),
+                                                  "min": 1.0, "max": 3.0}
+    assert second["stance_knee_max_error_deg"]["mean"] == 5.0
+    assert second["hat_max_error_deg"]["mean"] == 2.0
+    assert out["rmse_deg"]["stance_ankle"]["mean"] == pytest.approx(5.0)
+    assert out["rmse_deg"]["stance_ankle"]["sd"] == pytest.approx(2 ** 0.5)
+
+
 def test_prosthesis_study_variants_and_rows_per_side():
     variants = pros.study_variants()
     assert variants == {"none": ("none", "none", None),

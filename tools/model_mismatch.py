@@ -62,7 +62,7 @@ def mismatch(path: Path, trial: Path | None = None, dsp_predictor: str | None = 
         recorded["dsp_predictor"] = dsp_predictor
     settings = WalkSettings(**{k: recorded[k] for k in (
         "dsp_velocity_map", "ssp_velocity_map", "ssp_stance_foot", "dsp_trailing_foot",
-        "dsp_leading_foot", "dsp_predictor") if k in recorded})
+        "dsp_leading_foot", "dsp_predictor", "ssp_hat") if k in recorded})
     walker = Walker(subject, PlantParameters.from_dict(result.params), settings)
     human = HumanModel(subject)
     rows = []
@@ -70,7 +70,8 @@ def mismatch(path: Path, trial: Path | None = None, dsp_predictor: str | None = 
         samples = np.where(result.phase_index == index)[0]
         samples = samples[samples + 1 < len(result.time)]
         if phase["kind"] == "ssp":
-            model = walker.ssp_controller(phase["stance_side"]).model
+            model = walker.ssp_controller(phase["stance_side"],
+                                          result.settings.get("hat_reference")).model
 
             def velocity(i, model=model, stance=phase["stance_side"]):
                 x = plant_to_ssp(human, human.from_coordinates(result.q[i]),
@@ -126,7 +127,7 @@ def main() -> None:
     parser.add_argument("--forces", action="store_true",
                         help="also print the DSP model's leading-foot force beside the plant's")
     parser.add_argument("--samples", action="store_true",
-                        help="also print every double-support sample's error")
+                        help="also print every sample's error (every phase)")
     parser.add_argument("--dsp-predictor", choices=("extrapolated", "euler"),
                         help="step the free-foot DSP model this way (default: the walk's)")
     parser.add_argument("--dsp-substeps", type=int, default=1,
@@ -143,9 +144,8 @@ def main() -> None:
               + "".join(f"{v:9.4f}" for v in (*row["mean"], *row["rms"])))
     if args.samples:
         for row in rows:
-            if row["kind"] != "dsp":
-                continue
-            print(f"\ndsp {row['step']}: predicted - plant COM velocity, m/s  (t s, x, z)")
+            print(f"\n{row['kind']} {row['step']}: predicted - plant COM velocity, m/s  "
+                  "(t s, x, z)")
             for t, ex, ez in row["errors"]:
                 print(f"  {t:7.3f} {ex:+8.4f} {ez:+8.4f}")
     if args.forces:

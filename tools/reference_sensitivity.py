@@ -5,14 +5,17 @@ scaled, one at a time.
                                           [--scale 0.02] [--params P]
                                           [--prosthesis SPEC]
                                           [--dsp-end free|planned] [--workers 2]
-                                          [--set FIELD=VALUE ...]
+                                          [--walks 5] [--set FIELD=VALUE ...]
 
 Walks the plan as measured, then with every step's COM velocity reference and then every
 step's step-length reference multiplied by ``1 - scale`` and ``1 + scale`` (five walks, run
-in ``--workers`` processes). Prints one Markdown row per walk (step length / COM velocity
-errors in % per step, and the status), then how many walks are "ok" and the largest
-COM-velocity error per step, then each step's mean and standard deviation of both errors
-over the five walks. ``--set`` changes any other
+in ``--workers`` processes; ``--walks N`` goes on with ``2 scale``, ``3 scale`` and so on,
+as :func:`pygait.analysis.spread.perturbations`). Prints one Markdown row per walk (step
+length / COM velocity errors in % per step, and the status), then how many walks are "ok"
+and the largest COM-velocity error per step, then each step's mean and standard deviation
+of both errors over the walks, and of the PD loops' largest errors (HAT / stance knee,
+deg); with a trial, also each joint role's full-step kinematic RMSE against it (deg).
+``--set`` changes any other
 :class:`~pygait.control.walker.WalkSettings` field (e.g. ``--set ssp_end=free``);
 ``--prosthesis`` is ``pygait walk --prosthesis``. One walk's errors are a single sample of a
 spread of several points (docs/mpc.md, "How robust the first stride is to its references");
@@ -29,6 +32,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from _paths import default_trial
+
+from pygait.analysis.spread import perturbations
 
 
 def walk(trial: str | None, params: str, steps: int, settings: dict,
@@ -69,6 +74,15 @@ def settings_from(pairs: list[str]) -> dict:
     return out
 
 
+def label(step_length: float, com_velocity: float) -> str:
+    """A walk's row label from its two reference factors."""
+    if step_length == 1.0 and com_velocity == 1.0:
+        return "as planned"
+    if step_length == 1.0:
+        return f"COM velocity x {com_velocity:.6g}"
+    return f"step length x {step_length:.6g}"
+
+
 def row(label: str, summary: dict, steps: int = 0) -> str:
     """A Markdown table row: per step ``step length / COM velocity`` errors (%), then the
     status; with ``steps``, a ``-`` cell for each step the walk did not reach."""
@@ -100,6 +114,27 @@ def spread(summaries: list[dict], steps: int) -> list[str]:
     return lines
 
 
+def tracking_and_rmse(summaries: list[dict], steps: int) -> list[str]:
+    """The PD loops' largest errors per step (HAT / stance knee, ``mean +- SD`` deg) and,
+    for walks compared with a trial, each joint role's full-step RMSE (``mean +- SD`` deg)."""
+    from pygait.analysis.spread import spread as summarise
+
+    out = summarise(summaries)
+    lines = []
+    for entry in out["steps"][:steps]:
+        cells = [f"{name.removesuffix('_max_error_deg')} {st['mean']:.2f} +- {st['sd']:.2f}"
+                 f" (max {st['max']:.2f})"
+                 for name in ("hat_max_error_deg", "stance_knee_max_error_deg")
+                 if (st := entry.get(name))]
+        if cells:
+            lines.append(f"PD step {entry['step']}: " + ", ".join(cells))
+    if "rmse_deg" in out:
+        lines.append("full-step RMSE, deg: " + ", ".join(
+            f"{joint} {st['mean']:.2f} +- {st['sd']:.2f}"
+            for joint, st in out["rmse_deg"].items()))
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trial", type=Path, default=default_trial())
@@ -112,6 +147,8 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="another WalkSettings field (repeatable), e.g. ssp_ground=model")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--walks", type=int, default=5,
+                        help="walks (default 5: as planned, then each reference down and up)")
     args = parser.parse_args()
     if args.params is None:
         from pygait.plant.parameters import WALKING_DEFAULT
@@ -120,9 +157,9 @@ def main() -> None:
     settings = {"dsp_end": args.dsp_end, **settings_from(args.set)}
     trial = None if args.default else str(args.trial)
     s = args.scale
-    cases = [("as planned", 1.0, 1.0),
-             (f"COM velocity x {1 - s:g}", 1.0, 1 - s), (f"COM velocity x {1 + s:g}", 1.0, 1 + s),
-             (f"step length x {1 - s:g}", 1 - s, 1.0), (f"step length x {1 + s:g}", 1 + s, 1.0)]
+    if args.walks < 1:
+        raise SystemExit(f"--walks {args.walks}: need at least one walk")
+    cases = [(label(sl, v), sl, v) for sl, v in perturbations(args.walks, s)]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(walk, trial, args.params, args.steps, settings, sl, v,
                                args.prosthesis) for _, sl, v in cases]
@@ -134,8 +171,8 @@ def main() -> None:
     print("| references | " + " | ".join(f"step {k + 1}" for k in range(args.steps)) +
           " | status |")
     print("|---" * (args.steps + 2) + "|")
-    for (label, _, _), summary in zip(cases, summaries, strict=True):
-        print(row(label, summary))
+    for (name, _, _), summary in zip(cases, summaries, strict=True):
+        print(row(name, summary))
     ok = sum(sm["status"] == "ok" for sm in summaries)
     worst = []
     for k in range(args.steps):
@@ -146,6 +183,8 @@ def main() -> None:
           + ", ".join(worst))
     print("errors in %, mean +- SD over the walks:")
     for line in spread(summaries, args.steps):
+        print("  " + line)
+    for line in tracking_and_rmse(summaries, args.steps):
         print("  " + line)
 
 

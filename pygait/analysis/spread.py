@@ -20,6 +20,9 @@ from pygait.analysis.walk import WalkSpec
 
 __all__ = ["REPEAT_SCALE", "perturbations", "repeated", "spread"]
 
+#: The PD loops' per-step errors a walk's ``pd_tracking`` reports (deg).
+PD_ERRORS = ("hat_max_error_deg", "stance_knee_max_error_deg")
+
 #: Relative size of the reference nudges of the repeats (0.01 %): far below anything a
 #: reference means physically, so that the spread is the walk's own.
 REPEAT_SCALE = 1e-4
@@ -83,7 +86,11 @@ def spread(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         ``walks``, ``ok`` (how many have status "ok"), and per step ``step`` (1-based),
         ``n`` (walks that reached it) and for ``step_length`` and ``com_velocity`` the
         ``mean``, sample ``sd``, ``min`` and ``max`` of the errors in % (``None`` where no
-        walk has it).
+        walk has it). Where the summaries carry them (walks compared with a trial, walks
+        with PD loops): per step the same statistics of the PD loops' largest errors
+        (``hat_max_error_deg``, ``stance_knee_max_error_deg``, from ``pd_tracking``), and
+        ``rmse_deg``: per joint role, those of the full-step kinematic RMSE against the
+        trial (deg).
     """
     steps = max((len(s["steps"]) for s in summaries), default=0)
     per_step = []
@@ -92,6 +99,18 @@ def spread(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         entry: dict[str, Any] = {"step": k + 1, "n": len(reached)}
         for name in ("step_length", "com_velocity"):
             entry[name] = _stats([st[name]["error_pct"] for st in reached if name in st])
+        tracked = [row for s in summaries for row in s.get("pd_tracking") or ()
+                   if row.get("step") == k + 1]
+        for name in PD_ERRORS:
+            values = [row[name] for row in tracked if row.get(name) is not None]
+            if values:
+                entry[name] = _stats(values)
         per_step.append(entry)
-    return {"walks": len(summaries), "ok": sum(s["status"] == "ok" for s in summaries),
-            "steps": per_step}
+    out = {"walks": len(summaries), "ok": sum(s["status"] == "ok" for s in summaries),
+           "steps": per_step}
+    compared = [s["rmse_deg"] for s in summaries if s.get("rmse_deg")]
+    if compared:
+        out["rmse_deg"] = {joint: _stats([r[joint]["full"] for r in compared
+                                          if joint in r])
+                           for joint in compared[0]}
+    return out
