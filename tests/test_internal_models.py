@@ -136,6 +136,89 @@ def test_ssp_tree_mass_and_hat(subject, ssp):
     assert hip == pytest.approx(leg[[0, 2]], abs=1e-12)
 
 
+
+def _plant_holding_the_hat(human, subject, params, pitch, x, u, stance="left"):
+    """The plant's joint accelerations with its stance foot fixed, its stance knee locked and
+    its HAT held at ``pitch`` by the stance hip (the knee's and the hip's moments are
+    unknowns of one linear system with the accelerations and the foot's reaction), the SSP
+    state ``x`` (ground foot) and the moments ``u`` at the four modelled joints."""
+    from pygait.model import ACTUATED_JOINTS
+    from pygait.plant.dynamics import Plant
+
+    st, sw = ("l", "r") if stance == "left" else ("r", "l")
+    a, hip, knee, ankle, da, dhip, dknee, dankle = x
+    from pygait.data.coordinates import COORDINATES
+
+    zero = dict.fromkeys(COORDINATES, 0.0)
+    q = human.from_coordinates({**zero, "pelvis_ty": 0.9, "pelvis_tilt": pitch,
+                                f"ankle_angle_{st}": a,
+                                f"hip_flexion_{st}": -a - pitch, f"hip_flexion_{sw}": hip - pitch,
+                                f"knee_angle_{sw}": knee, f"ankle_angle_{sw}": ankle})
+    v = human.from_coordinates({**zero, f"ankle_angle_{st}": da, f"hip_flexion_{st}": -da,
+                                f"hip_flexion_{sw}": dhip, f"knee_angle_{sw}": dknee,
+                                f"ankle_angle_{sw}": dankle})
+    model, data = human.model, human.model.createData()
+    foot = model.getFrameId(f"foot_{st}")
+    frame = pin.LOCAL_WORLD_ALIGNED
+    pin.computeJointJacobians(model, data, q)
+    J = pin.getFrameJacobian(model, data, foot, frame)[[0, 2, 4]]
+    i_x, i_z = human.index("pelvis_tx"), human.index("pelvis_ty")
+    v[[i_x, i_z]] -= (J @ v)[:2]  # the HAT does not turn: the base carries the foot to rest
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    acc = pin.getFrameClassicalAcceleration(model, data, foot, frame)
+    drift = np.r_[acc.linear[[0, 2]], acc.angular[1]]
+    plant = Plant(human, params)
+    M = plant.mass_matrix(q)
+    h = pin.rnea(model, data, q, v, np.zeros(model.nv))
+    tau = dict.fromkeys(ACTUATED_JOINTS, 0.0)
+    tau.update({f"ankle_angle_{st}": u[0], f"hip_flexion_{sw}": u[1],
+                f"knee_angle_{sw}": u[2], f"ankle_angle_{sw}": u[3]})
+    gen = np.zeros(model.nv)
+    gen[human.actuated] = np.array([tau[j] for j in ACTUATED_JOINTS]) + \
+        plant.passive_torque(q, v)
+    n = model.nv
+    held = [human.index(f"hip_flexion_{st}"), human.index(f"knee_angle_{st}")]
+    A = np.zeros((n + 5, n + 5))
+    A[:n, :n] = M
+    A[:n, n:n + 2] = -np.eye(n)[:, held]
+    A[:n, n + 2:] = -J.T
+    A[n:n + 3, :n] = J
+    A[n + 3, human.index("pelvis_tilt")] = 1.0
+    A[n + 4, held[1]] = 1.0
+    rhs = np.r_[gen - h, -drift, 0.0, 0.0]
+    acc = np.linalg.solve(A, rhs)[:n]
+    return np.array([acc[human.index(f"ankle_angle_{st}")],
+                     acc[human.index(f"hip_flexion_{sw}")],
+                     acc[human.index(f"knee_angle_{sw}")],
+                     acc[human.index(f"ankle_angle_{sw}")]])
+
+
+@pytest.mark.parametrize("pitch", [0.0, 0.134])
+def test_ssp_held_hat_equals_pinocchio(human, subject, pitch):
+    """With ``hat_pitch`` the SSP model is the plant whose HAT the stance hip holds at that
+    pitch (its COM 32 cm above the hip here): the four joint accelerations equal the
+    constrained Pinocchio plant's, passive moments included (at the plant's hip angle). The
+    dissertation's point mass at the hip misses them by whole rad/s^2: the moment that holds
+    the HAT reacts on the stance leg."""
+    from pygait.plant.parameters import walking_default
+
+    params = walking_default()
+    x = np.array([0.15, 0.35, 0.6, -0.1, 1.1, 2.0, -3.0, 1.5])
+    u = np.array([-40.0, 30.0, -20.0, 5.0])
+    plant = _plant_holding_the_hat(human, subject, params, pitch, x, u)
+    held = SSPModel(subject, params, stance_side="left", hip_reaction=1.0, hat_pitch=pitch)
+    model = np.array(held.dynamics(x, u)).ravel()[4:]
+    assert model == pytest.approx(plant, rel=1e-7, abs=1e-7)
+    point = SSPModel(subject, params, stance_side="left", hip_reaction=1.0)
+    miss = np.array(point.dynamics(x, u)).ravel()[4:] - plant
+    assert np.abs(miss).max() > 0.4
+    # the semi-implicit predictor takes the swing-hip damper's reaction implicitly: refined,
+    # it converges to the same dynamics as RK4
+    fine = {method: np.array(held.predictor(substeps=400, method=method)(x, u, MPC_SAMPLE))
+            .ravel() for method in ("semi-implicit", "rk4")}
+    assert fine["semi-implicit"] == pytest.approx(fine["rk4"], abs=2e-3)
+
+
 def _random_dsp_state(dsp: DSPModel, rng: np.random.Generator):
     """A consistent DSP configuration: random pose, p from its own leading ankle, J v = 0."""
     q = np.array([rng.uniform(-0.3, 0.3), rng.uniform(0.0, 0.6), rng.uniform(0.2, 0.8),

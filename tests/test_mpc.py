@@ -197,6 +197,25 @@ def test_walker_shares_graphs_between_symmetric_sides():
     assert tall.ssp_controller("left")._solvers is not left._solvers
 
 
+def test_held_hat_controllers_hold_the_plans_pitch():
+    """``ssp_hat="held"``: the SSP model holds the HAT at the pitch the walk passes (the
+    plan's HAT reference), one controller per pitch, its graphs shared with the other side
+    but not with the point-mass model; ``"point"`` ignores the pitch; "held" without one is
+    refused."""
+    from pygait.control.walker import Walker, WalkSettings
+
+    held = Walker(default_subject(), settings=WalkSettings(ssp_hat="held"))
+    left, right = held.ssp_controller("left", 0.134), held.ssp_controller("right", 0.134)
+    assert left.model.hat_pitch == 0.134 and right._solvers is left._solvers
+    assert held.ssp_controller("left", 0.134) is left
+    assert held.ssp_controller("left", 0.0).model.hat_pitch == 0.0
+    with pytest.raises(ValueError, match="hat_reference"):
+        held.ssp_controller("left")
+    point = Walker(default_subject()).ssp_controller("left", 0.134)
+    assert point.model.hat_pitch is None and point._solvers is not left._solvers
+    assert not point.model.same_dynamics(left.model)
+
+
 def test_sqp_stopping_test_never_converges_on_an_infinite_start():
     """An overflowing start (infinite merit) gains infinitely from any finite step: the gain
     test must not read that as convergence (it used to: inf - x <= tol * inf)."""
@@ -366,6 +385,8 @@ def test_walker_refuses_unknown_ssp_settings():
         Walker(default_subject(), settings=WalkSettings(dsp_predictor="rk4"))
     with pytest.raises(ValueError, match="stance_knee must be one of"):
         Walker(default_subject(), settings=WalkSettings(stance_knee="straight"))
+    with pytest.raises(ValueError, match="ssp_hat must be one of"):
+        Walker(default_subject(), settings=WalkSettings(ssp_hat="rigid"))
     with pytest.raises(ValueError, match="free leading foot"):
         Walker(default_subject(), settings=WalkSettings(dsp_predictor="euler",
                                                         dsp_leading_foot="heel"))

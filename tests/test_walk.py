@@ -261,6 +261,18 @@ def test_reference_sensitivity_scales_every_step_and_reports_rows():
     assert lines[0] == ("step 1 (n = 2): step_length +0.61 +- 0.42, "
                         "com_velocity -1.09 +- 0.71")
     assert lines[1] == "step 2 (n = 1): step_length -2.00 +- 0.00, com_velocity -"
+    # the PD loops and (with a trial) the RMSE, where the summaries have them
+    assert module.tracking_and_rmse([summary, other], 2) == []
+    tracked = [{**other, "pd_tracking": [{"step": 1, "hat_max_error_deg": h,
+                                          "stance_knee_max_error_deg": 2.0 * h}],
+                "rmse_deg": {"swing_ankle": {"full": 3.0 * h}}} for h in (1.0, 2.0)]
+    assert module.tracking_and_rmse(tracked, 1) == [
+        "PD step 1: hat 1.50 +- 0.71 (max 2.00), stance_knee 3.00 +- 1.41 (max 4.00)",
+        "full-step RMSE, deg: swing_ankle 4.50 +- 2.12"]
+    # the walks' labels follow the perturbations
+    assert [module.label(*f) for f in module.perturbations(6, 1e-4)] == [
+        "as planned", "COM velocity x 0.9999", "COM velocity x 1.0001",
+        "step length x 0.9999", "step length x 1.0001", "COM velocity x 0.9998"]
 
 
 def test_damping_scan_writes_the_set_and_pads_rows(tmp_path):
@@ -339,8 +351,8 @@ def test_controller_options_map_to_walk_settings():
                        "dsp_predictor": "euler", "stance_knee": "constant",
                        "moment_continuity": False}
     assert controller_options(parser.parse_args(
-        ["--stance-knee", "pattern", "--moment-continuity", "on"])) == {
-        "stance_knee": "pattern", "moment_continuity": True}
+        ["--stance-knee", "pattern", "--moment-continuity", "on", "--ssp-hat", "held"])) == {
+        "stance_knee": "pattern", "moment_continuity": True, "ssp_hat": "held"}
     settings = WalkSettings(**options)
     assert settings.lead_knee_bound_deg is None
     assert controller_options(parser.parse_args(["--dsp-lead-knee-max", "30"])) == {

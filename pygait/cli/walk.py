@@ -205,6 +205,10 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="the single support's stance-knee reference: 'pattern' (default: the "
                         "habitual stance-knee angle over the phase) or 'constant' (its mean, "
                         "the default before the twelfth session)")
+    p.add_argument("--ssp-hat", choices=("point", "held"), default=None,
+                   help="the single support model's HAT: 'point' (default: a point mass at "
+                        "the hip, the dissertation's) or 'held' (the plant's HAT body, held "
+                        "at its reference pitch by the stance hip; docs/mpc.md)")
 
 
 def controller_options(args) -> dict:
@@ -249,7 +253,7 @@ def controller_options(args) -> dict:
 
 
 #: Controller options whose argparse choice is the WalkSettings field's value itself.
-_CHOSEN_AS_GIVEN = ("ssp_landing", "dsp_predictor", "stance_knee")
+_CHOSEN_AS_GIVEN = ("ssp_landing", "dsp_predictor", "stance_knee", "ssp_hat")
 
 
 def format_summary(summary: dict) -> str:

@@ -149,6 +149,8 @@ class GaitPlan:
 
 #: Stance-knee references of :attr:`WalkSettings.stance_knee`.
 STANCE_KNEE_REFERENCES = ("constant", "pattern")
+#: :attr:`WalkSettings.ssp_hat` choices
+SSP_HATS = ("point", "held")
 
 
 @dataclass(frozen=True)
@@ -283,6 +285,14 @@ class WalkSettings:
         ends with the trailing ankle at up to -230 N m, and the next single support's swing
         ankle starts from its 80 N m bound. With it the kinematics are closer to the data,
         and the COM velocity falls short (docs/mpc.md).
+    ssp_hat : str
+        The SSP model's HAT: ``"point"`` (default, the dissertation's: a point mass at the
+        hip that takes no moment) or ``"held"`` (the plant's HAT body, its COM where the
+        plan's HAT reference puts it, held there by the stance hip, whose holding moment
+        reacts on the stance leg; :class:`~pygait.internal.ssp.SSPModel` ``hat_pitch``).
+        ``"held"`` takes out the SSP model's forward-velocity bias (subject01's late single
+        support: +8 to about -1 mm/s per sample), and its walks are not yet better for it
+        (docs/mpc.md, "The single-support model's HAT").
     reference_tolerance_pct : float
         A completed walk whose step length or COM velocity misses its reference by more
         than this (%) is reported ``"infeasible"`` (it could not meet the reference).
@@ -318,6 +328,7 @@ class WalkSettings:
     dsp_predictor: str = "extrapolated"
     stance_knee: str = "pattern"
     moment_continuity: bool = False
+    ssp_hat: str = "point"
 
     @property
     def lead_knee_bound_deg(self) -> float | None:
@@ -342,7 +353,7 @@ class WalkSettings:
                 "ssp_touchdown_tolerance": self.ssp_touchdown_tolerance,
                 "dsp_max_moments": list(self.dsp_max_moments),
                 "dsp_predictor": self.dsp_predictor, "stance_knee": self.stance_knee,
-                "moment_continuity": self.moment_continuity,
+                "moment_continuity": self.moment_continuity, "ssp_hat": self.ssp_hat,
                 "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
                 "ssp_ground": self.ssp_ground,
                 "dsp_velocity_map": self.dsp_velocity_map,
@@ -399,7 +410,7 @@ class _PhaseTorque:
 #: The settings a walk's summary repeats in its ``mpc`` block
 #: (:meth:`WalkSettings.controller_summary`; the whole set is in the result's ``settings``).
 _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
-                          "stance_knee", "moment_continuity",
+                          "stance_knee", "moment_continuity", "ssp_hat",
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
                           "dsp_max_moments", "dsp_predictor")
 
@@ -475,6 +486,8 @@ class Walker:
         if s.dsp_predictor != "extrapolated" and s.dsp_leading_foot != "contact":
             raise ValueError("dsp_predictor applies to the free leading foot "
                              "(dsp_leading_foot='contact')")
+        if s.ssp_hat not in SSP_HATS:
+            raise ValueError(f"ssp_hat must be one of {SSP_HATS}, got {s.ssp_hat!r}")
         if s.stance_knee not in STANCE_KNEE_REFERENCES:
             raise ValueError(f"stance_knee must be one of {STANCE_KNEE_REFERENCES}, got "
                              f"{s.stance_knee!r}")
@@ -483,28 +496,39 @@ class Walker:
             raise ValueError(f"dsp_end_range must satisfy 0 < low <= 1 <= high, got "
                              f"{s.dsp_end_range!r}")
         self.prosthesis_side = prosthesis_side
-        self._ssp: dict[str, SSPController] = {}
+        self._ssp: dict[tuple[str, float | None], SSPController] = {}
         self._dsp: dict[str, DSPController] = {}
         q_stand = self.human.standing_configuration()
         self.standing_pelvis_height = float(q_stand[self.human.index("pelvis_ty")])
 
     # ------------------------------------------------------------------ controllers
-    def ssp_controller(self, stance: str) -> SSPController:
-        """The (cached) single-support MPC with ``stance`` as stance leg."""
-        if stance not in self._ssp:
+    def ssp_controller(self, stance: str, hat_pitch: float | None = None) -> SSPController:
+        """The (cached) single-support MPC with ``stance`` as stance leg; with
+        ``ssp_hat="held"`` its model holds the HAT at ``hat_pitch`` (rad, the plan's HAT
+        reference; required then)."""
+        if self.settings.ssp_hat == "held":
+            if hat_pitch is None:
+                raise ValueError("ssp_hat='held' needs the HAT's pitch (the plan's "
+                                 "hat_reference)")
+            hat_pitch = float(hat_pitch)
+        else:
+            hat_pitch = None
+        key = (stance, hat_pitch)
+        if key not in self._ssp:
             s = self.settings
             # hip_reaction: the plant's HAT loop passes the swing hip's reaction to the
             # stance leg through the stance hip (docs/mpc.md)
             model = SSPModel(self.subject, self._params("ssp", stance), stance_side=stance,
-                             stance_foot=s.ssp_stance_foot, hip_reaction=1.0)
-            self._ssp[stance] = SSPController(model, s.ssp_basis,
-                                              self._limits(DEFAULT_SSP_LIMITS, model),
-                                              effort_weight=s.effort_weight,
-                                              max_iter=s.max_iter,
-                                              touchdown_tolerance=s.ssp_touchdown_tolerance,
-                                              landing=s.ssp_landing)
-            _share_graphs(self._ssp[stance])
-        return self._ssp[stance]
+                             stance_foot=s.ssp_stance_foot, hip_reaction=1.0,
+                             hat_pitch=hat_pitch)
+            self._ssp[key] = SSPController(model, s.ssp_basis,
+                                           self._limits(DEFAULT_SSP_LIMITS, model),
+                                           effort_weight=s.effort_weight,
+                                           max_iter=s.max_iter,
+                                           touchdown_tolerance=s.ssp_touchdown_tolerance,
+                                           landing=s.ssp_landing)
+            _share_graphs(self._ssp[key])
+        return self._ssp[key]
 
     def dsp_controller(self, leading: str) -> DSPController:
         """The (cached) double-support MPC with ``leading`` as leading leg."""
@@ -635,7 +659,7 @@ class Walker:
                 stance, swing = ref["stance_side"], other_side(ref["stance_side"])
                 # ------------------------------------------------ single support
                 sim.plant = self._plant_for("ssp", stance)
-                ctrl = self.ssp_controller(stance)
+                ctrl = self.ssp_controller(stance, plan.hat_reference)
                 ctrl.reset()
                 ctrl.end_limits = (self._end_limits(ctrl, self.dsp_controller(swing))
                                    if s.moment_continuity else None)
@@ -724,8 +748,9 @@ class Walker:
                 sim.plant = self._plant_for("dsp", stance)
                 dctrl = self.dsp_controller(swing)
                 dctrl.reset()
-                dctrl.end_limits = (self._end_limits(dctrl, self.ssp_controller(swing))
-                                    if s.moment_continuity else None)
+                dctrl.end_limits = (
+                    self._end_limits(dctrl, self.ssp_controller(swing, plan.hat_reference))
+                    if s.moment_continuity else None)
                 if "dsp" in guesses:
                     dctrl.warm_start(guesses["dsp"])
                 phases.append({"kind": "dsp", "step": k, "start": state.t,

@@ -88,6 +88,17 @@ class SSPModel:
         ``"pivot"`` only: the one-sided heel contact on the heel-rise coordinate,
         ``K softplus(-theta) - B dtheta sigmoid(-theta)`` (N m/rad, N m s/rad, smoothing
         width rad).
+    hat_pitch
+        ``None`` (default, the dissertation's model): the HAT is a point mass at the hip
+        that takes no moment. A pitch (rad, the plant's ``pelvis_tilt``, positive leaning
+        back): the HAT is the plant's body, its COM :attr:`hat_offset` from the hip, held
+        at that pitch by the stance hip. The moment that holds it,
+        ``m r x (a_hip - g)``, then reacts on the stance leg, and the swing hip's passive
+        moment is taken at the plant's hip angle (the thigh's relative to the HAT) and
+        reacts on the stance leg as the active one does (``hip_reaction``). Subject01's
+        HAT, held at its 7.7 deg, has its COM 10 cm behind and 38 cm above the hip: the
+        point mass leaves out 45-55 N m on the stance leg in late single support
+        (docs/internal_models.md).
 
     With ``stance_foot="pivot"`` the state has a fifth coordinate first, ``heel_rise`` (the
     stance foot's pitch, positive heel up, about the toe on the ground) and
@@ -101,8 +112,9 @@ class SSPModel:
                  passive: PassiveJoints | None = None,
                  backend: BackendFactory = AdamBackend, hip_reaction: float = 0.0,
                  heel_stiffness: float = 2e4, heel_damping: float = 500.0,
-                 heel_width: float = 2e-3) -> None:
+                 heel_width: float = 2e-3, hat_pitch: float | None = None) -> None:
         self.subject = subject
+        self.hat_pitch = None if hat_pitch is None else float(hat_pitch)
         self.nq = 5 if stance_foot == "pivot" else 4
         self.hip_reaction = float(hip_reaction)
         self.heel = (float(heel_stiffness), float(heel_damping), float(heel_width))
@@ -150,6 +162,7 @@ class SSPModel:
                 and pickle.dumps(self.subject) == pickle.dumps(other.subject)
                 and self.passive.same_law(other.passive) and self.heel == other.heel
                 and self.hip_reaction == other.hip_reaction
+                and self.hat_pitch == other.hat_pitch
                 and np.array_equal(self.B, other.B))
 
     def with_passive(self, passive: PassiveJoints) -> SSPModel:
@@ -170,7 +183,34 @@ class SSPModel:
         t, dt_ = T @ s, T @ ds
         M = T.T @ self.backend.mass_matrix()(t) @ T
         h = T.T @ self.backend.bias()(t, dt_)
-        return {"s": s, "ds": ds, "u": u, "t": t, "dt": dt_, "M": M, "h": h}
+        out = {"s": s, "ds": ds, "u": u, "t": t, "dt": dt_, "M": M, "h": h,
+               "M_dyn": M, "h_dyn": h}
+        if self.hat_pitch is not None:
+            # The tree's HAT point mass at the hip puts the right force on the leg. The
+            # moment that holds the HAT's body at its pitch, tau = m (r_z a_x - r_x (a_z +
+            # g)) about +y, reacts on the stance leg's rotation (the coordinates before the
+            # swing hip); it is linear in the hip's acceleration a = J dds + dJ ds, so it
+            # goes into the (no longer symmetric) matrix of the equations of motion.
+            r = self.hat_offset
+            m_hat = self.subject.hat.mass
+            hip = self.backend.frame_position("hip_point")(t)[[0, 2]]
+            J = cs.jacobian(hip, s)
+            dJ_ds = cs.jtimes(J @ ds, s, ds)
+            o = self.nq - 4
+            leg = cs.DM([1.0] * (o + 1) + [0.0] * (self.nq - o - 1))
+            out["M_dyn"] = M + m_hat * leg @ (r[1] * J[0, :] - r[0] * J[1, :])
+            out["h_dyn"] = h + m_hat * leg * (r[1] * dJ_ds[0] - r[0] * dJ_ds[1]
+                                              + r[0] * GRAVITY[2])
+        return out
+
+    @property
+    def hat_offset(self) -> np.ndarray:
+        """The HAT's COM relative to the hip, (x, z) in m, with the HAT at
+        :attr:`hat_pitch` (a rotation about -y, as the plant's ``pelvis_tilt``)."""
+        r = (sagittal(self.subject.hat.com) - sagittal(self.subject.hip_offset))[[0, 2]]
+        pitch = self.hat_pitch or 0.0
+        c, sn = np.cos(pitch), np.sin(pitch)
+        return np.array([c * r[0] - sn * r[1], sn * r[0] + c * r[1]])
 
     def _point(self, frame: str) -> cs.SX:
         return self.backend.frame_position(frame)(self._sym["t"])
@@ -190,8 +230,15 @@ class SSPModel:
         S = self._sym
         o = self.nq - 4
         s, ds = S["s"], S["ds"]
-        passive = self.passive.torque(s[o:], ds[o:], linear_damping=linear_damping)
+        angle = s[o:]
+        if self.hat_pitch is not None:  # the plant's hip angle: the thigh's to the HAT
+            angle = angle - cs.DM([0.0, self.hat_pitch, 0.0, 0.0])
+        passive = self.passive.torque(angle, ds[o:], linear_damping=linear_damping)
         tau = cs.DM(self.B) @ S["u"] + cs.vertcat(cs.SX.zeros(o), passive)
+        if self.hat_pitch is not None:
+            # the swing hip's passive moment reacts on the stance leg as its active one
+            # does: through the HAT, held by the stance hip (hip_reaction)
+            tau[:o + 1] += self.hip_reaction * passive[1]
         if o:
             k, b, w = self.heel
             theta, rate = s[0], ds[0]
@@ -212,6 +259,9 @@ class SSPModel:
         """
         o = self.nq - 4
         D = cs.SX(cs.diag(cs.DM(self._damping)))
+        if self.hat_pitch is not None:  # the swing-hip damper's reaction (see _forces)
+            for k in range(o + 1):
+                D[k, o + 1] = self.hip_reaction * self.passive.damping[1]
         K = cs.SX.zeros(self.nq, self.nq)
         if o:
             k, b, w = self.heel
@@ -232,7 +282,7 @@ class SSPModel:
         S = self._sym
         x = cs.vertcat(S["s"], S["ds"])
         tau = self._forces()
-        dds = cs.solve(S["M"], tau - S["h"])
+        dds = cs.solve(S["M_dyn"], tau - S["h_dyn"])
         return cs.Function("ssp_ode", [x, S["u"]], [cs.vertcat(S["ds"], dds)],
                            ["x", "u"], ["xdot"])
 
@@ -269,7 +319,8 @@ class SSPModel:
         tau = self._forces(linear_damping=False)
         D, K = self._implicit_terms()
         # linearly implicit: f(s + h v+) ~ f(s) - K h v+, damping at v+
-        v_next = linearly_implicit_velocity(S["M"], S["ds"], h, D, K, tau - S["h"])
+        v_next = linearly_implicit_velocity(S["M_dyn"], S["ds"], h, D, K,
+                                            tau - S["h_dyn"])
         return cs.Function("ssp_semi_implicit", [x, S["u"], h],
                            [cs.vertcat(S["s"] + h * v_next, v_next)])
 
