@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -34,6 +35,8 @@ TARGET_DEG = 5.0
 def _schema() -> dict:
     if SCHEMA.is_file():
         return json.loads(SCHEMA.read_text())
+    if os.environ.get("CI", "").lower() == "true":  # on CI the contract must be there
+        pytest.fail(f"contract schema not found: {SCHEMA}")
     pytest.skip(f"contract schema not found: {SCHEMA}")
 
 
