@@ -381,6 +381,8 @@ def test_walker_refuses_unknown_ssp_settings():
                 (250.0, 0.0, 120.0, 120.0)):
         with pytest.raises(ValueError, match="dsp_max_moments"):
             Walker(default_subject(), settings=WalkSettings(dsp_max_moments=bad))
+        with pytest.raises(ValueError, match="ssp_max_moments"):
+            Walker(default_subject(), settings=WalkSettings(ssp_max_moments=bad))
     with pytest.raises(ValueError, match="dsp_predictor must be one of"):
         Walker(default_subject(), settings=WalkSettings(dsp_predictor="rk4"))
     with pytest.raises(ValueError, match="stance_knee must be one of"):
@@ -483,3 +485,24 @@ def test_stance_knee_pattern_stretches_over_the_planned_phase():
     assert pattern[0] == pytest.approx(math.degrees(coordinates[
         f"knee_angle_{embedded.first_stance[0]}"]), abs=0.5)
     assert pattern.max() > 10.0 and pattern[-1] < 2.0
+
+
+def test_walker_moment_bounds_come_from_the_settings():
+    """``ssp_max_moments`` and ``dsp_max_moments`` set the controllers' moment bounds (the
+    rate bounds stay the defaults); a prosthetic ankle is still 0."""
+    from pygait.control.dsp_mpc import DEFAULT_DSP_LIMITS
+    from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS
+    from pygait.control.walker import Walker, WalkSettings
+
+    settings = WalkSettings(ssp_max_moments=(210.0, 160.0, 190.0, 90.0),
+                            dsp_max_moments=(240.0, 180.0, 130.0, 110.0))
+    walker = Walker(default_subject(), settings=settings)
+    ssp, dsp = walker.ssp_controller("left"), walker.dsp_controller("right")
+    assert [lim.max_moment for lim in ssp.limits] == [210.0, 160.0, 190.0, 90.0]
+    assert [lim.max_moment for lim in dsp.limits] == [240.0, 180.0, 130.0, 110.0]
+    assert [lim.max_rate for lim in ssp.limits] == [lim.max_rate for lim in DEFAULT_SSP_LIMITS]
+    assert [lim.max_rate for lim in dsp.limits] == [lim.max_rate for lim in DEFAULT_DSP_LIMITS]
+    amputee = Walker(default_subject(), settings=settings, prosthesis_side="left")
+    assert amputee.ssp_controller("left").limits[0].max_moment == 0.0
+    assert WalkSettings().to_dict()["ssp_max_moments"] == [
+        lim.max_moment for lim in DEFAULT_SSP_LIMITS]

@@ -162,6 +162,9 @@ def test_impossible_step_length_exits_3_with_json(tmp_path, capsys):
                                   ["--dsp-max-moments", "250,200,120"],
                                   ["--dsp-max-moments", "250,200,120,-1"],
                                   ["--dsp-max-moments", "a,b,c,d"],
+                                  ["--ssp-max-moments", "200,150,200"],
+                                  ["--ssp-max-moments", "200,150,200,0"],
+                                  ["--ssp-max-moments", "200,150,inf,80"],
                                   ["--ssp-touchdown-tolerance", "0"],
                                   ["--ssp-touchdown-tolerance", "nan"]])
 def test_bad_input_exits_2(argv, capsys):
@@ -344,9 +347,10 @@ def test_controller_options_map_to_walk_settings():
         ["--dsp-lead-knee-max", "none", "--ssp-landing", "end",
          "--ssp-touchdown-tolerance", "3", "--dsp-max-moments", "200,120,120,120",
          "--dsp-predictor", "euler", "--stance-knee", "constant",
-         "--moment-continuity", "off"]))
+         "--moment-continuity", "off", "--ssp-max-moments", "200,150,150,80"]))
     assert options == {"dsp_lead_knee_max_deg": math.inf, "ssp_landing": "end",
                        "ssp_touchdown_tolerance": 0.003,
+                       "ssp_max_moments": (200.0, 150.0, 150.0, 80.0),
                        "dsp_max_moments": (200.0, 120.0, 120.0, 120.0),
                        "dsp_predictor": "euler", "stance_knee": "constant",
                        "moment_continuity": False}

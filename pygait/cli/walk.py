@@ -190,6 +190,9 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="the touch-down band: at the single support plan's end the swing heel "
                         "is at most this far above the ground (mm; default 10; 3 before the "
                         "tenth session)")
+    p.add_argument("--ssp-max-moments", default=None, metavar="SA,HI,KN,AN",
+                   help="the single support's moment bounds, N m: stance ankle, swing hip, "
+                        "swing knee, swing ankle (default 200,150,150,80)")
     p.add_argument("--dsp-max-moments", default=None, metavar="TA,TK,LK,LA",
                    help="the double support's moment bounds, N m: trailing ankle, trailing "
                         "knee, leading knee, leading ankle (default 250,200,120,120)")
@@ -237,16 +240,20 @@ def controller_options(args) -> dict:
         if not (math.isfinite(band) and band > 0.0):
             raise InputError(f"--ssp-touchdown-tolerance must be > 0 mm, got {band:g}")
         out["ssp_touchdown_tolerance"] = band / 1000.0
-    moments = getattr(args, "dsp_max_moments", None)
-    if moments is not None:
+    for name, labels in (("ssp_max_moments", "SA,HI,KN,AN"),
+                         ("dsp_max_moments", "TA,TK,LK,LA")):
+        moments = getattr(args, name, None)
+        if moments is None:
+            continue
         try:
             values = tuple(float(v) for v in moments.split(","))
         except ValueError:
             values = ()
         if len(values) != 4 or not all(math.isfinite(v) and v > 0 for v in values):
-            raise InputError(f"--dsp-max-moments: expected four moments > 0 N m "
-                             f"(TA,TK,LK,LA), got {moments!r}")
-        out["dsp_max_moments"] = values
+            option = "--" + name.replace("_", "-")
+            raise InputError(f"{option}: expected four moments > 0 N m ({labels}), got "
+                             f"{moments!r}")
+        out[name] = values
     if getattr(args, "moment_continuity", None) is not None:
         out["moment_continuity"] = args.moment_continuity == "on"
     return out

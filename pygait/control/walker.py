@@ -241,6 +241,9 @@ class WalkSettings:
     ssp_touchdown_tolerance : float
         The touch-down band: at the plan's end the swing heel is at most this far above the
         plant's ground (m).
+    ssp_max_moments : tuple of float
+        The SSP MPC's moment bounds (N m): stance ankle, swing hip, swing knee, swing
+        ankle (:data:`~pygait.control.ssp_mpc.DEFAULT_SSP_LIMITS`).
     dsp_max_moments : tuple of float
         The DSP MPC's moment bounds (N m), in
         :data:`~pygait.internal.dsp.DSP_INPUTS` order (trailing ankle, trailing knee,
@@ -323,6 +326,8 @@ class WalkSettings:
     dsp_lead_knee_max_deg: float = 35.0
     ssp_landing: str = "ground"
     ssp_touchdown_tolerance: float = 0.010
+    ssp_max_moments: tuple[float, float, float, float] = tuple(
+        lim.max_moment for lim in DEFAULT_SSP_LIMITS)
     dsp_max_moments: tuple[float, float, float, float] = tuple(
         lim.max_moment for lim in DEFAULT_DSP_LIMITS)
     dsp_predictor: str = "extrapolated"
@@ -351,6 +356,7 @@ class WalkSettings:
                 "dsp_lead_knee_max_deg": self.lead_knee_bound_deg,
                 "ssp_landing": self.ssp_landing,
                 "ssp_touchdown_tolerance": self.ssp_touchdown_tolerance,
+                "ssp_max_moments": list(self.ssp_max_moments),
                 "dsp_max_moments": list(self.dsp_max_moments),
                 "dsp_predictor": self.dsp_predictor, "stance_knee": self.stance_knee,
                 "moment_continuity": self.moment_continuity, "ssp_hat": self.ssp_hat,
@@ -412,7 +418,7 @@ class _PhaseTorque:
 _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
                           "stance_knee", "moment_continuity", "ssp_hat",
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
-                          "dsp_max_moments", "dsp_predictor")
+                          "ssp_max_moments", "dsp_max_moments", "dsp_predictor")
 
 
 class _Fell(Exception):  # noqa: N818 - an outcome
@@ -476,10 +482,13 @@ class Walker:
         if not s.ssp_touchdown_tolerance > 0.0:
             raise ValueError(f"ssp_touchdown_tolerance must be > 0 m, got "
                              f"{s.ssp_touchdown_tolerance!r}")
-        if len(s.dsp_max_moments) != len(DEFAULT_DSP_LIMITS) or not all(
-                math.isfinite(v) and v > 0.0 for v in s.dsp_max_moments):
-            raise ValueError(f"dsp_max_moments must be {len(DEFAULT_DSP_LIMITS)} finite "
-                             f"moments > 0 N m, got {s.dsp_max_moments!r}")
+        for name, defaults in (("ssp_max_moments", DEFAULT_SSP_LIMITS),
+                               ("dsp_max_moments", DEFAULT_DSP_LIMITS)):
+            values = getattr(s, name)
+            if len(values) != len(defaults) or not all(
+                    math.isfinite(v) and v > 0.0 for v in values):
+                raise ValueError(f"{name} must be {len(defaults)} finite moments > 0 N m, "
+                                 f"got {values!r}")
         if s.dsp_predictor not in CONTACT_METHODS:
             raise ValueError(f"dsp_predictor must be one of {CONTACT_METHODS}, got "
                              f"{s.dsp_predictor!r}")
@@ -522,7 +531,7 @@ class Walker:
                              stance_foot=s.ssp_stance_foot, hip_reaction=1.0,
                              hat_pitch=hat_pitch)
             self._ssp[key] = SSPController(model, s.ssp_basis,
-                                           self._limits(DEFAULT_SSP_LIMITS, model),
+                                           self._limits(self._ssp_limits(), model),
                                            effort_weight=s.effort_weight,
                                            max_iter=s.max_iter,
                                            touchdown_tolerance=s.ssp_touchdown_tolerance,
@@ -554,6 +563,11 @@ class Walker:
                                                    == "contact" else None))
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
+
+    def _ssp_limits(self) -> tuple[MomentLimits, ...]:
+        """The SSP moment bounds of the settings, with the default rate bounds."""
+        return tuple(MomentLimits(float(v), lim.max_rate) for v, lim in
+                     zip(self.settings.ssp_max_moments, DEFAULT_SSP_LIMITS, strict=True))
 
     def _dsp_limits(self) -> tuple[MomentLimits, ...]:
         """The DSP moment bounds of the settings, with the default rate bounds."""
