@@ -192,7 +192,8 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                         "tenth session)")
     p.add_argument("--ssp-max-moments", default=None, metavar="SA,HI,KN,AN",
                    help="the single support's moment bounds, N m: stance ankle, swing hip, "
-                        "swing knee, swing ankle (default 200,150,150,80)")
+                        "swing knee, swing ankle (default 200,150,150,80; 200,150,200,80 "
+                        "admits subject01's own swing, docs/mpc.md)")
     p.add_argument("--dsp-max-moments", default=None, metavar="TA,TK,LK,LA",
                    help="the double support's moment bounds, N m: trailing ankle, trailing "
                         "knee, leading knee, leading ankle (default 250,200,120,120)")

@@ -40,7 +40,11 @@ LANDING_SPEED_FLOOR = 0.1
 
 #: Moment and rate limits (stance ankle, swing hip, knee, ankle): about 1.5x the peaks of
 #: healthy walking (Winter 2009: ankle plantarflexion ~1.6 N m/kg, hip/knee ~1 N m/kg for a
-#: 73 kg walker) and a rate of torque development of a few kN m/s.
+#: 73 kg walker) and a rate of torque development of a few kN m/s. The swing knee's bound
+#: is on the *active* moment, below the up to 197 N m that subject01's own late swing needs
+#: against the plant's knee damper; 200 N m (``WalkSettings.ssp_max_moments``) brings the
+#: kinematics closer to the data and the COM velocity less often within 0.5 % (docs/mpc.md,
+#: "The swing knee's bound").
 DEFAULT_SSP_LIMITS = (MomentLimits(200.0, 3000.0), MomentLimits(150.0, 3000.0),
                       MomentLimits(150.0, 3000.0), MomentLimits(80.0, 2000.0))
 
