@@ -188,6 +188,8 @@ def test_run_point_never_raises(tmp_path):
     ["--prosthesis-stiffness", "0", "--speed", "warp"],
     ["--prosthesis-stiffness", "0", "--speed", "ssws", "--workers", "0"],
     ["--prosthesis-stiffness", "0", "--speed", "ssws", "--trial", "/nonexistent/trial"],
+    ["--prosthesis-stiffness", "0", "--speed", "ssws", "--ssp-max-moments", "1,2,3"],
+    ["--prosthesis-stiffness", "0", "--speed", "ssws", "--ssp-touchdown-tolerance", "0"],
 ])
 def test_sweep_bad_input_exits_2(argv, tmp_path, capsys):
     assert main(["sweep", *argv, "--out", str(tmp_path / "o"), "--quiet"]) == 2
@@ -198,11 +200,15 @@ def test_sweep_bad_input_exits_2(argv, tmp_path, capsys):
 
 def test_sweep_on_local_cluster_and_resume(tmp_path, capfd):
     out = tmp_path / "sweep"
+    # a controller option at its default value: it reaches every row, and walks the same
     argv = ["sweep", "--prosthesis-stiffness", "0,540", "--speed", "slow,ssws", "--steps", "1",
-            "--workers", "2", "--out", str(out)]
+            "--workers", "2", "--out", str(out), "--ssp-hat", "point"]
     code = main(argv)
-    rows = json.loads((out / "sweep.json").read_text())["rows"]
+    summary = json.loads((out / "sweep.json").read_text())
+    rows = summary["rows"]
     assert len(rows) == 4
+    assert all(r["settings"] == {"ssp_hat": "point"} for r in rows)
+    assert summary["grid"]["settings"] == {"ssp_hat": "point"}
     assert {(r["stiffness_nm_per_rad"], r["speed"]) for r in rows} == {
         (0.0, "slow"), (0.0, "ssws"), (540.0, "slow"), (540.0, "ssws")}
     assert all(r["status"] in STATUSES for r in rows)
@@ -253,8 +259,38 @@ def test_run_fingerprint_follows_what_the_result_depends_on():
                   WalkSpec("a", params="table2.3", steps=1, prosthesis="passive"),
                   WalkSpec("a", params="table2.3", steps=2, prosthesis="none"),
                   WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
-                           com_velocity=1.1)):
+                           com_velocity=1.1),
+                  WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
+                           settings={"ssp_hat": "held"})):
         assert run_fingerprint(other) != run_fingerprint(base)
+    # a setting given at its default value walks the same: the same fingerprint
+    assert run_fingerprint(WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
+                                    settings={"ssp_hat": "point"})) == run_fingerprint(base)
+
+
+def test_walk_settings_from_plain_values():
+    """A specification's settings survive JSON (tuples come back as lists) and a name that
+    is not a setting is refused; run_point records a bad one as an error row."""
+    import json
+
+    from pygait.analysis.sweep import run_point
+    from pygait.analysis.walk import WalkSpec, walk_settings
+    from pygait.control.walker import WalkSettings
+
+    spec = WalkSpec("a", settings={"ssp_max_moments": (200.0, 150.0, 200.0, 80.0),
+                                   "ssp_hat": "held"})
+    back = WalkSpec.from_dict(json.loads(json.dumps(spec.to_dict())))
+    settings = walk_settings(back.settings)
+    assert settings == WalkSettings(ssp_max_moments=(200.0, 150.0, 200.0, 80.0),
+                                    ssp_hat="held")
+    assert walk_settings() == WalkSettings()
+    with pytest.raises(ValueError, match="no_such"):
+        walk_settings({"no_such": 1})
+    with pytest.raises(ValueError, match="gains"):
+        walk_settings({"gains": {}})  # not a plain value
+    row = run_point(WalkSpec("bad", settings={"no_such": 1}))
+    assert row["status"] == "error" and "no_such" in row["message"]
+    assert row["settings"] == {"no_such": 1}
 
 
 # ---------------------------------------------------------------------- study

@@ -60,16 +60,21 @@ def _prosthesis_fields(spec: WalkSpec) -> tuple[str, str | None, float | None]:
 
 def run_fingerprint(spec: WalkSpec) -> str:
     """What a row's result depends on besides the machine: the walk's specification (its
-    key and labels aside), the controller settings (:class:`~pygait.control.walker.
-    WalkSettings` defaults) and the pygait version. A resumed sweep re-uses a row only if
-    its fingerprint is this one, so a row from other code or settings is run again."""
+    key and labels aside), the controller settings it walks with (all of them, the defaults
+    included: :func:`~pygait.analysis.walk.walk_settings`) and the pygait version. A
+    resumed sweep re-uses a row only if its fingerprint is this one, so a row from other
+    code or settings is run again."""
     import hashlib
 
     from pygait import __version__
-    from pygait.control.walker import WalkSettings
+    from pygait.analysis.walk import walk_settings
 
-    what = {k: v for k, v in spec.to_dict().items() if k not in ("key", "meta")}
-    text = json.dumps({"spec": what, "settings": WalkSettings().to_dict(),
+    what = {k: v for k, v in spec.to_dict().items() if k not in ("key", "meta", "settings")}
+    try:
+        settings = walk_settings(spec.settings).to_dict()
+    except (TypeError, ValueError):  # a bad setting: its row records the error
+        settings = {"invalid": spec.settings}
+    text = json.dumps({"spec": what, "settings": settings,
                        "pygait": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -98,6 +103,7 @@ def result_row(spec: WalkSpec, summary: dict[str, Any]) -> dict[str, Any]:
     mean = {r: (float(np.mean(v)) if v else None) for r, v in errors.items()}
     return {"key": spec.key, **spec.meta, "prosthesis": spec.prosthesis, "kind": kind,
             "side": side, "stiffness_nm_per_rad": stiffness, "trial": spec.trial,
+            "settings": dict(spec.settings),
             "steps_requested": spec.steps,
             "references": {"step_length": refs[0], "com_velocity": refs[1]},
             "steps": steps,
@@ -119,6 +125,7 @@ def error_row(spec: WalkSpec, message: str, wall_time_s: float = 0.0) -> dict[st
         kind, side, stiffness = None, None, None
     return {"key": spec.key, **spec.meta, "prosthesis": spec.prosthesis, "kind": kind,
             "side": side, "stiffness_nm_per_rad": stiffness, "trial": spec.trial,
+            "settings": dict(spec.settings),
             "steps_requested": spec.steps,
             "references": {"step_length": spec.step_length,
                            "com_velocity": spec.com_velocity},
@@ -207,7 +214,8 @@ def spec_key(stiffness: float | None, speed: str) -> str:
 
 def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
                 trial: str | None = None, steps: int = 2, side: str = "right",
-                params: str = WALKING_DEFAULT) -> list[WalkSpec]:
+                params: str = WALKING_DEFAULT, settings: dict[str, Any] | None = None
+                ) -> list[WalkSpec]:
     """The grid ``stiffnesses x speeds`` as walk specifications.
 
     Parameters
@@ -217,8 +225,9 @@ def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
         no prosthesis (the intact walker, a baseline).
     speeds : sequence of SpeedReference
         The references of each speed (:func:`pygait.analysis.speeds.parse_speeds`).
-    trial, steps, side, params
-        As :class:`WalkSpec`; ``side`` is the prosthetic side.
+    trial, steps, side, params, settings
+        As :class:`WalkSpec`; ``side`` is the prosthetic side; ``settings`` (controller
+        settings, plain values) are every run's.
     """
     out = []
     for k in stiffnesses:
@@ -233,7 +242,8 @@ def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
                 key=spec_key(k, ref.name), trial=None if trial is None else str(trial),
                 params=params, steps=steps, step_length=ref.step_length,
                 com_velocity=ref.com_velocity, prosthesis=prosthesis,
-                meta={"speed": ref.name, "stiffness_nm_per_rad": k}))
+                meta={"speed": ref.name, "stiffness_nm_per_rad": k},
+                settings=dict(settings or {})))
     keys = [s.key for s in out]
     if len(set(keys)) != len(keys):
         raise ValueError("the grid has duplicate points")

@@ -19,7 +19,8 @@ import numpy as np
 
 from pygait.plant.parameters import WALKING_DEFAULT
 
-__all__ = ["WalkSpec", "WalkSetup", "prepare", "self_selected_references", "run_walk"]
+__all__ = ["WalkSpec", "WalkSetup", "prepare", "self_selected_references", "run_walk",
+           "walk_settings"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,10 @@ class WalkSpec:
         As ``pygait walk --prosthesis``.
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
+    settings : dict
+        Controller settings that differ from the defaults:
+        :class:`~pygait.control.walker.WalkSettings` fields, as plain values
+        (:func:`walk_settings`).
     """
 
     key: str
@@ -52,6 +57,7 @@ class WalkSpec:
     com_velocity: float | None = None
     prosthesis: str = "none"
     meta: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain ``dict`` (:meth:`from_dict` reads it back)."""
@@ -61,6 +67,32 @@ class WalkSpec:
     def from_dict(cls, data: dict[str, Any]) -> WalkSpec:
         """Inverse of :meth:`to_dict`."""
         return cls(**data)
+
+
+def walk_settings(overrides: dict[str, Any] | None = None):
+    """:class:`~pygait.control.walker.WalkSettings` with ``overrides`` (plain values, as a
+    :class:`WalkSpec` carries them: lists where the field is a tuple, as JSON gives them
+    back).
+
+    Raises
+    ------
+    ValueError
+        A name that is not a plain-valued WalkSettings field.
+    """
+    from dataclasses import fields
+
+    from pygait.control.walker import WalkSettings
+
+    defaults = WalkSettings()
+    plain = {f.name for f in fields(WalkSettings)
+             if isinstance(getattr(defaults, f.name), (bool, int, float, str, tuple))}
+    values = {}
+    for name, value in (overrides or {}).items():
+        if name not in plain:
+            raise ValueError(f"{name!r} is not a controller setting that a walk "
+                             f"specification can carry")
+        values[name] = tuple(value) if isinstance(value, list) else value
+    return WalkSettings(**values)
 
 
 @dataclass
@@ -154,7 +186,7 @@ def run_walk(spec: WalkSpec, settings=None,
     spec : WalkSpec
         The walk.
     settings : pygait.control.walker.WalkSettings, optional
-        Controller settings (default ``WalkSettings()``).
+        Controller settings (default: :func:`walk_settings` of ``spec.settings``).
     progress : callable, optional
         ``progress(fraction, message)`` as :meth:`pygait.control.walker.Walker.walk`.
     reference_scale : tuple of float
@@ -171,6 +203,8 @@ def run_walk(spec: WalkSpec, settings=None,
 
     if spec.steps < 1:
         raise ValueError(f"steps must be >= 1, got {spec.steps}")
+    if settings is None:
+        settings = walk_settings(spec.settings)
     setup = prepare(spec.trial, spec.params, spec.prosthesis)
     plan = setup.plan.with_references(spec.step_length, spec.com_velocity).scaled(
         *reference_scale)

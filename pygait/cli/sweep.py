@@ -27,6 +27,8 @@ default one per core; or the workers of an existing cluster with --scheduler, wh
 pygait installed and the trial at the same path). Each finished run is written to
 OUT/runs/<key>.json; running the same command again skips the runs already there (delete a
 file to run it again). Results: OUT/sweep.json, OUT/sweep.csv, OUT/sweep_shortfall.png.
+The controller options are pygait walk's (e.g. --ssp-hat held) and apply to every run;
+they are part of each run's fingerprint, so a changed option walks the runs again.
 Exit codes: 0 every run ok, 2 bad input, 3 some run was not ok (its row says why).
 """
 
@@ -54,6 +56,9 @@ def register(sub) -> None:
                                                "one per core)")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no per-run lines")
+    from pygait.cli.walk import controller_arguments
+
+    controller_arguments(p)  # every run's controller, as pygait walk's
     p.set_defaults(run=run)
 
 
@@ -99,6 +104,7 @@ def run(args) -> int:
     from pygait.analysis.speeds import parse_speeds
     from pygait.analysis.sweep import plot_shortfall, run_sweep, sweep_specs, write_sweep
     from pygait.analysis.walk import self_selected_references
+    from pygait.cli.walk import controller_options
 
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")
@@ -107,6 +113,7 @@ def run(args) -> int:
     if args.scheduler and args.workers is not None:
         raise InputError("--workers sizes a LocalCluster; it cannot be combined with "
                          "--scheduler")
+    settings = controller_options(args)
     stiffnesses = parse_stiffnesses(args.prosthesis_stiffness)
     ssws = self_selected_references(args.trial)
     try:
@@ -115,7 +122,7 @@ def run(args) -> int:
         raise InputError(f"--speed: {exc}") from None
     trial = None if args.trial is None else str(Path(args.trial).resolve())
     specs = sweep_specs(stiffnesses, speeds, trial=trial, steps=args.steps, side=args.side,
-                        params=args.params)
+                        params=args.params, settings=settings)
     out = _out_dir(args.out)
     total = len(specs)
     done = [0]
@@ -134,7 +141,8 @@ def run(args) -> int:
         raise InputError(f"cannot run on {where}: {exc}") from None
     grid = {"prosthesis_stiffness_nm_per_rad": stiffnesses,
             "speeds": [s.to_dict() for s in speeds], "self_selected": ssws.to_dict(),
-            "side": args.side, "steps": args.steps, "trial": trial, "params": args.params}
+            "side": args.side, "steps": args.steps, "trial": trial, "params": args.params,
+            "settings": settings}
     write_sweep(outcome, out, grid)
     plot_shortfall(outcome["rows"], out / "sweep_shortfall.png")
     rows = outcome["rows"]
