@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from pygait.cli import InputError, TaskFailed
+from pygait.cli.walk import controller_arguments, controller_options
 from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
@@ -56,8 +57,6 @@ def register(sub) -> None:
                                                "one per core)")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no per-run lines")
-    from pygait.cli.walk import controller_arguments
-
     controller_arguments(p)  # every run's controller, as pygait walk's
     p.set_defaults(run=run)
 
@@ -104,7 +103,6 @@ def run(args) -> int:
     from pygait.analysis.speeds import parse_speeds
     from pygait.analysis.sweep import plot_shortfall, run_sweep, sweep_specs, write_sweep
     from pygait.analysis.walk import self_selected_references
-    from pygait.cli.walk import controller_options
 
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")

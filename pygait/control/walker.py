@@ -531,7 +531,8 @@ class Walker:
                              stance_foot=s.ssp_stance_foot, hip_reaction=1.0,
                              hat_pitch=hat_pitch)
             self._ssp[key] = SSPController(model, s.ssp_basis,
-                                           self._limits(self._ssp_limits(), model),
+                                           self._limits(s.ssp_max_moments, DEFAULT_SSP_LIMITS,
+                                                       model),
                                            effort_weight=s.effort_weight,
                                            max_iter=s.max_iter,
                                            touchdown_tolerance=s.ssp_touchdown_tolerance,
@@ -553,7 +554,8 @@ class Walker:
             knee_max = (None if s.lead_knee_bound_deg is None
                         else math.radians(s.lead_knee_bound_deg))
             self._dsp[leading] = DSPController(model, s.dsp_basis,
-                                               self._limits(self._dsp_limits(), model),
+                                               self._limits(s.dsp_max_moments, DEFAULT_DSP_LIMITS,
+                                                           model),
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter,
                                                min_lead_load=s.dsp_min_lead_load,
@@ -564,20 +566,14 @@ class Walker:
             _share_graphs(self._dsp[leading])
         return self._dsp[leading]
 
-    def _ssp_limits(self) -> tuple[MomentLimits, ...]:
-        """The SSP moment bounds of the settings, with the default rate bounds."""
-        return tuple(MomentLimits(float(v), lim.max_rate) for v, lim in
-                     zip(self.settings.ssp_max_moments, DEFAULT_SSP_LIMITS, strict=True))
-
-    def _dsp_limits(self) -> tuple[MomentLimits, ...]:
-        """The DSP moment bounds of the settings, with the default rate bounds."""
-        return tuple(MomentLimits(float(v), lim.max_rate) for v, lim in
-                     zip(self.settings.dsp_max_moments, DEFAULT_DSP_LIMITS, strict=True))
-
-    def _limits(self, defaults: tuple[MomentLimits, ...], model) -> tuple[MomentLimits, ...]:
-        """Moment limits of a controller: zero at the prosthetic ankle, whatever its role."""
+    def _limits(self, moments: tuple[float, ...], defaults: tuple[MomentLimits, ...],
+                model) -> tuple[MomentLimits, ...]:
+        """Moment limits of a controller: the settings' ``moments`` with the ``defaults``'
+        rate bounds, and zero at the prosthetic ankle, whatever its role."""
+        defaults = tuple(MomentLimits(float(v), lim.max_rate)
+                         for v, lim in zip(moments, defaults, strict=True))
         if self.prosthesis_side is None:
-            return tuple(defaults)
+            return defaults
         prosthetic = f"ankle_angle_{LETTER[self.prosthesis_side]}"
         return tuple(MomentLimits(0.0, 0.0) if joint == prosthetic else limit
                      for joint, limit in zip(model.plant_joints, defaults, strict=True))
