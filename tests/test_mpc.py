@@ -389,6 +389,8 @@ def test_walker_refuses_unknown_ssp_settings():
         Walker(default_subject(), settings=WalkSettings(stance_knee="straight"))
     with pytest.raises(ValueError, match="ssp_hat must be one of"):
         Walker(default_subject(), settings=WalkSettings(ssp_hat="rigid"))
+    with pytest.raises(ValueError, match="dsp_end_trigger must be one of"):
+        Walker(default_subject(), settings=WalkSettings(dsp_end_trigger="force"))
     with pytest.raises(ValueError, match="free leading foot"):
         Walker(default_subject(), settings=WalkSettings(dsp_predictor="euler",
                                                         dsp_leading_foot="heel"))

@@ -82,6 +82,44 @@ def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
     assert 0 < row["hat_max_error_deg"] < 10 and 0 < row["stance_knee_max_error_deg"] < 10
 
 
+def test_double_support_ends_when_the_com_velocity_is_reached(default_walk):
+    """The velocity trigger (the default): the default walker's double support ends inside
+    a sample, on one of its tenths, with the plant's COM velocity just past the reference
+    (measured: after 24.2 samples, +0.16 %); the velocity reported is the final state's."""
+    from pygait.internal.common import MPC_SAMPLE
+    from pygait.model import HumanModel, default_subject
+
+    _, out = default_walk
+    payload = json.loads((out / "w.json").read_text())
+    result = WalkResult.load(out / "w.npz")
+    assert payload["mpc"]["dsp_end_trigger"] == "velocity"
+    dsp = result.phases[1]
+    tenths = (dsp["end"] - dsp["start"]) / MPC_SAMPLE * 10
+    assert tenths == pytest.approx(round(tenths), abs=1e-6)
+    assert round(tenths) % 10 != 0  # inside a sample: the sample grid cannot end there
+    check = payload["steps"][0]["com_velocity"]
+    assert 0.0 <= check["error_pct"] < 0.3
+    # the plant's COM velocity in the final state (the subject only names the URDF's owner)
+    human = HumanModel(default_subject(), urdf=result.urdf)
+    velocity = human.com(human.from_coordinates(result.q[-1]),
+                         human.from_coordinates(result.v[-1]))[1][0]
+    assert velocity == pytest.approx(check["achieved"], rel=1e-9)
+
+
+def test_sample_trigger_ends_the_double_support_on_the_sample_grid():
+    """``dsp_end_trigger="sample"`` (the fourteenth session's controller): the double
+    support lasts whole MPC samples."""
+    from pygait.analysis.walk import WalkSpec, run_walk
+    from pygait.control.walker import WalkSettings
+    from pygait.internal.common import MPC_SAMPLE
+
+    result = run_walk(WalkSpec("grid", steps=1), WalkSettings(dsp_end_trigger="sample"))
+    assert result.summary["mpc"]["dsp_end_trigger"] == "sample"
+    dsp = result.phases[1]
+    samples = (dsp["end"] - dsp["start"]) / MPC_SAMPLE
+    assert samples == pytest.approx(round(samples), abs=1e-6)
+
+
 def test_result_of_version_1_loads_without_anchors(default_walk, tmp_path):
     """A result written before the anchors were recorded loads with NaN anchors."""
     _, out = default_walk

@@ -213,6 +213,11 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="the single support model's HAT: 'point' (default: a point mass at "
                         "the hip, the dissertation's) or 'held' (the plant's HAT body, held "
                         "at its reference pitch by the stance hip; docs/mpc.md)")
+    p.add_argument("--dsp-end-trigger", choices=("sample", "velocity"), default=None,
+                   help="the instant the double support ends: 'velocity' (default: when the "
+                        "measured COM velocity reaches the reference, to a tenth of a sample, "
+                        "within the free end's range) or 'sample' (at the end of the MPC "
+                        "sample the end falls on, before the fifteenth session)")
 
 
 def controller_options(args) -> dict:
@@ -261,7 +266,7 @@ def controller_options(args) -> dict:
 
 
 #: Controller options whose argparse choice is the WalkSettings field's value itself.
-_CHOSEN_AS_GIVEN = ("ssp_landing", "dsp_predictor", "stance_knee", "ssp_hat")
+_CHOSEN_AS_GIVEN = ("ssp_landing", "dsp_predictor", "stance_knee", "ssp_hat", "dsp_end_trigger")
 
 
 def format_summary(summary: dict) -> str:

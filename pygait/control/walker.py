@@ -151,6 +151,10 @@ class GaitPlan:
 STANCE_KNEE_REFERENCES = ("constant", "pattern")
 #: :attr:`WalkSettings.ssp_hat` choices
 SSP_HATS = ("point", "held")
+#: :attr:`WalkSettings.dsp_end_trigger` choices
+DSP_END_TRIGGERS = ("sample", "velocity")
+#: The velocity trigger watches the COM velocity this many times per MPC sample.
+TRIGGER_SUBSAMPLES = 10
 
 
 @dataclass(frozen=True)
@@ -203,6 +207,15 @@ class WalkSettings:
     dsp_end_tolerance : float
         With a free end, another end is taken only if its predicted COM velocity is closer
         to the reference by more than this (m/s), so the end does not chatter.
+    dsp_end_trigger : str
+        The instant the double support ends: ``"sample"`` (at the end of the MPC sample its
+        end falls on) or ``"velocity"`` (at the first tenth of its planned last sample at
+        which the measured COM velocity has reached the reference, at that sample's start
+        if it already has; still below it and rising at the planned end, one sample more,
+        up to the end of ``dsp_end_range``). Default
+        ``"velocity"`` since the fifteenth session: late in the push-off the COM gains
+        about 1 % of its velocity per sample, so the sample grid alone is that coarse
+        (docs/mpc.md, "The double support ends when the speed is reached").
     ssp_stance_foot : str
         The SSP internal model's stance foot: ``"pivot"`` (default: rolling about its toe
         with a one-sided heel contact, so the MPC can push off before heel strike,
@@ -281,6 +294,11 @@ class WalkSettings:
         "stance knee straight"). With ``"constant"`` the plant's knee stays bent in late
         stance and the stance ankle dorsiflexes 10 deg more than the data's to carry the
         body as far (docs/mpc.md, "The stance knee follows its habit").
+    stance_knee_rate : bool
+        The stance-knee loop tracks its reference's rate as well as its angle (``kp (ref -
+        q) + kd (dref - dq)``, the reference moving through each sample); ``False``
+        (default): ``kp (ref - q) - kd dq`` with the reference held over the sample, whose
+        damping resists the reference's own motion (docs/mpc.md, "PD loops").
     moment_continuity : bool
         Bound every phase's moments at its last sample by the next phase's bounds of the
         same joints, plus one sample of their rate bound, so that the rate bound (Eq. 5.4)
@@ -320,6 +338,7 @@ class WalkSettings:
     dsp_end: str = "free"
     dsp_end_range: tuple[float, float] = (0.75, 1.5)
     dsp_end_tolerance: float = 0.002
+    dsp_end_trigger: str = "velocity"
     ssp_ground: str = "plant"
     ssp_end: str = "planned"
     ssp_end_tolerance: float = 0.001
@@ -332,6 +351,7 @@ class WalkSettings:
         lim.max_moment for lim in DEFAULT_DSP_LIMITS)
     dsp_predictor: str = "extrapolated"
     stance_knee: str = "pattern"
+    stance_knee_rate: bool = False
     moment_continuity: bool = False
     ssp_hat: str = "point"
 
@@ -353,12 +373,14 @@ class WalkSettings:
                 "dsp_min_lead_load": self.dsp_min_lead_load,
                 "dsp_end": self.dsp_end, "dsp_end_range": list(self.dsp_end_range),
                 "dsp_end_tolerance": self.dsp_end_tolerance,
+                "dsp_end_trigger": self.dsp_end_trigger,
                 "dsp_lead_knee_max_deg": self.lead_knee_bound_deg,
                 "ssp_landing": self.ssp_landing,
                 "ssp_touchdown_tolerance": self.ssp_touchdown_tolerance,
                 "ssp_max_moments": list(self.ssp_max_moments),
                 "dsp_max_moments": list(self.dsp_max_moments),
                 "dsp_predictor": self.dsp_predictor, "stance_knee": self.stance_knee,
+                "stance_knee_rate": self.stance_knee_rate,
                 "moment_continuity": self.moment_continuity, "ssp_hat": self.ssp_hat,
                 "ssp_end": self.ssp_end, "ssp_end_tolerance": self.ssp_end_tolerance,
                 "ssp_ground": self.ssp_ground,
@@ -378,13 +400,16 @@ class _PhaseTorque:
     """Plant torque input of one MPC sample: the MPC moments held, the PD loops live."""
 
     def __init__(self, human: HumanModel, gains: PDGains, phase: str, stance: str,
-                 mpc: np.ndarray, hat_ref: float, knee_ref: float, hip_limit: float) -> None:
+                 mpc: np.ndarray, hat_ref: float, knee_ref: float, hip_limit: float,
+                 knee_rate: float = 0.0, t0: float = 0.0) -> None:
         self.base = mpc
         self.gains = gains
         self.phase = phase
         self.i_tilt = human.index("pelvis_tilt")
         self.hat_ref = hat_ref
         self.knee_ref = knee_ref
+        self.knee_rate = knee_rate  # the reference moves at this rate from t0 (rad/s)
+        self.t0 = t0
         self.hip_limit = hip_limit
         st, sw = LETTER[stance], LETTER[other_side(stance)]
         self.a_st_hip = ACTUATED_JOINTS.index(f"hip_flexion_{st}")
@@ -404,7 +429,8 @@ class _PhaseTorque:
         if self.phase == "ssp":
             tau[self.a_st_hip] = min(lim, max(-lim, hat - tau[self.a_sw_hip]))
             i = self.i_st_knee
-            knee = g.knee_kp * (self.knee_ref - q[i]) - g.knee_kd * v[i]
+            target = self.knee_ref + self.knee_rate * (t - self.t0)
+            knee = g.knee_kp * (target - q[i]) + g.knee_kd * (self.knee_rate - v[i])
             tau[self.a_st_knee] = min(lim, max(-lim, knee))
         else:
             half = min(lim, max(-lim, 0.5 * hat))
@@ -418,7 +444,8 @@ class _PhaseTorque:
 _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
                           "stance_knee", "moment_continuity", "ssp_hat",
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
-                          "ssp_max_moments", "dsp_max_moments", "dsp_predictor")
+                          "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
+                          "dsp_end_trigger")
 
 
 class _Fell(Exception):  # noqa: N818 - an outcome
@@ -470,6 +497,9 @@ class Walker:
                              "it needs dsp_trailing_foot='toe'")
         if s.dsp_end not in ("free", "planned"):
             raise ValueError(f"dsp_end must be 'free' or 'planned', got {s.dsp_end!r}")
+        if s.dsp_end_trigger not in DSP_END_TRIGGERS:
+            raise ValueError(f"dsp_end_trigger must be one of {DSP_END_TRIGGERS}, got "
+                             f"{s.dsp_end_trigger!r}")
         if s.ssp_end not in ("free", "planned"):
             raise ValueError(f"ssp_end must be 'free' or 'planned', got {s.ssp_end!r}")
         if s.ssp_ground not in ("plant", "model"):
@@ -648,13 +678,25 @@ class Walker:
             rec["anchors"].append(st.anchors.copy())
             rec["phase_index"].append(len(phases) - 1)
 
-        def advance(st, torque):
+        def advance(st, torque, duration=MPC_SAMPLE):
             try:
-                new = sim.advance(st, MPC_SAMPLE, torque)
+                new = sim.advance(st, duration, torque)
             except FloatingPointError as exc:
                 raise _Fell(f"plant state became non-finite ({exc})") from None
             self._check_fall(new)
             return new
+
+        def com_velocity(st):
+            return float(human.com(st.q, st.v)[1][0])
+
+        def advance_to(st, torque, reference):
+            # one sample, ended early at the first sub-sample at which the COM velocity
+            # reaches the reference (the velocity trigger); returns (state, reached)
+            for _ in range(TRIGGER_SUBSAMPLES):
+                st = advance(st, torque, MPC_SAMPLE / TRIGGER_SUBSAMPLES)
+                if com_velocity(st) >= reference:
+                    return st, True
+            return st, False
 
         def report(fraction_time, done=False):
             # phases may outlast their plan (a late touch-down, a free double-support end):
@@ -692,6 +734,11 @@ class Walker:
                 knee_offset = float(state.q[human.index(f"knee_angle_{LETTER[stance]}")]) \
                     - plan.knee_target(0.0)
                 n_end = n_planned
+
+                def knee_reference(j, elapsed, n_planned=n_planned, knee_offset=knee_offset):
+                    return float(plan.knee_target(j / n_planned)) + \
+                        knee_offset * math.exp(-elapsed / s.knee_ramp)
+
                 for j in range(n_max):
                     x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model,
                                      velocity=s.ssp_velocity_map).x
@@ -717,10 +764,12 @@ class Walker:
                     u_prev = plan_.moments[0]
                     mpc = _scatter(ctrl.model.plant_joints, u_prev)
                     elapsed = state.t - phases[-1]["start"]
-                    knee_ref = float(plan.knee_target(j / n_planned)) + \
-                        knee_offset * math.exp(-elapsed / s.knee_ramp)
+                    knee_ref = knee_reference(j, elapsed)
+                    knee_rate = ((knee_reference(j + 1, elapsed + MPC_SAMPLE) - knee_ref)
+                                 / MPC_SAMPLE if s.stance_knee_rate else 0.0)
                     torque = _PhaseTorque(human, s.gains, "ssp", stance, mpc,
-                                          plan.hat_reference, knee_ref, hip_limit=250.0)
+                                          plan.hat_reference, knee_ref, hip_limit=250.0,
+                                          knee_rate=knee_rate, t0=state.t)
                     record(state, torque(state.t, state.q, state.v))
                     state = advance(state, torque)
                     report(state.t)
@@ -770,8 +819,12 @@ class Walker:
                 n_lo = max(1, int(round(s.dsp_end_range[0] * n_dsp)))
                 n_hi = max(n_dsp, int(round(s.dsp_end_range[1] * n_dsp)))
                 u_dsp_prev = _gather(dctrl.model.plant_joints, rec["tau"][-1])
+                trigger = s.dsp_end_trigger == "velocity"
                 j = 0
                 while j < n_dsp:
+                    if trigger and j + 1 >= n_dsp and \
+                            com_velocity(state) >= ref["com_velocity"]:
+                        break  # reached a sample before the planned end
                     ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
                                        velocity=s.dsp_velocity_map)
                     extra = (contact_parameters(human, state.q, state.anchors, swing)
@@ -791,10 +844,19 @@ class Walker:
                                           plan.hat_reference, plan.knee_reference,
                                           hip_limit=250.0)
                     record(state, torque(state.t, state.q, state.v))
+                    if trigger and j >= n_dsp:  # the planned end's sample, or one more
+                        before = com_velocity(state)
+                        state, reached = advance_to(state, torque, ref["com_velocity"])
+                        report(state.t)
+                        if reached:
+                            break
+                        if j == n_dsp < n_hi and com_velocity(state) > before:
+                            n_dsp += 1  # short of it and still speeding up: one more sample
+                        continue
                     state = advance(state, torque)
                     report(state.t)
                 phases[-1]["end"] = state.t
-                vcom = float(human.com(state.q, state.v)[1][0])
+                vcom = com_velocity(state)
                 step_report["touched_down"] = True
                 step_report["com_velocity"] = _check(ref["com_velocity"], vcom,
                                                      at="double_support_end")
