@@ -410,3 +410,52 @@ def test_controller_options_map_to_walk_settings():
         "stance_knee": set(STANCE_KNEE_REFERENCES), "ssp_hat": set(SSP_HATS)}
     assert controller_options(parser.parse_args(["--dsp-lead-knee-max", "30"])) == {
         "dsp_lead_knee_max_deg": 30.0}
+
+
+def test_rmse_weights_each_sample_by_its_duration(shared_data):
+    """The kinematic RMSE is over time: a sample lasting a fifth of the others (a double
+    support ended by the velocity trigger) counts a fifth as much."""
+    from pygait.analysis.compare import compare_with_trial
+    from pygait.data import Trial
+    from pygait.data.coordinates import COORDINATES
+    from pygait.internal.common import MPC_SAMPLE
+
+    trial = Trial.load(shared_data / "gait10dof18musc-subject01")
+    phases = trial.phases()
+    ssp = next(p for p in phases if p.kind == "ssp")
+    dsp = phases[phases.index(ssp) + 1]
+    # a walk that is the trial itself, but for one joint offset by a known error: 1 deg in
+    # the single support, and in the double support 2 deg, then 10 deg in its last sample,
+    # which lasts a fifth of a sample
+    n_ssp, n_dsp = 40, 20
+    t_ssp = np.arange(n_ssp) * MPC_SAMPLE
+    t_dsp = t_ssp[-1] + MPC_SAMPLE + np.arange(n_dsp) * MPC_SAMPLE
+    end = t_dsp[-1] + 0.2 * MPC_SAMPLE
+    time = np.concatenate([t_ssp, t_dsp, [end]])
+    ssp_end = t_dsp[0]
+    span = {"ssp": (0.0, ssp_end), "dsp": (ssp_end, end)}
+    measured = {"ssp": ssp, "dsp": dsp}
+    kind = ["ssp"] * n_ssp + ["dsp"] * (n_dsp + 1)
+    trial_time = [measured[k].start + (t - span[k][0]) / (span[k][1] - span[k][0])
+                  * measured[k].duration for t, k in zip(time, kind, strict=True)]
+    q = np.array([trial.state_at(min(x, trial.time[-1]))[0] for x in trial_time])
+    joint = COORDINATES.index(f"hip_flexion_{ssp.stance_side[0]}")
+    offset = np.r_[np.full(n_ssp, 1.0), np.full(n_dsp - 1, 2.0), [10.0], [0.0]]
+    q[:, joint] += np.radians(offset)
+    rows = len(time)
+    result = WalkResult(
+        time=time, q=q, v=np.zeros_like(q), tau=np.zeros((rows, 6)),
+        tau_passive=np.zeros((rows, 6)), grf=np.zeros((rows, 4, 2)),
+        points=np.zeros((rows, 4, 3)),
+        phase_index=np.r_[np.zeros(n_ssp), np.ones(n_dsp + 1)].astype(np.int64),
+        solve_ms=np.zeros(rows - 1), solve_ok=np.ones(rows - 1, bool), urdf="",
+        phases=[{"kind": "ssp", "step": 0, "start": 0.0, "end": ssp_end,
+                 "stance_side": ssp.stance_side, "swing_side": dsp.leading_side},
+                {"kind": "dsp", "step": 0, "start": ssp_end, "end": end,
+                 "leading_side": dsp.leading_side, "trailing_side": ssp.stance_side}])
+    rmse = compare_with_trial(result, trial)["rmse_deg"]["stance_hip"]
+    assert rmse["ssp"] == pytest.approx(1.0, abs=1e-9)
+    dsp_rms = np.sqrt((19 * 2.0 ** 2 + 0.2 * 10.0 ** 2) / 19.2)
+    assert rmse["dsp"] == pytest.approx(dsp_rms, abs=1e-9)
+    full = np.sqrt((40 * 1.0 + 19 * 4.0 + 0.2 * 100.0) / 59.2)
+    assert rmse["full"] == pytest.approx(full, abs=1e-9)

@@ -7,7 +7,10 @@ the measured phase). Roles follow the step (DESIGN.md): in a step's single suppo
 its following double support, "stance" is the leg that was the stance leg of the single
 support (the trailing, pushing-off leg of the double support), "swing" the other one. The
 angles are plant joint angles (clinical signs, degrees); the moments are the plant's net
-joint moments (active + passive), compared with the inverse-dynamics moments.
+joint moments (active + passive), compared with the inverse-dynamics moments. Each sample
+is weighted by how long it lasted (to the next sample), so the RMSE is over time: the MPC
+samples are equally long, but a double support ended by the velocity trigger ends with a
+fraction of one (:attr:`~pygait.control.walker.WalkSettings.dsp_end_trigger`).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ def compare_with_trial(result: WalkResult, trial: Trial) -> dict:
     measured = measured[first:]
     angle_err = {rj: {"ssp": [], "dsp": []} for rj in ROLE_JOINTS}
     moment_err = {rj: {"ssp": [], "dsp": []} for rj in ROLE_JOINTS}
+    weights: dict[str, list[np.ndarray]] = {"ssp": [], "dsp": []}
     compared = 0
     net = result.tau + result.tau_passive
     actuated = COORDINATES[3:]
@@ -57,6 +61,7 @@ def compare_with_trial(result: WalkResult, trial: Trial) -> dict:
         stance = phase["stance_side"] if phase["kind"] == "ssp" else phase["trailing_side"]
         m = measured[i]
         t = result.time[idx]
+        weights[phase["kind"]].append(result.time[idx + 1] - t)  # each sample's duration
         span = max(phase["end"] - phase["start"], 1e-9)
         t_trial = m.start + (t - phase["start"]) / span * m.duration
         t_trial = np.clip(t_trial, trial.time[0], trial.time[-1])
@@ -69,19 +74,20 @@ def compare_with_trial(result: WalkResult, trial: Trial) -> dict:
             k = actuated.index(col)
             moment_err[rj][phase["kind"]].append(net[idx, k] - tau_meas[:, j])
 
+    def rms(errors: list[np.ndarray], durations: list[np.ndarray]) -> float:
+        e, w = np.concatenate(errors), np.concatenate(durations)
+        return float(np.sqrt(np.sum(w * e ** 2) / np.sum(w)))
+
     def table(errors: dict) -> dict:
         out = {}
         for rj, by_phase in errors.items():
             row = {}
-            pooled = []
-            for kind in ("ssp", "dsp"):
-                if by_phase[kind]:
-                    e = np.concatenate(by_phase[kind])
-                    row[kind] = float(np.sqrt(np.mean(e ** 2)))
-                    pooled.append(e)
-            if pooled:
-                e = np.concatenate(pooled)
-                row["full"] = float(np.sqrt(np.mean(e ** 2)))
+            kinds = [kind for kind in ("ssp", "dsp") if by_phase[kind]]
+            for kind in kinds:
+                row[kind] = rms(by_phase[kind], weights[kind])
+            if kinds:
+                row["full"] = rms([e for k in kinds for e in by_phase[k]],
+                                  [w for k in kinds for w in weights[k]])
             out[rj] = row
         return out
 
