@@ -822,9 +822,11 @@ class Walker:
                 trigger = s.dsp_end_trigger == "velocity"
                 j = 0
                 while j < n_dsp:
-                    if trigger and j + 1 >= n_dsp and \
+                    # reached a sample before the planned end (a phase lasts one sample
+                    # at least)
+                    if trigger and j > 0 and j + 1 >= n_dsp and \
                             com_velocity(state) >= ref["com_velocity"]:
-                        break  # reached a sample before the planned end
+                        break
                     ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
                                        velocity=s.dsp_velocity_map)
                     extra = (contact_parameters(human, state.q, state.anchors, swing)
