@@ -393,8 +393,10 @@ def test_controller_options_map_to_walk_settings():
                        "dsp_predictor": "euler", "stance_knee": "constant",
                        "moment_continuity": False}
     assert controller_options(parser.parse_args(
-        ["--stance-knee", "pattern", "--moment-continuity", "on", "--ssp-hat", "held"])) == {
-        "stance_knee": "pattern", "moment_continuity": True, "ssp_hat": "held"}
+        ["--stance-knee", "pattern", "--moment-continuity", "on", "--ssp-hat", "held",
+         "--dsp-end-trigger", "sample"])) == {
+        "stance_knee": "pattern", "moment_continuity": True, "ssp_hat": "held",
+        "dsp_end_trigger": "sample"}
     settings = WalkSettings(**options)
     assert settings.lead_knee_bound_deg is None
     # the CLI spells the choices out (its --help does not import the controller); they are

@@ -214,10 +214,11 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                         "the hip, the dissertation's) or 'held' (the plant's HAT body, held "
                         "at its reference pitch by the stance hip; docs/mpc.md)")
     p.add_argument("--dsp-end-trigger", choices=("sample", "velocity"), default=None,
-                   help="the instant the double support ends: 'velocity' (default: when the "
-                        "measured COM velocity reaches the reference, to a tenth of a sample, "
-                        "within the free end's range) or 'sample' (at the end of the MPC "
-                        "sample the end falls on, before the fifteenth session)")
+                   help="the instant the double support ends: 'velocity' (default: at the "
+                        "tenth of its planned last sample at which the measured COM velocity "
+                        "reaches the reference; a short push-off still speeding up gets one "
+                        "more sample) or 'sample' (at the end of the MPC sample the end falls "
+                        "on, before the fifteenth session)")
 
 
 def controller_options(args) -> dict:
