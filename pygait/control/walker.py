@@ -800,7 +800,7 @@ class Walker:
                     # velocity, the one where the walk stopped, marked as such
                     step_report["touched_down"] = False
                     step_report["com_velocity"] = _check(
-                        ref["com_velocity"], float(human.com(state.q, state.v)[1][0]),
+                        ref["com_velocity"], com_velocity(state),
                         at="single_support_end")
                     break
                 # ------------------------------------------------ double support
@@ -846,17 +846,15 @@ class Walker:
                                           plan.hat_reference, plan.knee_reference,
                                           hip_limit=250.0)
                     record(state, torque(state.t, state.q, state.v))
-                    if trigger and j >= n_dsp:  # the planned end's sample, or one more
-                        before = com_velocity(state)
-                        state, reached = advance_to(state, torque, ref["com_velocity"])
-                        report(state.t)
-                        if reached:
-                            break
-                        if j == n_dsp < n_hi and com_velocity(state) > before:
-                            n_dsp += 1  # short of it and still speeding up: one more sample
-                        continue
-                    state = advance(state, torque)
+                    armed = trigger and j >= n_dsp  # the planned end's sample, or one more
+                    before = com_velocity(state) if armed else 0.0
+                    state, reached = (advance_to(state, torque, ref["com_velocity"]) if armed
+                                      else (advance(state, torque), False))
                     report(state.t)
+                    if reached:
+                        break
+                    if armed and j == n_dsp < n_hi and com_velocity(state) > before:
+                        n_dsp += 1  # short of it and still speeding up: one more sample
                 phases[-1]["end"] = state.t
                 vcom = com_velocity(state)
                 step_report["touched_down"] = True
@@ -872,7 +870,7 @@ class Walker:
             if step_reports and "com_velocity" not in step_reports[-1]:
                 # it fell in a double support: the COM velocity where the walk stopped
                 step_reports[-1]["com_velocity"] = _check(
-                    ref["com_velocity"], float(human.com(state.q, state.v)[1][0]), at="fall")
+                    ref["com_velocity"], com_velocity(state), at="fall")
         report(state.t, done=True)
         # final state
         rec["time"].append(state.t)
