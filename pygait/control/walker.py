@@ -20,6 +20,12 @@ loops (:mod:`pygait.control.pd`) for one sample, and watches for the phase's end
 Roles swap after each double support (the leading leg becomes the stance leg). A fall (the
 pelvis below ``fall_height`` x its standing height, a knee or hip on the ground, or a
 non-finite plant state) ends the walk with status ``"fell"``.
+
+Each phase's sample loop is an object of :mod:`pygait.control.phases`
+(:class:`~pygait.control.phases.SingleSupport`, :class:`~pygait.control.phases.DoubleSupport`,
+each ``run(walk)`` on the :class:`~pygait.control.phases.WalkRun` the phases hand on);
+:meth:`Walker.walk` strings them together and turns the run into a
+:class:`~pygait.analysis.result.WalkResult`.
 """
 
 from __future__ import annotations
@@ -36,28 +42,31 @@ from pygait.analysis.result import WalkResult
 from pygait.anthropometry import Subject
 from pygait.control.dsp_mpc import DEFAULT_DSP_LIMITS, DSPController
 from pygait.control.laguerre import Laguerre
-from pygait.control.mpc import EndPointMPC, MomentLimits, Plan
+from pygait.control.mpc import EndPointMPC, MomentLimits
 from pygait.control.pd import PDGains
+from pygait.control.phases import (  # noqa: F401 - TRIGGER_SUBSAMPLES, _gather: re-exported
+    LETTER,
+    TRIGGER_SUBSAMPLES,
+    DoubleSupport,
+    Fell,
+    SingleSupport,
+    WalkRun,
+    _check,
+    _gather,
+    other_side,
+)
 from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS, LANDINGS, SSPController
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp import DSPModel
-from pygait.internal.dsp_contact import CONTACT_METHODS, DSPContactModel, contact_parameters
+from pygait.internal.dsp_contact import CONTACT_METHODS, DSPContactModel
 from pygait.internal.ssp import SSPModel
-from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
-from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel
+from pygait.model import HumanModel
 from pygait.plant.dynamics import Plant
 from pygait.plant.integrator import Simulator
 from pygait.plant.parameters import PlantParameters, walking_default
 from pygait.urdf import plant_urdf
 
 __all__ = ["GaitPlan", "WalkSettings", "Walker", "other_side", "clear_shared_graphs"]
-
-LETTER = {"right": "r", "left": "l"}
-
-
-def other_side(side: str) -> str:
-    """The other leg."""
-    return {"right": "left", "left": "right"}[side]
 
 
 @dataclass(frozen=True)
@@ -153,8 +162,6 @@ STANCE_KNEE_REFERENCES = ("constant", "pattern")
 SSP_HATS = ("point", "held")
 #: :attr:`WalkSettings.dsp_end_trigger` choices
 DSP_END_TRIGGERS = ("sample", "velocity")
-#: The velocity trigger watches the COM velocity this many times per MPC sample.
-TRIGGER_SUBSAMPLES = 10
 
 
 @dataclass(frozen=True)
@@ -396,49 +403,6 @@ class WalkSettings:
         return {k: reported[k] for k in _MPC_SETTINGS_REPORTED}
 
 
-class _PhaseTorque:
-    """Plant torque input of one MPC sample: the MPC moments held, the PD loops live."""
-
-    def __init__(self, human: HumanModel, gains: PDGains, phase: str, stance: str,
-                 mpc: np.ndarray, hat_ref: float, knee_ref: float, hip_limit: float,
-                 knee_rate: float = 0.0, t0: float = 0.0) -> None:
-        self.base = mpc
-        self.gains = gains
-        self.phase = phase
-        self.i_tilt = human.index("pelvis_tilt")
-        self.hat_ref = hat_ref
-        self.knee_ref = knee_ref
-        self.knee_rate = knee_rate  # the reference moves at this rate from t0 (rad/s)
-        self.t0 = t0
-        self.hip_limit = hip_limit
-        st, sw = LETTER[stance], LETTER[other_side(stance)]
-        self.a_st_hip = ACTUATED_JOINTS.index(f"hip_flexion_{st}")
-        self.a_sw_hip = ACTUATED_JOINTS.index(f"hip_flexion_{sw}")
-        self.a_st_knee = ACTUATED_JOINTS.index(f"knee_angle_{st}")
-        self.i_st_knee = human.index(f"knee_angle_{st}")
-        kp, kd = np.zeros(6), np.zeros(6)
-        if phase == "ssp":  # the stance-knee loop is a joint PD: implicit in the integrator
-            kp[self.a_st_knee], kd[self.a_st_knee] = gains.knee_kp, gains.knee_kd
-        self.feedback_gains = (kp, kd)
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        g = self.gains
-        tau = self.base.copy()
-        hat = g.hat_kp * (q[self.i_tilt] - self.hat_ref) + g.hat_kd * v[self.i_tilt]
-        lim = self.hip_limit
-        if self.phase == "ssp":
-            tau[self.a_st_hip] = min(lim, max(-lim, hat - tau[self.a_sw_hip]))
-            i = self.i_st_knee
-            target = self.knee_ref + self.knee_rate * (t - self.t0)
-            knee = g.knee_kp * (target - q[i]) + g.knee_kd * (self.knee_rate - v[i])
-            tau[self.a_st_knee] = min(lim, max(-lim, knee))
-        else:
-            half = min(lim, max(-lim, 0.5 * hat))
-            tau[self.a_st_hip] = half
-            tau[self.a_sw_hip] = half
-        return tau
-
-
 #: The settings a walk's summary repeats in its ``mpc`` block
 #: (:meth:`WalkSettings.controller_summary`; the whole set is in the result's ``settings``).
 _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ssp_ground",
@@ -446,10 +410,6 @@ _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ss
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
                           "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
                           "dsp_end_trigger")
-
-
-class _Fell(Exception):  # noqa: N818 - an outcome
-    pass
 
 
 class Walker:
@@ -647,242 +607,41 @@ class Walker:
         if steps < 1:
             raise ValueError("steps must be >= 1")
         wall0 = time.perf_counter()
-        human, plant, s = self.human, self.plant, self.settings
+        plant, s = self.plant, self.settings
         if s.stance_knee == "constant":  # the knee loop holds knee_reference
             plan = replace(plan, knee_pattern=())
         sim = Simulator(plant, tolerance=s.tolerance)
-        state = sim.initial_state(q0, v0)
-        rec: dict[str, list] = {k: [] for k in ("time", "q", "v", "tau", "tau_passive", "grf",
-                                                "points", "anchors", "phase_index")}
-        phases: list[dict] = []
-        step_reports: list[dict] = []
-        status, message = "ok", ""
         planned = sum(plan.step(k)["ssp_duration"] + plan.step(k)["dsp_duration"]
                       for k in range(steps))
-        solve_ms: list[float] = []  # per MPC sample (a free DSP end solves several NLPs)
-        nlp_solves = 0
-        solve_ok: list[bool] = []
-        predicted_end: list[float] = []  # per MPC sample: the kept plan's end-point output
-        guesses = dict(initial_guess or {})
-        u_prev = np.zeros(4)
-
-        def record(st, tau):
-            ev = sim.plant.evaluate(st.q, st.v, tau, st.anchors)
-            rec["time"].append(st.t)
-            rec["q"].append(human.to_coordinates(st.q))
-            rec["v"].append(human.to_coordinates(st.v))
-            rec["tau"].append(tau.copy())
-            rec["tau_passive"].append(ev.tau_passive.copy())
-            rec["grf"].append(np.stack([ev.fx, ev.fz], axis=1))
-            rec["points"].append(ev.points.copy())
-            rec["anchors"].append(st.anchors.copy())
-            rec["phase_index"].append(len(phases) - 1)
-
-        def advance(st, torque, duration=MPC_SAMPLE):
-            try:
-                new = sim.advance(st, duration, torque)
-            except FloatingPointError as exc:
-                raise _Fell(f"plant state became non-finite ({exc})") from None
-            self._check_fall(new)
-            return new
-
-        def com_velocity(st):
-            return float(human.com(st.q, st.v)[1][0])
-
-        def advance_to(st, torque, reference):
-            # one sample, ended early at the first sub-sample at which the COM velocity
-            # reaches the reference (the velocity trigger); returns (state, reached)
-            for _ in range(TRIGGER_SUBSAMPLES):
-                st = advance(st, torque, MPC_SAMPLE / TRIGGER_SUBSAMPLES)
-                if com_velocity(st) >= reference:
-                    return st, True
-            return st, False
-
-        def report(fraction_time, done=False):
-            # phases may outlast their plan (a late touch-down, a free double-support end):
-            # 100 % only when the walk is over
-            if progress is not None:
-                fraction = 1.0 if done else min(0.99, fraction_time / planned)
-                progress(fraction, f"t = {state.t:.3f} s")
-
+        walk = WalkRun(self, sim, sim.initial_state(q0, v0), plan, progress, planned,
+                       initial_guess)
+        status, message = "ok", ""
         try:
             for k in range(steps):
-                ref = plan.step(k)
-                stance, swing = ref["stance_side"], other_side(ref["stance_side"])
-                # ------------------------------------------------ single support
-                sim.plant = self._plant_for("ssp", stance)
-                ctrl = self.ssp_controller(stance, plan.hat_reference)
-                ctrl.reset()
-                ctrl.end_limits = (self._end_limits(ctrl, self.dsp_controller(swing))
-                                   if s.moment_continuity else None)
-                if rec["tau"]:  # the rate bound starts from the moments applied last
-                    u_prev = _gather(ctrl.model.plant_joints, rec["tau"][-1])
-                if "ssp" in guesses:
-                    ctrl.warm_start(guesses["ssp"])
-                phases.append({"kind": "ssp", "step": k, "start": state.t,
-                               "stance_side": stance, "swing_side": swing})
-                n_planned = max(1, int(round(ref["ssp_duration"] / MPC_SAMPLE)))
-                n_max = int(math.ceil(s.overrun * n_planned))
-                swing_points = [CONTACT_POINTS.index(f"heel_{LETTER[swing]}"),
-                                CONTACT_POINTS.index(f"toe_{LETTER[swing]}")]
-                stance_points = [CONTACT_POINTS.index(f"heel_{LETTER[stance]}"),
-                                 CONTACT_POINTS.index(f"toe_{LETTER[stance]}")]
-                touched = False
-                first_coefficients = None
-                # the knee reference starts at the knee the double support left and moves
-                # to its target with the ramp's time constant
-                knee_offset = float(state.q[human.index(f"knee_angle_{LETTER[stance]}")]) \
-                    - plan.knee_target(0.0)
-                n_end = n_planned
-
-                def knee_reference(j, elapsed, n_planned=n_planned, knee_offset=knee_offset):
-                    return float(plan.knee_target(j / n_planned)) + \
-                        knee_offset * math.exp(-elapsed / s.knee_ramp)
-
-                for j in range(n_max):
-                    x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model,
-                                     velocity=s.ssp_velocity_map).x
-                    ground = 0.0
-                    if s.ssp_ground == "plant":
-                        # the plant's ground in the model's frame: as high as the stance
-                        # foot has sunk into the penalty ground
-                        ground = max(0.0, -float(np.min(
-                            human.contact_positions(state.q)[stance_points, 2])))
-                    # the plan ends at n_end, never before the next sample: the phase itself
-                    # ends at the plant's touch-down
-                    plan_, n_end, solved = _solve_sample(
-                        ctrl, x, j, max(n_end, j + 1), s.ssp_end == "free",
-                        (n_planned // 2, n_max), ref["step_length"], u_prev, "step_length",
-                        s.ssp_end_tolerance, lambda left, j=j: plan.prior("ssp", j, left),
-                        context=ctrl.heights(x, ground))
-                    nlp_solves += solved
-                    if first_coefficients is None:
-                        first_coefficients = plan_.coefficients.copy()
-                    solve_ms.append(plan_.solve_ms)
-                    solve_ok.append(plan_.ok)
-                    predicted_end.append(_finite_or_nan(plan_.predicted.get("step_length")))
-                    u_prev = plan_.moments[0]
-                    mpc = _scatter(ctrl.model.plant_joints, u_prev)
-                    elapsed = state.t - phases[-1]["start"]
-                    knee_ref = knee_reference(j, elapsed)
-                    knee_rate = ((knee_reference(j + 1, elapsed + MPC_SAMPLE) - knee_ref)
-                                 / MPC_SAMPLE if s.stance_knee_rate else 0.0)
-                    torque = _PhaseTorque(human, s.gains, "ssp", stance, mpc,
-                                          plan.hat_reference, knee_ref, hip_limit=250.0,
-                                          knee_rate=knee_rate, t0=state.t)
-                    record(state, torque(state.t, state.q, state.v))
-                    state = advance(state, torque)
-                    report(state.t)
-                    heel_down, toe_down = np.isfinite(state.anchors[swing_points])
-                    # a heel strike ends the phase; a toe strike only late (else a scuff)
-                    if (heel_down and j + 1 >= n_planned // 2) or \
-                            (toe_down and j + 1 >= int(0.8 * n_planned)):
-                        touched = True
-                        break
-                phases[-1]["end"] = state.t
-                heel_sw = CONTACT_POINTS.index(f"heel_{LETTER[swing]}")
-                heel_st = CONTACT_POINTS.index(f"heel_{LETTER[stance]}")
-                points = human.contact_positions(state.q)
-                heel_x = state.anchors[heel_sw] if np.isfinite(state.anchors[heel_sw]) \
-                    else points[heel_sw, 0]
-                achieved_sl = float(heel_x - points[heel_st, 0])
-                step_report = {"side": stance,
-                               "step_length": _check(ref["step_length"], achieved_sl),
-                               "ssp_duration": {"planned": ref["ssp_duration"],
-                                                "achieved": phases[-1]["end"] -
-                                                phases[-1]["start"]}}
-                step_reports.append(step_report)
-                if not touched:
+                if not SingleSupport(self, k).run(walk):
                     status = "infeasible"
                     message = (f"step {k + 1}: the swing foot did not touch down within "
                                f"{s.overrun:g} x the planned single support")
                     # no double support followed: the contract still reports a COM
                     # velocity, the one where the walk stopped, marked as such
-                    step_report["touched_down"] = False
-                    step_report["com_velocity"] = _check(
-                        ref["com_velocity"], com_velocity(state),
+                    walk.step_reports[-1]["touched_down"] = False
+                    walk.step_reports[-1]["com_velocity"] = _check(
+                        walk.reference["com_velocity"], walk.com_velocity(),
                         at="single_support_end")
                     break
-                # ------------------------------------------------ double support
-                sim.plant = self._plant_for("dsp", stance)
-                dctrl = self.dsp_controller(swing)
-                dctrl.reset()
-                dctrl.end_limits = (
-                    self._end_limits(dctrl, self.ssp_controller(swing, plan.hat_reference))
-                    if s.moment_continuity else None)
-                if "dsp" in guesses:
-                    dctrl.warm_start(guesses["dsp"])
-                phases.append({"kind": "dsp", "step": k, "start": state.t,
-                               "leading_side": swing, "trailing_side": stance})
-                n_dsp = max(1, int(round(ref["dsp_duration"] / MPC_SAMPLE)))
-                # a free end moves by at most one sample per sample, within the range
-                n_lo = max(1, int(round(s.dsp_end_range[0] * n_dsp)))
-                n_hi = max(n_dsp, int(round(s.dsp_end_range[1] * n_dsp)))
-                u_dsp_prev = _gather(dctrl.model.plant_joints, rec["tau"][-1])
-                trigger = s.dsp_end_trigger == "velocity"
-                j = 0
-                while j < n_dsp:
-                    # reached a sample before the planned end (a phase lasts one sample
-                    # at least)
-                    if trigger and j > 0 and j + 1 >= n_dsp and \
-                            com_velocity(state) >= ref["com_velocity"]:
-                        break
-                    ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
-                                       velocity=s.dsp_velocity_map)
-                    extra = (contact_parameters(human, state.q, state.anchors, swing)
-                             if dctrl.free_foot else ist.p)
-                    plan_, n_dsp, solved = _solve_sample(
-                        dctrl, ist.x, j, n_dsp, s.dsp_end == "free", (n_lo, n_hi),
-                        ref["com_velocity"], u_dsp_prev, "com_velocity", s.dsp_end_tolerance,
-                        lambda left, j=j: plan.prior("dsp", j, left), extra=extra)
-                    nlp_solves += solved
-                    j += 1
-                    solve_ms.append(plan_.solve_ms)
-                    solve_ok.append(plan_.ok)
-                    predicted_end.append(_finite_or_nan(plan_.predicted.get("com_velocity")))
-                    u_dsp_prev = plan_.moments[0]
-                    mpc = _scatter(dctrl.model.plant_joints, u_dsp_prev)
-                    torque = _PhaseTorque(human, s.gains, "dsp", stance, mpc,
-                                          plan.hat_reference, plan.knee_reference,
-                                          hip_limit=250.0)
-                    record(state, torque(state.t, state.q, state.v))
-                    armed = trigger and j >= n_dsp  # the planned end's sample, or one more
-                    before = com_velocity(state) if armed else 0.0
-                    state, reached = (advance_to(state, torque, ref["com_velocity"]) if armed
-                                      else (advance(state, torque), False))
-                    report(state.t)
-                    if reached:
-                        break
-                    if armed and j == n_dsp < n_hi and com_velocity(state) > before:
-                        n_dsp += 1  # short of it and still speeding up: one more sample
-                phases[-1]["end"] = state.t
-                vcom = com_velocity(state)
-                step_report["touched_down"] = True
-                step_report["com_velocity"] = _check(ref["com_velocity"], vcom,
-                                                     at="double_support_end")
-                step_report["dsp_duration"] = {"planned": ref["dsp_duration"],
-                                               "achieved": phases[-1]["end"] -
-                                               phases[-1]["start"]}
-        except _Fell as exc:
+                DoubleSupport(self, k).run(walk)
+        except Fell as exc:
             status, message = "fell", str(exc)
-            if phases and "end" not in phases[-1]:
-                phases[-1]["end"] = state.t
-            if step_reports and "com_velocity" not in step_reports[-1]:
+            if walk.phases and "end" not in walk.phases[-1]:
+                walk.end_phase()
+            if walk.step_reports and "com_velocity" not in walk.step_reports[-1]:
                 # it fell in a double support: the COM velocity where the walk stopped
-                step_reports[-1]["com_velocity"] = _check(
-                    ref["com_velocity"], com_velocity(state), at="fall")
-        report(state.t, done=True)
-        # final state
-        rec["time"].append(state.t)
-        rec["q"].append(human.to_coordinates(state.q))
-        rec["v"].append(human.to_coordinates(state.v))
-        rec["tau"].append(rec["tau"][-1] if rec["tau"] else np.zeros(6))
-        ev = sim.plant.evaluate(state.q, state.v, rec["tau"][-1], state.anchors)
-        rec["tau_passive"].append(ev.tau_passive.copy())
-        rec["grf"].append(np.stack([ev.fx, ev.fz], axis=1))
-        rec["points"].append(ev.points.copy())
-        rec["anchors"].append(state.anchors.copy())
-        rec["phase_index"].append(max(len(phases) - 1, 0))
+                walk.step_reports[-1]["com_velocity"] = _check(
+                    walk.reference["com_velocity"], walk.com_velocity(), at="fall")
+        walk.report(done=True)
+        # the final state, with the last moments held
+        walk.record(walk.rec["tau"][-1] if walk.rec["tau"] else np.zeros(6))
+        rec, state, phases, step_reports = walk.rec, walk.state, walk.phases, walk.step_reports
         if status == "ok":
             worst = max((abs(r[key]["error_pct"]) for r in step_reports
                          for key in ("step_length", "com_velocity") if key in r), default=0.0)
@@ -894,15 +653,15 @@ class Walker:
                            f"{s.reference_tolerance_pct:g} %)")
         wall = time.perf_counter() - wall0
         reported = s.to_dict()
-        ms = np.asarray(solve_ms, dtype=float)
+        ms = np.asarray(walk.solve_ms, dtype=float)
         summary = {
             "status": status, "message": message,
             "steps": step_reports,
             "wall_time_s": wall, "simulated_time_s": float(state.t - float(rec["time"][0])),
-            "mpc": {"solves": len(solve_ms), "nlp_solves": nlp_solves,
+            "mpc": {"solves": len(walk.solve_ms), "nlp_solves": walk.nlp_solves,
                     "median_solve_ms": float(np.median(ms)) if ms.size else 0.0,
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
-                    "failures": int(len(solve_ok) - sum(solve_ok)),
+                    "failures": int(len(walk.solve_ok) - sum(walk.solve_ok)),
                     **s.controller_summary()},
             "pd_gains": s.gains.to_dict(),
             "pd_tracking": _pd_tracking(rec, phases, plan),
@@ -910,8 +669,9 @@ class Walker:
         }
         arrays = {k: np.asarray(v) for k, v in rec.items()}
         arrays["phase_index"] = arrays["phase_index"].astype(np.int64)
-        return WalkResult(**arrays, solve_ms=ms, solve_ok=np.asarray(solve_ok, dtype=bool),
-                          predicted_end=np.asarray(predicted_end, dtype=float),
+        return WalkResult(**arrays, solve_ms=ms,
+                          solve_ok=np.asarray(walk.solve_ok, dtype=bool),
+                          predicted_end=np.asarray(walk.predicted_end, dtype=float),
                           urdf=plant_urdf(self.subject), phases=phases,
                           references=[plan.step(k) for k in range(steps)], summary=summary,
                           subject=self.subject.summary(), params=self._params_record(),
@@ -946,14 +706,14 @@ class Walker:
         human = self.human
         q = state.q
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(state.v))):
-            raise _Fell("plant state became non-finite")
+            raise Fell("plant state became non-finite")
         pelvis = q[human.index("pelvis_ty")]
         if pelvis < self.settings.fall_height * self.standing_pelvis_height:
-            raise _Fell(f"pelvis height {pelvis:.3f} m fell below "
+            raise Fell(f"pelvis height {pelvis:.3f} m fell below "
                         f"{self.settings.fall_height:g} x standing")
         for frame in ("shank_r", "shank_l", "thigh_r", "thigh_l"):
             if human.frame_position(q, frame)[2] < 0.02:
-                raise _Fell(f"{frame.replace('shank', 'knee').replace('thigh', 'hip')} "
+                raise Fell(f"{frame.replace('shank', 'knee').replace('thigh', 'hip')} "
                             "touched the ground")
 
 
@@ -991,55 +751,6 @@ def _share_graphs(controller) -> None:
     del cache[:-_GRAPH_CACHE_SIZE]
 
 
-def _solve_sample(ctrl: EndPointMPC, x: np.ndarray, j: int, n_end: int, free: bool,
-                  end_range: tuple[int, int], reference: float, u_prev: np.ndarray,
-                  output: str, tolerance: float, prior: Callable, extra=None, context=None
-                  ) -> tuple[Plan, int, int]:
-    """One MPC sample ``j`` of a phase whose plan ends at sample ``n_end``.
-
-    A planned end is the one candidate; a free end also tries one sample later and earlier,
-    within ``end_range`` (and never before the next sample), and keeps the plan closest to
-    ``reference`` (:meth:`~pygait.control.mpc.EndPointMPC.solve_end_time`).
-
-    Returns
-    -------
-    plan, n_end, nlp_solves
-        The kept plan (its ``solve_ms`` is the sample's MPC time, all its NLPs), the phase
-        end it chose, and how many NLPs the sample solved.
-    """
-    ends = [n_end]
-    if free:
-        lo, hi = end_range
-        ends += [n for n in (n_end + 1, n_end - 1) if max(lo, j + 1) <= n <= hi]
-    solved = ctrl.stats.solves
-    plan, left, ms = ctrl.solve_end_time(x, [n - j for n in ends], reference, u_prev, output,
-                                         tolerance, extra=extra, context=context,
-                                         prior=prior)
-    plan.solve_ms = ms
-    return plan, j + left, ctrl.stats.solves - solved
-
-
-def _finite_or_nan(value) -> float:
-    """A plan's predicted output as a float; NaN where it has none or it is not finite."""
-    if value is None:
-        return math.nan
-    value = float(value)
-    return value if math.isfinite(value) else math.nan
-
-
-def _scatter(joints: tuple[str, ...], values: np.ndarray) -> np.ndarray:
-    """Six plant moments (ACTUATED_JOINTS order) with ``values`` at the named joints."""
-    tau = np.zeros(6)
-    for name, value in zip(joints, values, strict=True):
-        tau[ACTUATED_JOINTS.index(name)] = value
-    return tau
-
-
-def _gather(joints: tuple[str, ...], tau: np.ndarray) -> np.ndarray:
-    """The moments of the named plant joints out of six (ACTUATED_JOINTS order)."""
-    return np.array([tau[ACTUATED_JOINTS.index(name)] for name in joints])
-
-
 #: The stance-knee loop is judged after this much of each single support (s): it starts
 #: from the knee angle the double support left and ramps to its reference.
 KNEE_SETTLE = 0.1
@@ -1072,10 +783,3 @@ def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan) -> list[dict]:
                 float(np.degrees(np.abs(knee[late] - target).max()))
                 if late.any() else None)
     return [out[k] for k in sorted(out)]
-
-
-def _check(reference: float, achieved: float, **labels: str) -> dict:
-    """A step report entry: reference, achieved, error in %, and any ``labels``."""
-    error = 100.0 * (achieved - reference) / reference if reference else float("nan")
-    return {"reference": float(reference), "achieved": float(achieved),
-            "error_pct": float(error), **labels}
