@@ -106,6 +106,43 @@ def test_double_support_ends_when_the_com_velocity_is_reached(default_walk):
     assert velocity == pytest.approx(check["achieved"], rel=1e-9)
 
 
+def test_phases_run_on_their_own_hand_on_the_walk(default_walk):
+    """The phase objects compose: a single support and a double support run by hand on one
+    WalkRun hand the plant state on as the walker does (the same step as ``pygait walk
+    --steps 1``, to the last digit), and each leaves its phase record and its part of the
+    step report."""
+    from pygait.analysis.walk import prepare
+    from pygait.control.phases import DoubleSupport, SingleSupport, WalkRun
+    from pygait.control.walker import Walker, WalkSettings
+    from pygait.plant.integrator import Simulator
+
+    _, out = default_walk
+    expected = json.loads((out / "w.json").read_text())["steps"][0]
+    setup = prepare()
+    walker = Walker(setup.subject, setup.params, WalkSettings())
+    settings = walker.settings
+    sim = Simulator(walker.plant, tolerance=settings.tolerance)
+    walk = WalkRun(walker, sim, sim.initial_state(setup.q0, setup.v0), setup.plan, None, 1.0)
+
+    assert SingleSupport(walker, 0).run(walk)  # the swing foot touched down
+    ssp = walk.phases[0]
+    assert (ssp["kind"], ssp["stance_side"]) == ("ssp", setup.plan.first_stance)
+    assert walk.state.t == ssp["end"] > ssp["start"] == 0.0
+    report = walk.step_reports[0]
+    assert report["step_length"] == expected["step_length"]
+    assert "com_velocity" not in report  # the double support's part
+    samples = len(walk.rec["time"])
+    assert samples == len(walk.solve_ms) and set(walk.rec["phase_index"]) == {0}
+
+    DoubleSupport(walker, 0).run(walk)
+    dsp = walk.phases[1]
+    assert dsp["kind"] == "dsp" and dsp["start"] == ssp["end"] < dsp["end"] == walk.state.t
+    assert dsp["trailing_side"] == ssp["stance_side"]
+    assert report["com_velocity"] == expected["com_velocity"]
+    assert report["dsp_duration"] == expected["dsp_duration"]
+    assert set(walk.rec["phase_index"][samples:]) == {1}
+
+
 def test_sample_trigger_ends_the_double_support_on_the_sample_grid():
     """``dsp_end_trigger="sample"`` (the fourteenth session's controller): the double
     support lasts whole MPC samples."""
