@@ -407,11 +407,13 @@ def test_reference_sensitivity_takes_walk_settings():
 
 
 def test_controller_options_map_to_walk_settings():
-    """``--dsp-lead-knee-max none`` lifts the bound; the other controller options arrive as
-    the WalkSettings fields they name; options not given stay the defaults."""
+    """``--dsp-lead-knee-max none`` lifts the bound; the other controller options (the same
+    on walk, study and sweep) arrive as the WalkSettings fields they name; options not
+    given stay the defaults."""
     import argparse
     import math
 
+    from pygait.cli import InputError
     from pygait.cli.walk import controller_arguments, controller_options
     from pygait.control.walker import WalkSettings
 
@@ -434,6 +436,14 @@ def test_controller_options_map_to_walk_settings():
          "--dsp-end-trigger", "sample"])) == {
         "stance_knee": "pattern", "moment_continuity": True, "ssp_hat": "held",
         "dsp_end_trigger": "sample"}
+    assert controller_options(parser.parse_args(
+        ["--max-iter", "12", "--dsp-end", "planned", "--ssp-end", "free",
+         "--stance-knee-rate", "on"])) == {
+        "max_iter": 12, "dsp_end": "planned", "ssp_end": "free", "stance_knee_rate": True}
+    assert controller_options(parser.parse_args(["--stance-knee-rate", "off"])) == {
+        "stance_knee_rate": False}
+    with pytest.raises(InputError, match="--max-iter must be >= 1"):
+        controller_options(parser.parse_args(["--max-iter", "0"]))
     settings = WalkSettings(**options)
     assert settings.lead_knee_bound_deg is None
     # the CLI spells the choices out (its --help does not import the controller); they are
@@ -445,6 +455,7 @@ def test_controller_options_map_to_walk_settings():
 
     choices = {a.dest: set(a.choices) for a in parser._actions if a.choices}
     assert {name: choices[name] for name in _CHOSEN_AS_GIVEN} == {
+        "dsp_end": {"free", "planned"}, "ssp_end": {"free", "planned"},
         "ssp_landing": set(LANDINGS), "dsp_predictor": set(CONTACT_METHODS),
         "stance_knee": set(STANCE_KNEE_REFERENCES), "ssp_hat": set(SSP_HATS),
         "dsp_end_trigger": set(DSP_END_TRIGGERS)}

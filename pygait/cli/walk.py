@@ -56,16 +56,6 @@ def register(sub) -> None:
                    help="none | passive[:SIDE] | spring[:K_NM_PER_RAD[:SIDE]] | spring::SIDE "
                         "(SIDE right|left, default right; K default 540 N m/rad, see "
                         "docs/studies.md): a transtibial prosthesis on that side's ankle")
-    p.add_argument("--max-iter", type=int, default=None, help="SQP iterations per MPC solve")
-    p.add_argument("--dsp-end", choices=("free", "planned"), default=None,
-                   help="double-support end: 'free' (default: the DSP MPC also chooses when "
-                        "it ends, within 0.75-1.5 x the planned duration) or 'planned' (it "
-                        "lasts its planned duration, as in the dissertation)")
-    p.add_argument("--ssp-end", choices=("planned", "free"), default=None,
-                   help="where the single-support MPC's plan ends: 'planned' (default: the "
-                        "planned duration) or 'free' (it also chooses its end; closer step "
-                        "lengths, further COM velocities, docs/mpc.md). The phase itself "
-                        "ends at the plant's touch-down")
     controller_arguments(p)
     p.add_argument("--out", type=Path, help="write the result object (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
@@ -149,8 +139,6 @@ def run(args) -> int:
     _positive(args.com_velocity, "--com-velocity")
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")
-    if args.max_iter is not None and args.max_iter < 1:
-        raise InputError(f"--max-iter must be >= 1, got {args.max_iter}")
     for path, flag in ((args.out, "--out"), (args.json, "--json")):
         if path is not None and not path.parent.exists():
             raise InputError(f"{flag}: output folder does not exist: {path.parent}")
@@ -159,9 +147,7 @@ def run(args) -> int:
                     params=args.params, steps=args.steps, step_length=args.step_length,
                     com_velocity=args.com_velocity, prosthesis=args.prosthesis)
     # only what was given: the rest are WalkSettings' defaults
-    options = {"max_iter": args.max_iter, "dsp_end": args.dsp_end, "ssp_end": args.ssp_end,
-               **controller_options(args)}
-    settings = WalkSettings(**{k: v for k, v in options.items() if v is not None})
+    settings = WalkSettings(**controller_options(args))
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()
@@ -177,7 +163,19 @@ def run(args) -> int:
 
 
 def controller_arguments(p: argparse.ArgumentParser) -> None:
-    """The controller options that ``pygait walk`` and ``pygait study`` share."""
+    """The controller options that ``pygait walk``, ``pygait study`` and ``pygait sweep``
+    share (:func:`controller_options` turns them into WalkSettings fields)."""
+    p.add_argument("--max-iter", type=int, default=None,
+                   help="SQP iterations per MPC solve (default 8)")
+    p.add_argument("--dsp-end", choices=("free", "planned"), default=None,
+                   help="double-support end: 'free' (default: the DSP MPC also chooses when "
+                        "it ends, within 0.75-1.5 x the planned duration) or 'planned' (it "
+                        "lasts its planned duration, as in the dissertation)")
+    p.add_argument("--ssp-end", choices=("planned", "free"), default=None,
+                   help="where the single-support MPC's plan ends: 'planned' (default: the "
+                        "planned duration) or 'free' (it also chooses its end; closer step "
+                        "lengths, further COM velocities, docs/mpc.md). The phase itself "
+                        "ends at the plant's touch-down")
     p.add_argument("--dsp-lead-knee-max", default=None, metavar="DEG|none",
                    help="bound of the double support's leading knee flexion at every "
                         "predicted sample (deg; default 35; 'none': unbounded, the MPC then "
@@ -209,6 +207,9 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="the single support's stance-knee reference: 'pattern' (default: the "
                         "habitual stance-knee angle over the phase) or 'constant' (its mean, "
                         "the default before the twelfth session)")
+    p.add_argument("--stance-knee-rate", choices=("on", "off"), default=None,
+                   help="'on': the stance-knee loop tracks its reference's rate as well as "
+                        "its angle; 'off' (default; docs/mpc.md, PD loops)")
     p.add_argument("--ssp-hat", choices=("point", "held"), default=None,
                    help="the single support model's HAT: 'point' (default: a point mass at "
                         "the hip, the dissertation's) or 'held' (the plant's HAT body, held "
@@ -225,6 +226,11 @@ def controller_options(args) -> dict:
     """The given controller options as :class:`~pygait.control.walker.WalkSettings`
     fields, checked (:class:`~pygait.cli.InputError` names a bad one)."""
     out = {}
+    max_iter = getattr(args, "max_iter", None)
+    if max_iter is not None:
+        if max_iter < 1:
+            raise InputError(f"--max-iter must be >= 1, got {max_iter}")
+        out["max_iter"] = max_iter
     knee = getattr(args, "dsp_lead_knee_max", None)
     if knee is not None:
         if knee.strip().lower() == "none":
@@ -261,13 +267,15 @@ def controller_options(args) -> dict:
             raise InputError(f"{option}: expected four moments > 0 N m ({labels}), got "
                              f"{moments!r}")
         out[name] = values
-    if getattr(args, "moment_continuity", None) is not None:
-        out["moment_continuity"] = args.moment_continuity == "on"
+    for name in ("moment_continuity", "stance_knee_rate"):  # on/off switches
+        if getattr(args, name, None) is not None:
+            out[name] = getattr(args, name) == "on"
     return out
 
 
 #: Controller options whose argparse choice is the WalkSettings field's value itself.
-_CHOSEN_AS_GIVEN = ("ssp_landing", "dsp_predictor", "stance_knee", "ssp_hat", "dsp_end_trigger")
+_CHOSEN_AS_GIVEN = ("dsp_end", "ssp_end", "ssp_landing", "dsp_predictor", "stance_knee",
+                    "ssp_hat", "dsp_end_trigger")
 
 
 def format_summary(summary: dict) -> str:
