@@ -80,6 +80,23 @@ def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
     assert row["stance_knee_max_error_deg"] == pytest.approx(
         np.degrees(np.abs(knee[late] - target).max()), rel=1e-9)
     assert 0 < row["hat_max_error_deg"] < 10 and 0 < row["stance_knee_max_error_deg"] < 10
+    # against the loop's own reference: the target over the planned samples plus what is
+    # left of the 50 ms ramp from the knee the phase started with
+    from pygait.internal.common import MPC_SAMPLE
+
+    samples = np.nonzero(result.phase_index == 0)[0]
+    elapsed = result.time[samples] - ssp["start"]
+    n_planned = round(result.references[0]["ssp_duration"] / MPC_SAMPLE)
+    fraction = np.clip(np.arange(len(samples)) / n_planned, 0, 1)
+    if ref["stance_knee"] == "pattern":
+        target0 = pattern[0]
+        given = np.interp(fraction, np.linspace(0, 1, len(pattern)), pattern)
+    else:
+        target0 = given = ref["knee_reference"]
+    given = given + (knee[samples[0]] - target0) * np.exp(-elapsed / ref["knee_ramp"])
+    settled = elapsed >= 0.1
+    assert row["stance_knee_loop_error_deg"] == pytest.approx(
+        np.degrees(np.abs(knee[samples] - given)[settled].max()), rel=1e-9)
 
 
 def test_double_support_ends_when_the_com_velocity_is_reached(default_walk):

@@ -122,9 +122,10 @@ def tracking_and_rmse(summaries: list[dict], steps: int) -> list[str]:
     out = summarise(summaries)
     lines = []
     for entry in out["steps"][:steps]:
-        cells = [f"{name.removesuffix('_max_error_deg')} {st['mean']:.2f} +- {st['sd']:.2f}"
-                 f" (max {st['max']:.2f})"
-                 for name in ("hat_max_error_deg", "stance_knee_max_error_deg")
+        cells = [f"{label} {st['mean']:.2f} +- {st['sd']:.2f} (max {st['max']:.2f})"
+                 for name, label in (("hat_max_error_deg", "hat"),
+                                     ("stance_knee_max_error_deg", "stance_knee"),
+                                     ("stance_knee_loop_error_deg", "its loop reference"))
                  if (st := entry.get(name))]
         if cells:
             lines.append(f"PD step {entry['step']}: " + ", ".join(cells))

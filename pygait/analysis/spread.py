@@ -21,7 +21,7 @@ from pygait.analysis.walk import WalkSpec
 __all__ = ["REPEAT_SCALE", "perturbations", "repeated", "spread"]
 
 #: The PD loops' per-step errors a walk's ``pd_tracking`` reports (deg).
-PD_ERRORS = ("hat_max_error_deg", "stance_knee_max_error_deg")
+PD_ERRORS = ("hat_max_error_deg", "stance_knee_max_error_deg", "stance_knee_loop_error_deg")
 
 #: Relative size of the reference nudges of the repeats (0.01 %): far below anything a
 #: reference means physically, so that the spread is the walk's own.

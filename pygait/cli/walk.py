@@ -310,9 +310,11 @@ def format_summary(summary: dict) -> str:
     if tracking:
         def deg(x):
             return "-" if x is None else f"{x:.2f}"
-        lines.append("PD loops, largest error deg (HAT / stance knee after 0.1 s): " + ", ".join(
-            f"step {t['step']} {deg(t.get('hat_max_error_deg'))} / "
-            f"{deg(t.get('stance_knee_max_error_deg'))}" for t in tracking))
+        lines.append("PD loops, largest error deg (HAT / stance knee after 0.1 s, against "
+                     "its target and its loop's reference): " + ", ".join(
+                         f"step {t['step']} {deg(t.get('hat_max_error_deg'))} / "
+                         f"{deg(t.get('stance_knee_max_error_deg'))}, "
+                         f"{deg(t.get('stance_knee_loop_error_deg'))}" for t in tracking))
     if "rmse_deg" in summary:
         lines.append(f"{'joint':<14}{'full':>8}{'SSP':>8}{'DSP':>8}  RMSE deg | N m")
         for rj, row in summary["rmse_deg"].items():

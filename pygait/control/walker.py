@@ -664,7 +664,7 @@ class Walker:
                     "failures": int(len(walk.solve_ok) - sum(walk.solve_ok)),
                     **s.controller_summary()},
             "pd_gains": s.gains.to_dict(),
-            "pd_tracking": _pd_tracking(rec, phases, plan),
+            "pd_tracking": _pd_tracking(rec, phases, plan, s.knee_ramp),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
         }
         arrays = {k: np.asarray(v) for k, v in rec.items()}
@@ -756,10 +756,17 @@ def _share_graphs(controller) -> None:
 KNEE_SETTLE = 0.1
 
 
-def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan) -> list[dict]:
+def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan,
+                 knee_ramp: float) -> list[dict]:
     """Per step, the largest PD-loop errors (deg): HAT pitch against its reference over the
-    whole step, and the stance knee against its reference in the single support after its
-    first :data:`KNEE_SETTLE` s (the issue's targets: 3 deg each)."""
+    whole step, and the stance knee in the single support after its first
+    :data:`KNEE_SETTLE` s (the issue's targets: 3 deg each).
+
+    The knee is judged twice: against its target, the plan's knee pattern over the planned
+    duration (``stance_knee_max_error_deg``), and against the reference the loop was given
+    in each sample (``stance_knee_loop_error_deg``: the pattern stretched to the planned
+    samples plus what is left of the ramp from the knee the double support left, time
+    constant ``knee_ramp``). The difference is the ramp's own remainder."""
     from pygait.data.coordinates import COORDINATES
 
     time = np.asarray(rec["time"])
@@ -782,4 +789,15 @@ def _pd_tracking(rec: dict, phases: list[dict], plan: GaitPlan) -> list[dict]:
             row["stance_knee_max_error_deg"] = (
                 float(np.degrees(np.abs(knee[late] - target).max()))
                 if late.any() else None)
+            # the loop's own reference, sample by sample, as SingleSupport gives it
+            samples = np.nonzero(mask)[0]
+            elapsed = time[samples] - phase["start"]
+            n_planned = max(1, int(round(planned / MPC_SAMPLE)))
+            offset = knee[samples[0]] - plan.knee_target(0.0)
+            given = plan.knee_target(np.arange(len(samples)) / n_planned) + \
+                offset * np.exp(-elapsed / knee_ramp)
+            settled = elapsed >= KNEE_SETTLE
+            row["stance_knee_loop_error_deg"] = (
+                float(np.degrees(np.abs(knee[samples] - given)[settled].max()))
+                if settled.any() else None)
     return [out[k] for k in sorted(out)]
