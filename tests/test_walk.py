@@ -321,6 +321,29 @@ def test_model_mismatch_tool(default_walk):
             assert np.all(np.isfinite(row["forces"])) and np.all(row["forces"][:, 4] >= 0)
 
 
+def test_ssp_rollout_tool(default_walk):
+    """``tools/ssp_rollout.py``: the model starts from the plant's state and steps to the
+    phase's end; the held HAT follows the plant's COM velocity more closely than the
+    dissertation's point mass (subject01: 0.02 against 0.18 m/s 24 samples ahead)."""
+    import importlib.util
+
+    _, out = default_walk
+    spec = importlib.util.spec_from_file_location(
+        "ssp_rollout", Path(__file__).resolve().parents[1] / "tools" / "ssp_rollout.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    result = WalkResult.load(out / "w.npz")
+    samples = int(np.sum(result.phase_index == 0))
+    errors = {}
+    for hat in ("point", "held"):
+        rows = module.rollout(out / "w.npz", start=20, ssp_hat=hat)
+        assert len(rows) == samples - 20 and rows[0]["model"] == rows[0]["plant"]
+        errors[hat] = abs(rows[24]["model"][0] - rows[24]["plant"][0])
+    assert errors["held"] < 0.5 * errors["point"], errors
+    with pytest.raises(SystemExit, match="not a single support"):
+        module.rollout(out / "w.npz", phase=1)
+
+
 def test_progress_reaches_100_percent_only_at_the_end():
     """Phases may outlast their plan (the free double-support end): the progress callback
     stays below 100 % until the walk is over, never goes backwards, and ends at 100 %."""
