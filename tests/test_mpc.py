@@ -57,6 +57,54 @@ def test_ssp_mpc_closes_the_loop_on_its_model(start_state):
     assert ctrl.stats.failures <= 2
 
 
+def test_ssp_com_velocity_term_pulls_the_plan_to_its_target(start_state):
+    """``com_velocity_weight``: two more residual rows and two more NLP parameters (the
+    target); a plan with the term ends closer to a COM-velocity target than one without;
+    a solve without a target, and a negative weight, are refused. ``heel_cop`` adds the heel
+    side of the centre-of-pressure bound to the pivoting model."""
+    human, plan, q, v = start_state
+    stance = plan.first_stance
+    model = SSPModel(human.subject, stance_side=stance, hip_reaction=1.0, hat_pitch=0.134,
+                     stance_foot="pivot")
+    x = plant_to_ssp(human, q, v, stance, model).x
+    n = int(round(plan.ssp_duration[0] / MPC_SAMPLE))
+    plain, pulled = SSPController(model), SSPController(model, com_velocity_weight=1.0)
+    assert (plain.n_param, pulled.n_param) == (1, 3)
+    assert plain.graph_key() != pulled.graph_key()
+    target = (1.2, -0.1)
+    context = {**pulled.heights(x), "com_velocity_target": target}
+    ends = {}
+    for name, ctrl in (("plain", plain), ("pulled", pulled)):
+        sol = ctrl.solve(x, n, 0.62, np.zeros(4), context=context,
+                         prior=plan.prior("ssp", 0, n))
+        assert np.all(np.isfinite(sol.moments))
+        ends[name] = sol.predicted["com_velocity"]
+    assert abs(ends["pulled"] - target[0]) < abs(ends["plain"] - target[0])
+    with pytest.raises(ValueError, match="com_velocity_target"):
+        pulled.solve(x, n, 0.62, np.zeros(4), context=pulled.heights(x))
+    with pytest.raises(ValueError, match="com_velocity_weight"):
+        SSPController(model, com_velocity_weight=-1.0)
+    heel = SSPController(model, heel_cop=True)
+    assert heel.graph_key() != plain.graph_key()
+    kinds = [kind for kind, _ in heel._solver_for(n)["kinds"]]
+    assert "cop_heel" in kinds and "cop_heel" not in [k for k, _ in
+                                                      plain._solver_for(n)["kinds"]]
+
+
+def test_dsp_trailing_toe_bound_adds_its_rows(start_state):
+    """``trailing_min_load``: one row per predicted sample ("trail_load"); none without."""
+    human, _plan, _q, _v = start_state
+    from pygait.internal.dsp_contact import DSPContactModel
+
+    model = DSPContactModel(human.subject, leading_side="right")
+    free, bound = DSPController(model), DSPController(model, trailing_min_load=0.0)
+    assert bound.graph_key() != free.graph_key()
+    rows = dict(bound._solver_for(10)["kinds"])
+    assert rows["trail_load"] == rows["push"]  # one per predicted sample
+    assert "trail_load" not in dict(free._solver_for(10)["kinds"])
+    assert DSPController(model, trailing_min_load=float("-inf")).trailing_min_load is None
+
+
 def test_dsp_mpc_reaches_velocity_on_its_model(start_state):
     """From a consistent double-support state with both knees flexed (the chain is regular
     there; with both knees straight it is singular, see docs/mpc.md), the DSP MPC re-solved
@@ -228,6 +276,23 @@ def test_sqp_stopping_test_never_converges_on_an_infinite_start():
     assert converged(10.0, 10.0 - 1e-7, 0.0, big_step, c, 1e-6, 1e-4)  # a tiny gain
     assert not converged(10.0, 5.0, 0.0, big_step, c, 1e-6, 1e-4)
     assert not converged(10.0, 10.0, 1.0, np.zeros(4), c, 1e-6, 1e-4)  # infeasible
+
+
+def test_walker_refuses_bad_end_point_options():
+    from pygait.control.walker import Walker, WalkSettings
+
+    for field, value, message in (("ssp_com_velocity_weight", -0.1, "ssp_com_velocity_weight"),
+                                  ("ssp_com_velocity_weight", float("nan"),
+                                   "ssp_com_velocity_weight"),
+                                  ("dsp_trailing_min_load", 1.0, "dsp_trailing_min_load"),
+                                  ("dsp_trailing_min_load", float("nan"),
+                                   "dsp_trailing_min_load")):
+        with pytest.raises(ValueError, match=message):
+            Walker(default_subject(), settings=WalkSettings(**{field: value}))
+    # the defaults, reported: no term, no bound
+    reported = WalkSettings().to_dict()
+    assert (reported["ssp_com_velocity_weight"], reported["ssp_heel_cop"],
+            reported["dsp_trailing_min_load"]) == (0.0, False, None)
 
 
 def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():

@@ -160,6 +160,38 @@ def test_phases_run_on_their_own_hand_on_the_walk(default_walk):
     assert set(walk.rec["phase_index"][samples:]) == {1}
 
 
+def test_single_support_ends_on_the_datas_time_and_speed(shared_data):
+    """The held HAT with a COM-velocity end-point term and the heel's centre-of-pressure
+    bound (options, docs/mpc.md): subject01's first single support ends near the data's
+    duration (0.453 s) and COM velocity (1.059 m/s); the default plant lands 8.5 % late at
+    0.867 m/s. The plan carries the data's velocity ratio, and a plan without one is refused."""
+    from dataclasses import replace
+
+    from pygait.analysis.walk import WalkSpec, prepare, run_walk
+    from pygait.control.walker import Walker, WalkSettings
+    from pygait.data.trial import Trial
+    from pygait.model import HumanModel, default_subject
+
+    trial = shared_data / "gait10dof18musc-subject01"
+    settings = WalkSettings(ssp_hat="held", ssp_com_velocity_weight=0.3, ssp_heel_cop=True)
+    result = run_walk(WalkSpec("fast-ssp", trial=str(trial), steps=1), settings)
+    assert result.summary["mpc"]["ssp_com_velocity_weight"] == 0.3
+    ssp = result.phases[0]
+    measured = next(p for p in Trial.load(trial).phases() if p.kind == "ssp")
+    assert ssp["end"] - ssp["start"] == pytest.approx(measured.duration, rel=0.03)
+    human = HumanModel(default_subject(), urdf=result.urdf)
+    end = int(np.nonzero(result.phase_index == 1)[0][0])  # the double support's first sample
+    velocity = human.com(human.from_coordinates(result.q[end]),
+                         human.from_coordinates(result.v[end]))[1][0]
+    assert velocity == pytest.approx(1.059, rel=0.01)
+    assert abs(result.summary["steps"][0]["step_length"]["error_pct"]) < 0.5
+    setup = prepare(str(trial))
+    assert setup.plan.ssp_end_velocity_ratio == pytest.approx((0.8655, -0.0935), abs=1e-3)
+    bare = replace(setup.plan, ssp_end_velocity_ratio=())
+    with pytest.raises(ValueError, match="ssp_end_velocity_ratio"):
+        Walker(setup.subject, setup.params, settings).walk(setup.q0, setup.v0, bare, steps=1)
+
+
 def test_sample_trigger_ends_the_double_support_on_the_sample_grid():
     """``dsp_end_trigger="sample"`` (the fourteenth session's controller): the double
     support lasts whole MPC samples."""
@@ -484,6 +516,18 @@ def test_controller_options_map_to_walk_settings():
         "stance_knee_rate": False}
     with pytest.raises(InputError, match="--max-iter must be >= 1"):
         controller_options(parser.parse_args(["--max-iter", "0"]))
+    assert controller_options(parser.parse_args(
+        ["--ssp-com-velocity-weight", "0.3", "--ssp-heel-cop", "on",
+         "--dsp-trailing-min-load", "0.1"])) == {
+        "ssp_com_velocity_weight": 0.3, "ssp_heel_cop": True, "dsp_trailing_min_load": 0.1}
+    assert controller_options(parser.parse_args(["--dsp-trailing-min-load", "none"])) == {
+        "dsp_trailing_min_load": -math.inf}
+    for argv, message in ((["--ssp-com-velocity-weight", "-1"], "must be >= 0"),
+                          (["--ssp-com-velocity-weight", "nan"], "must be >= 0"),
+                          (["--dsp-trailing-min-load", "1.5"], "fraction 0-1"),
+                          (["--dsp-trailing-min-load", "some"], "fraction 0-1")):
+        with pytest.raises(InputError, match=message):
+            controller_options(parser.parse_args(argv))
     settings = WalkSettings(**options)
     assert settings.lead_knee_bound_deg is None
     # the CLI spells the choices out (its --help does not import the controller); they are

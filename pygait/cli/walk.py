@@ -207,6 +207,19 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="the single support's stance-knee reference: 'pattern' (default: the "
                         "habitual stance-knee angle over the phase) or 'constant' (its mean, "
                         "the default before the twelfth session)")
+    p.add_argument("--ssp-com-velocity-weight", type=float, default=None, metavar="W",
+                   help="weight of a second single-support end-point term, the COM velocity "
+                        "at the plan's end against the habit's (per cm/s against the step "
+                        "length's per cm; default 0: none, the dissertation's; 0.3 with "
+                        "--ssp-hat held ends subject01's single supports on the data's time "
+                        "and speed, docs/mpc.md)")
+    p.add_argument("--ssp-heel-cop", choices=("on", "off"), default=None,
+                   help="'on': the pivoting single-support model's stance-ankle moment is also "
+                        "bounded by its heel's centre-of-pressure limit (default 'off')")
+    p.add_argument("--dsp-trailing-min-load", default=None, metavar="FRACTION|none",
+                   help="the double support model's trailing toe pushes with at least this "
+                        "fraction of the body weight at every predicted sample (default "
+                        "'none': its pinned toe may pull)")
     p.add_argument("--stance-knee-rate", choices=("on", "off"), default=None,
                    help="'on': the stance-knee loop tracks its reference's rate as well as "
                         "its angle; 'off' (default; docs/mpc.md, PD loops)")
@@ -267,7 +280,25 @@ def controller_options(args) -> dict:
             raise InputError(f"{option}: expected four moments > 0 N m ({labels}), got "
                              f"{moments!r}")
         out[name] = values
-    for name in ("moment_continuity", "stance_knee_rate"):  # on/off switches
+    weight = getattr(args, "ssp_com_velocity_weight", None)
+    if weight is not None:
+        if not (math.isfinite(weight) and weight >= 0.0):
+            raise InputError(f"--ssp-com-velocity-weight must be >= 0, got {weight:g}")
+        out["ssp_com_velocity_weight"] = weight
+    load = getattr(args, "dsp_trailing_min_load", None)
+    if load is not None:
+        if load.strip().lower() == "none":
+            out["dsp_trailing_min_load"] = -math.inf
+        else:
+            try:
+                value = float(load)
+            except ValueError:
+                value = math.nan
+            if not 0.0 <= value < 1.0:  # also refuses NaN
+                raise InputError(f"--dsp-trailing-min-load: expected a fraction 0-1 of the "
+                                 f"body weight or 'none', got {load!r}")
+            out["dsp_trailing_min_load"] = value
+    for name in ("moment_continuity", "stance_knee_rate", "ssp_heel_cop"):  # on/off
         if getattr(args, name, None) is not None:
             out[name] = getattr(args, name) == "on"
     return out

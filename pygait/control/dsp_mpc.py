@@ -18,6 +18,8 @@ sample at least that fraction of the body weight.
 
 from __future__ import annotations
 
+import math
+
 import casadi as cs
 import numpy as np
 
@@ -64,6 +66,12 @@ class DSPController(EndPointMPC):
         Upper bound of the leading knee's flexion at every predicted sample (rad; ``None``:
         none). The leading knee is the next single support's stance knee: folded, it
         starts that phase bent (docs/mpc.md, "The leading knee kept from folding").
+    trailing_min_load
+        The trailing toe pushes with at least this fraction of the body weight at every
+        predicted sample (``None``: no bound). The model pins the toe, and a pin can pull;
+        the plant's toe cannot. Its force is the vertical impulse the model's COM takes
+        over the sample less the leading foot's (the mean of its forces at the sample's two
+        ends) and gravity's.
     predictor_method
         The model's ``predictor(method=...)`` (``None``: the model's default; for the
         free-foot model ``"extrapolated"``, second order).
@@ -73,7 +81,8 @@ class DSPController(EndPointMPC):
                  limits: tuple[MomentLimits, ...] = DEFAULT_DSP_LIMITS,
                  effort_weight: float = 1e-3, substeps: int = 1, max_iter: int = 8,
                  min_lead_load: float = 0.0, lead_knee_max: float | None = None,
-                 predictor_method: str | None = None) -> None:
+                 predictor_method: str | None = None,
+                 trailing_min_load: float | None = None) -> None:
         basis = basis or Laguerre(0.7, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
@@ -91,6 +100,8 @@ class DSPController(EndPointMPC):
         self.substeps = int(substeps)
         self.predictor_method = predictor_method
         self.min_lead_load = float(min_lead_load)
+        self.trailing_min_load = (None if trailing_min_load is None
+                                  or math.isinf(trailing_min_load) else float(trailing_min_load))
         self.lead_knee_max = None if lead_knee_max is None else float(lead_knee_max)
         self.heel_x = float(sagittal(model.subject.heel)[0])
         self.toe_x = float(sagittal(model.subject.toe)[0])
@@ -140,6 +151,15 @@ class DSPController(EndPointMPC):
         if self.lead_knee_max is not None:
             knee = self._lead_knee.map(horizon)(X[:self.model.nq, :])
             path.append(((self.lead_knee_max - knee.T), "lead_knee_max"))
+        if self.trailing_min_load is not None:
+            # the trailing toe only pushes: m dv_z = (F_toe + F_lead - m g) dt per sample
+            vz = outputs.map(horizon)(X, cs.repmat(extra, 1, horizon))[1][1, :]
+            dv = vz - cs.horzcat(outputs(x0, extra)[1][1], vz[:, :-1])
+            lead = 0.5 * (lam[1, :] + cs.horzcat(lam[1, 1:], lam[1, -1]))
+            mass = self.model.total_mass
+            toe = mass * dv + (mass * 9.81 - lead - self.trailing_min_load * weight) * \
+                self.sample_lengths
+            path.append((toe.T / (100.0 * MPC_SAMPLE), "trail_load"))
         if self.min_lead_load:
             # weight acceptance: the leading foot carries a share of the body weight when
             # the double support ends (the force at the start of the last sample)
@@ -148,7 +168,7 @@ class DSPController(EndPointMPC):
 
     def _graph_options(self) -> tuple:
         return (self.substeps, self.predictor_method, self.foot_flat, self.min_lead_load,
-                self.lead_knee_max)
+                self.lead_knee_max, self.trailing_min_load)
 
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":

@@ -268,6 +268,9 @@ class EndPointMPC:
         args = [x0, U, dts] + ([cs.repmat(extra, 1, horizon)] if self.n_param else [])
         rolled = roll(*args)
         X, aux = (rolled[0], rolled[1:]) if isinstance(rolled, (list, tuple)) else (rolled, [])
+        # the per-sample lengths of the graph being built (padded samples are 0 long), for
+        # phase terms that integrate over a sample
+        self.sample_lengths = dts
         residual, path, predicted = self._phase_terms(X, U, x0, extra, reference, horizon,
                                                       aux)
         g = cs.vertcat(*[expr for expr, _ in path])

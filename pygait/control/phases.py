@@ -220,6 +220,16 @@ class SingleSupport:
             return float(plan.knee_target(j / n_planned)) + \
                 knee_offset * math.exp(-elapsed / s.knee_ramp)
 
+        # with a COM-velocity term: the habitual velocity at the phase end, scaled with the
+        # step's COM velocity reference
+        target = tuple(r * ref["com_velocity"] for r in plan.ssp_end_velocity_ratio)
+
+        def context(x, ground):
+            out = ctrl.heights(x, ground)
+            if s.ssp_com_velocity_weight:
+                out["com_velocity_target"] = target
+            return out
+
         touched = False
         n_end = n_planned
         for j in range(n_max):
@@ -237,7 +247,7 @@ class SingleSupport:
             plan_, n_end, solved = _solve_sample(
                 ctrl, x, j, max(n_end, j + 1), s.ssp_end == "free", (n_planned // 2, n_max),
                 ref["step_length"], u_prev, "step_length", s.ssp_end_tolerance,
-                lambda left, j=j: plan.prior("ssp", j, left), context=ctrl.heights(x, ground))
+                lambda left, j=j: plan.prior("ssp", j, left), context=context(x, ground))
             walk.count(plan_, solved, "step_length")
             u_prev = plan_.moments[0]
             mpc = _scatter(ctrl.model.plant_joints, u_prev)

@@ -9,18 +9,28 @@ and the heel touches down at the phase end
 heel is at ``N`` (``landing="end"``, the dissertation's ``f_sl``) or where it meets the
 ground ``d``, extrapolated along its final velocity (``landing="ground"``): a heel that
 ends its plan ``h`` above the ground still travels ``h v_x / |v_z|`` before the plant's
-touch-down (docs/mpc.md, "Where the heel lands"). ``d`` is the plant's ground in the
-model's frame (the walker passes how far the plant's stance foot has sunk into its penalty
-ground, :meth:`SSPController.heights`; 0: the model's own ground). At the phase start the
+touch-down (docs/mpc.md, "Where the heel lands"). With ``com_velocity_weight`` ``w > 0`` the
+residual has two more rows, ``w (v_COM(x_N) - R_v) / 1 cm/s`` in x and z: the COM velocity
+at the phase end against a target (the habit's, :attr:`GaitPlan.ssp_end_velocity_ratio
+<pygait.control.walker.GaitPlan.ssp_end_velocity_ratio>`), which then enters the NLP as two
+more parameters (docs/mpc.md, "The single support can end at the data's speed").
+``d`` is the plant's ground in the model's frame (the walker passes how far the plant's
+stance foot has sunk into its penalty ground, :meth:`SSPController.heights`; 0: the
+model's own ground). At the phase start the
 swing toe has just left the ground, so for the first samples the lower bound is relaxed to
 the measured height (it may be a few mm below the ground). The model pins
 a flat stance foot, which can transmit any ankle moment; the plant's foot cannot, it tips
 about its heel or toe. So the stance-ankle moment is bounded by the centre-of-pressure
 limits ``-x_toe W <= tau <= -x_heel W`` (``W`` body weight, ``x`` relative to the ankle,
-``tau`` the net active + passive ankle moment).
+``tau`` the net active + passive ankle moment). The default pivoting model has the toe side
+of that in its dynamics (the foot rolls over its toe) but not the heel side (a foot rocking
+back on its heel, toe up); ``heel_cop=True`` adds the heel bound ``tau <= -x_heel W`` (it
+binds on the embedded default walker, and with a COM-velocity term; docs/mpc.md).
 """
 
 from __future__ import annotations
+
+import math
 
 import casadi as cs
 import numpy as np
@@ -76,6 +86,11 @@ class SSPController(EndPointMPC):
         ``relaxed_samples`` and the last ``approach_samples`` before touch-down.
     min_swing_knee
         Lower bound of the predicted swing knee angle (rad): its range of motion.
+    com_velocity_weight
+        Weight of the COM-velocity end-point term (0: none; see the module docstring).
+    heel_cop
+        With the pivoting model, also bound the stance-ankle moment by the heel side of
+        the centre-of-pressure limits.
     touchdown_speed
         ``(vx_max, vz_max)`` (m/s): at touch-down the swing heel moves forward at most
         ``vx_max`` and down at most ``vz_max`` (``None``: no bound; Eq. 5.5 has none).
@@ -88,7 +103,8 @@ class SSPController(EndPointMPC):
                  clearance: float = 0.01, approach_samples: int = 8,
                  min_swing_knee: float = 0.0,
                  touchdown_speed: tuple[float, float] | None = (0.8, 0.3),
-                 landing: str = "end") -> None:
+                 landing: str = "end", com_velocity_weight: float = 0.0,
+                 heel_cop: bool = False) -> None:
         if landing not in LANDINGS:
             raise ValueError(f"landing must be one of {LANDINGS}, got {landing!r}")
         basis = basis or Laguerre(0.9, 6)
@@ -107,7 +123,13 @@ class SSPController(EndPointMPC):
         self.substeps = int(substeps)
         self._outputs = model.outputs
         self.n_state = 2 * model.nq
-        self.n_param = 1  # the plant's ground in the model's frame (SSPController.heights)
+        self.heel_cop = bool(heel_cop)
+        self.com_velocity_weight = float(com_velocity_weight)
+        if not (math.isfinite(self.com_velocity_weight) and self.com_velocity_weight >= 0):
+            raise ValueError(f"com_velocity_weight must be >= 0, got {com_velocity_weight}")
+        # the plant's ground in the model's frame (SSPController.heights), and with a
+        # COM-velocity term its target (x, z)
+        self.n_param = 3 if self.com_velocity_weight else 1
         self.pivot = model.nq == 5
         #: heel and toe x relative to the ankle (m), for the centre-of-pressure bounds
         self.heel_x = float(sagittal(model.subject.heel)[0])
@@ -129,9 +151,16 @@ class SSPController(EndPointMPC):
 
     def solve(self, x0, samples, reference, u_prev, extra=None, context=None, prior=None):
         """:meth:`EndPointMPC.solve`, with the ground of ``context`` (from
-        :meth:`heights`) as the NLP's parameter unless ``extra`` gives it."""
+        :meth:`heights`) as the NLP's parameter unless ``extra`` gives it; with a
+        COM-velocity term, ``context["com_velocity_target"]`` (x, z; m/s) as well."""
         if extra is None:
-            extra = np.array([(context or {}).get("ground", 0.0)])
+            extra = [(context or {}).get("ground", 0.0)]
+            if self.com_velocity_weight:
+                target = (context or {}).get("com_velocity_target")
+                if target is None:
+                    raise ValueError("a COM-velocity term needs context['com_velocity_target']")
+                extra += [float(target[0]), float(target[1])]
+            extra = np.array(extra)
         return super().solve(x0, samples, reference, u_prev, extra=extra, context=context,
                              prior=prior)
 
@@ -148,6 +177,10 @@ class SSPController(EndPointMPC):
             sl_end = sl_end + (heel_end - extra[0]) * vx / cs.sqrt(
                 vz ** 2 + LANDING_SPEED_FLOOR ** 2)
         residual = (sl_end - reference) / 0.01
+        if self.com_velocity_weight:
+            w = self.com_velocity_weight
+            residual = cs.vertcat(residual, w * (vcom_end[0] - extra[1]) / 0.01,
+                                  w * (vcom_end[1] - extra[2]) / 0.01)
         path = [(heel.T, "heel"), (toe.T, "toe"), (heel_end, "touchdown"),
                 (-heel_end, "touchdown_max")]
         if self.touchdown_speed is not None:
@@ -159,14 +192,16 @@ class SSPController(EndPointMPC):
         # (tau_ankle = -x_cop F_z, F_z ~ body weight; docs/mpc.md)
         weight = self.model.total_mass * 9.81
         o = self.model.nq - 4
+        # the net ankle moment (active + passive) decides where the centre of pressure is
+        start = cs.horzcat(x0, X[:, :-1])
+        net = (U[0, :] + self._passive_ankle.map(horizon)(start)).T
         if self.pivot:
-            # the foot's roll is in the model; only keep the heel out of the ground
+            # the foot's roll over its toe is in the model: keep the heel out of the ground,
+            # and with heel_cop the foot from rocking back on its heel
             path.append((X[0, :].T, "heel_rise"))
+            if self.heel_cop:
+                path.append(((-self.heel_x * weight - net) / 100.0, "cop_heel"))
         else:
-            # the net ankle moment (active + passive) decides where the centre of pressure is
-            start = cs.horzcat(x0, X[:, :-1])
-            passive = self._passive_ankle.map(horizon)(start)
-            net = (U[0, :] + passive).T
             path += [((net + self.toe_x * weight) / 100.0, "cop_toe"),
                      ((-self.heel_x * weight - net) / 100.0, "cop_heel")]
         path.append((X[o + 2, :].T - self.min_swing_knee, "swing_knee"))  # no hyperextension
@@ -174,7 +209,8 @@ class SSPController(EndPointMPC):
         return residual, path, predicted
 
     def _graph_options(self) -> tuple:
-        return (self.substeps, self.min_swing_knee, self.touchdown_speed, self.landing)
+        return (self.substeps, self.min_swing_knee, self.touchdown_speed, self.landing,
+                self.com_velocity_weight, self.heel_cop)
 
     def _bounds(self, kind, size, active, context):
         ground = context.get("ground", 0.0)  # the plant's, in the model's frame

@@ -92,6 +92,11 @@ class GaitPlan:
         The habitual stance-knee angle over a single support (rad, evenly spaced from its
         start to its end; the trial's first single support): the stance-knee reference with
         ``WalkSettings.stance_knee="pattern"``, stretched to each step's planned duration.
+    ssp_end_velocity_ratio : tuple of float
+        The habitual whole-body COM velocity at the end of a single support, forward and
+        vertical, as fractions of the step's COM velocity reference (subject01: 0.866 and
+        -0.094); the target of the SSP MPC's COM-velocity term
+        (:attr:`WalkSettings.ssp_com_velocity_weight`). Empty: none.
     source : str
         Where the plan came from (``"trial NAME"``, ``"default"``).
     nominal : dict
@@ -109,6 +114,7 @@ class GaitPlan:
     hat_reference: float = 0.0
     knee_reference: float = math.radians(5.0)
     knee_pattern: tuple[float, ...] = field(default=(), repr=False)
+    ssp_end_velocity_ratio: tuple[float, ...] = ()
     source: str = ""
     nominal: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -321,6 +327,24 @@ class WalkSettings:
         ``"held"`` takes out the SSP model's forward-velocity bias (subject01's late single
         support: +8 to about -1 mm/s per sample), and its walks are not yet better for it
         (docs/mpc.md, "The single-support model's HAT").
+    ssp_com_velocity_weight : float
+        Weight of a second end-point term of the single support (0, the default: none, the
+        dissertation's Eq. 5.5): the COM velocity at the plan's end against the plan's
+        habitual one (:attr:`GaitPlan.ssp_end_velocity_ratio` times the step's COM velocity
+        reference), per cm/s against the step length's per cm. With ``ssp_hat="held"`` and
+        0.3 subject01's single supports end on the data's time and speed (docs/mpc.md, "The
+        single support can end at the data's speed"); not yet a default.
+    ssp_heel_cop : bool
+        The pivoting SSP model's stance-ankle moment is also bounded by the heel side of
+        the centre-of-pressure limits (``False``, the default: only the toe side, which is
+        its pivot). It binds with a COM-velocity term, which otherwise rocks the stance foot
+        back on its heel, and on the embedded default walker (one step: +0.14 / +0.58 %
+        against +0.05 / +0.16 %); docs/mpc.md.
+    dsp_trailing_min_load : float
+        The DSP model's trailing toe must push with at least this fraction of the body
+        weight at every predicted sample (``-inf``, the default: no bound; its pin can then
+        pull, which the plant's toe cannot; docs/mpc.md, "Three changes tried and not
+        kept").
     reference_tolerance_pct : float
         A completed walk whose step length or COM velocity misses its reference by more
         than this (%) is reported ``"infeasible"`` (it could not meet the reference).
@@ -335,6 +359,9 @@ class WalkSettings:
     fall_height: float = 0.7
     tolerance: float = 1e-6
     reference_tolerance_pct: float = 5.0
+    ssp_com_velocity_weight: float = 0.0
+    ssp_heel_cop: bool = False
+    dsp_trailing_min_load: float = -math.inf
     knee_ramp: float = 0.05
     dsp_trailing_foot: str = "toe"
     dsp_leading_foot: str = "contact"
@@ -394,6 +421,10 @@ class WalkSettings:
                 "dsp_velocity_map": self.dsp_velocity_map,
                 "ssp_velocity_map": self.ssp_velocity_map,
                 "ssp_stance_foot": self.ssp_stance_foot,
+                "ssp_com_velocity_weight": self.ssp_com_velocity_weight,
+                "ssp_heel_cop": self.ssp_heel_cop,
+                "dsp_trailing_min_load": (None if math.isinf(self.dsp_trailing_min_load)
+                                          else self.dsp_trailing_min_load),
                 "sample_s": MPC_SAMPLE}
 
     def controller_summary(self) -> dict:
@@ -409,7 +440,8 @@ _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ss
                           "stance_knee", "moment_continuity", "ssp_hat",
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
                           "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
-                          "dsp_end_trigger")
+                          "dsp_end_trigger", "ssp_com_velocity_weight", "ssp_heel_cop",
+                          "dsp_trailing_min_load")
 
 
 class Walker:
@@ -455,6 +487,12 @@ class Walker:
         if s.dsp_leading_foot == "contact" and s.dsp_trailing_foot != "toe":
             raise ValueError("dsp_leading_foot='contact' pivots the trailing foot on its toe: "
                              "it needs dsp_trailing_foot='toe'")
+        if not (math.isfinite(s.ssp_com_velocity_weight) and s.ssp_com_velocity_weight >= 0):
+            raise ValueError(f"ssp_com_velocity_weight must be >= 0, got "
+                             f"{s.ssp_com_velocity_weight}")
+        if not (s.dsp_trailing_min_load == -math.inf or 0.0 <= s.dsp_trailing_min_load < 1.0):
+            raise ValueError(f"dsp_trailing_min_load must be a fraction 0-1 of the body "
+                             f"weight (or -inf: none), got {s.dsp_trailing_min_load}")
         if s.dsp_end not in ("free", "planned"):
             raise ValueError(f"dsp_end must be 'free' or 'planned', got {s.dsp_end!r}")
         if s.dsp_end_trigger not in DSP_END_TRIGGERS:
@@ -526,7 +564,9 @@ class Walker:
                                            effort_weight=s.effort_weight,
                                            max_iter=s.max_iter,
                                            touchdown_tolerance=s.ssp_touchdown_tolerance,
-                                           landing=s.ssp_landing)
+                                           landing=s.ssp_landing,
+                                           com_velocity_weight=s.ssp_com_velocity_weight,
+                                           heel_cop=s.ssp_heel_cop)
             _share_graphs(self._ssp[key])
         return self._ssp[key]
 
@@ -549,6 +589,7 @@ class Walker:
                                                effort_weight=s.effort_weight,
                                                max_iter=s.max_iter,
                                                min_lead_load=s.dsp_min_lead_load,
+                                               trailing_min_load=s.dsp_trailing_min_load,
                                                lead_knee_max=knee_max,
                                                predictor_method=(
                                                    s.dsp_predictor if model.leading_foot
@@ -610,6 +651,9 @@ class Walker:
         plant, s = self.plant, self.settings
         if s.stance_knee == "constant":  # the knee loop holds knee_reference
             plan = replace(plan, knee_pattern=())
+        if s.ssp_com_velocity_weight and len(plan.ssp_end_velocity_ratio) != 2:
+            raise ValueError("ssp_com_velocity_weight needs the plan's habitual COM velocity "
+                             "at the end of a single support (ssp_end_velocity_ratio)")
         sim = Simulator(plant, tolerance=s.tolerance)
         planned = sum(plan.step(k)["ssp_duration"] + plan.step(k)["dsp_duration"]
                       for k in range(steps))

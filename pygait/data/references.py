@@ -51,8 +51,14 @@ def step_lengths(trial: Trial, human: HumanModel) -> list[StepMeasure]:
 
 def com_velocity_at(trial: Trial, human: HumanModel, t: float) -> float:
     """Horizontal whole-body COM velocity (m/s) at time ``t``."""
+    return com_velocity_xz_at(trial, human, t)[0]
+
+
+def com_velocity_xz_at(trial: Trial, human: HumanModel, t: float) -> tuple[float, float]:
+    """Whole-body COM velocity (m/s), forward and vertical, at time ``t``."""
     q, v = _pose(trial, human, t)
-    return float(human.com(q, v)[1][0])
+    velocity = human.com(q, v)[1]
+    return float(velocity[0]), float(velocity[2])
 
 
 def com_trajectory(trial: Trial, human: HumanModel, times: np.ndarray
