@@ -105,6 +105,24 @@ def test_dsp_trailing_toe_bound_adds_its_rows(start_state):
     assert DSPController(model, trailing_min_load=float("-inf")).trailing_min_load is None
 
 
+def test_dsp_weight_acceptance_along_the_phase_adds_its_rows(start_state):
+    """``lead_path_load``: on the free-foot model one row per predicted sample but the
+    first, whose force the current state fixes; on a pinned one every sample; none
+    without."""
+    human, _plan, _q, _v = start_state
+    from pygait.internal.dsp_contact import DSPContactModel
+
+    model = DSPContactModel(human.subject, leading_side="right")
+    free, bound = DSPController(model), DSPController(model, lead_path_load=0.2)
+    assert bound.graph_key() != free.graph_key()
+    rows = dict(bound._solver_for(10)["kinds"])
+    assert rows["lead_path_load"] == rows["push"] - 1
+    assert "lead_path_load" not in dict(free._solver_for(10)["kinds"])
+    pinned = DSPController(DSPModel(human.subject, leading_side="right"), lead_path_load=0.2)
+    rows = dict(pinned._solver_for(10)["kinds"])
+    assert rows["lead_path_load"] == rows["push"]  # a pin's force depends on the moments
+
+
 def test_dsp_mpc_reaches_velocity_on_its_model(start_state):
     """From a consistent double-support state with both knees flexed (the chain is regular
     there; with both knees straight it is singular, see docs/mpc.md), the DSP MPC re-solved
@@ -165,6 +183,38 @@ def test_dsp_leading_knee_bound_holds_on_its_model():
     assert "lead_knee_max" in kinds
     assert "lead_knee_max" not in [k for k, _ in free._solver_for(20)["kinds"]]
     assert held.graph_key() != free.graph_key()  # no NLP sharing across the two
+
+
+def test_dsp_weight_acceptance_holds_on_its_model():
+    """``lead_path_load``: on its own (pinned-heel) model the DSP MPC reaches the same COM
+    velocity with the leading foot carrying at least a tenth of the body weight at every
+    sample, where without the bound it starts at 2-5 %."""
+    model = DSPModel(default_subject(), leading_side="right")
+    s = np.array([0.25, 0.25, 0.5, 0.2])
+    p = np.asarray(model.constraint(s)[0]).ravel()
+    J = np.asarray(model.constraint(s)[1])
+    ds = np.array([1.0, 0.5, -1.0, 0.5])
+    x0 = np.concatenate([s, ds - np.linalg.pinv(J) @ (J @ ds)])
+    step = model.predictor()
+    v0 = float(np.asarray(model.outputs(x0, p)[1]).ravel()[0])
+    weight = model.total_mass * 9.81
+
+    def walk(floor):
+        ctrl = DSPController(model, lead_path_load=floor)
+        x, u, loads = x0.copy(), np.zeros(4), []
+        for k in range(20):
+            u = ctrl.solve(x, 20 - k, v0 + 0.1, u, extra=p).moments[0]
+            x_next, lam = step(x, u, MPC_SAMPLE, p)
+            x = np.asarray(x_next).ravel()
+            loads.append(float(np.asarray(lam).ravel()[1]) / weight)
+        vcom = float(np.asarray(model.outputs(x, p)[1]).ravel()[0])
+        return np.array(loads), vcom
+
+    free_loads, free_v = walk(0.0)
+    held_loads, held_v = walk(0.1)
+    assert free_loads[:3].max() < 0.05  # the premise: unbounded, the leading foot is light
+    assert held_loads.min() >= 0.1 - 1e-3
+    assert abs(held_v - (v0 + 0.1)) < 1e-3 and abs(free_v - (v0 + 0.1)) < 1e-3
 
 
 def test_bounds_hold_for_an_unreachable_reference(start_state):
@@ -286,13 +336,16 @@ def test_walker_refuses_bad_end_point_options():
                                    "ssp_com_velocity_weight"),
                                   ("dsp_trailing_min_load", 1.0, "dsp_trailing_min_load"),
                                   ("dsp_trailing_min_load", float("nan"),
-                                   "dsp_trailing_min_load")):
+                                   "dsp_trailing_min_load"),
+                                  ("dsp_lead_path_load", -0.1, "dsp_lead_path_load"),
+                                  ("dsp_lead_path_load", float("nan"), "dsp_lead_path_load")):
         with pytest.raises(ValueError, match=message):
             Walker(default_subject(), settings=WalkSettings(**{field: value}))
     # the defaults, reported: no term, no bound
     reported = WalkSettings().to_dict()
     assert (reported["ssp_com_velocity_weight"], reported["ssp_heel_cop"],
-            reported["dsp_trailing_min_load"]) == (0.0, False, None)
+            reported["dsp_trailing_min_load"], reported["dsp_lead_path_load"]) == (
+        0.0, False, None, 0.0)
 
 
 def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():

@@ -522,10 +522,14 @@ def test_controller_options_map_to_walk_settings():
         "ssp_com_velocity_weight": 0.3, "ssp_heel_cop": True, "dsp_trailing_min_load": 0.1}
     assert controller_options(parser.parse_args(["--dsp-trailing-min-load", "none"])) == {
         "dsp_trailing_min_load": -math.inf}
+    assert controller_options(parser.parse_args(["--dsp-lead-path-load", "0.2"])) == {
+        "dsp_lead_path_load": 0.2}
     for argv, message in ((["--ssp-com-velocity-weight", "-1"], "must be >= 0"),
                           (["--ssp-com-velocity-weight", "nan"], "must be >= 0"),
                           (["--dsp-trailing-min-load", "1.5"], "fraction 0-1"),
-                          (["--dsp-trailing-min-load", "some"], "fraction 0-1")):
+                          (["--dsp-trailing-min-load", "some"], "fraction 0-1"),
+                          (["--dsp-lead-path-load", "1"], "fraction 0-1"),
+                          (["--dsp-lead-path-load", "nan"], "fraction 0-1")):
         with pytest.raises(InputError, match=message):
             controller_options(parser.parse_args(argv))
     settings = WalkSettings(**options)

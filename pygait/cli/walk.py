@@ -220,6 +220,10 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="the double support model's trailing toe pushes with at least this "
                         "fraction of the body weight at every predicted sample (default "
                         "'none': its pinned toe may pull)")
+    p.add_argument("--dsp-lead-path-load", type=float, default=None, metavar="FRACTION",
+                   help="weight acceptance along the double support: the model's leading "
+                        "foot carries at least this fraction of the body weight at every "
+                        "predicted sample (default 0: none; docs/mpc.md)")
     p.add_argument("--stance-knee-rate", choices=("on", "off"), default=None,
                    help="'on': the stance-knee loop tracks its reference's rate as well as "
                         "its angle; 'off' (default; docs/mpc.md, PD loops)")
@@ -298,6 +302,12 @@ def controller_options(args) -> dict:
                 raise InputError(f"--dsp-trailing-min-load: expected a fraction 0-1 of the "
                                  f"body weight or 'none', got {load!r}")
             out["dsp_trailing_min_load"] = value
+    path_load = getattr(args, "dsp_lead_path_load", None)
+    if path_load is not None:
+        if not 0.0 <= path_load < 1.0:  # also refuses NaN
+            raise InputError(f"--dsp-lead-path-load: expected a fraction 0-1 of the body "
+                             f"weight, got {path_load:g}")
+        out["dsp_lead_path_load"] = path_load
     for name in ("moment_continuity", "stance_knee_rate", "ssp_heel_cop"):  # on/off
         if getattr(args, name, None) is not None:
             out[name] = getattr(args, name) == "on"

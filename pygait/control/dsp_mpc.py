@@ -72,6 +72,11 @@ class DSPController(EndPointMPC):
         the plant's toe cannot. Its force is the vertical impulse the model's COM takes
         over the sample less the leading foot's (the mean of its forces at the sample's two
         ends) and gravity's.
+    lead_path_load
+        Weight acceptance along the phase: the leading foot's vertical force at least this
+        fraction of the body weight at every predicted sample (0: none). On the free-foot
+        model the first sample's force is fixed by the current state, so the bound starts
+        at the second.
     predictor_method
         The model's ``predictor(method=...)`` (``None``: the model's default; for the
         free-foot model ``"extrapolated"``, second order).
@@ -82,7 +87,8 @@ class DSPController(EndPointMPC):
                  effort_weight: float = 1e-3, substeps: int = 1, max_iter: int = 8,
                  min_lead_load: float = 0.0, lead_knee_max: float | None = None,
                  predictor_method: str | None = None,
-                 trailing_min_load: float | None = None) -> None:
+                 trailing_min_load: float | None = None,
+                 lead_path_load: float = 0.0) -> None:
         basis = basis or Laguerre(0.7, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
@@ -103,6 +109,7 @@ class DSPController(EndPointMPC):
         self.trailing_min_load = (None if trailing_min_load is None
                                   or math.isinf(trailing_min_load) else float(trailing_min_load))
         self.lead_knee_max = None if lead_knee_max is None else float(lead_knee_max)
+        self.lead_path_load = float(lead_path_load)
         self.heel_x = float(sagittal(model.subject.heel)[0])
         self.toe_x = float(sagittal(model.subject.toe)[0])
         n = model.nq
@@ -148,6 +155,11 @@ class DSPController(EndPointMPC):
             # the leading toe stays out of the ground and is down (foot flat) at the end,
             # so that the next single support starts on a flat stance foot
             path += [(toe.T, "lead_toe"), (self.foot_flat - toe[-1], "foot_flat")]
+        first = 1 if self.free_foot else 0
+        if self.lead_path_load and horizon > first:
+            # the free foot's force at the first sample is the current state's (a penalty
+            # law): the floor starts after it; a pin's multiplier depends on the moments too
+            path.append((lam[1, first:].T / weight - self.lead_path_load, "lead_path_load"))
         if self.lead_knee_max is not None:
             knee = self._lead_knee.map(horizon)(X[:self.model.nq, :])
             path.append(((self.lead_knee_max - knee.T), "lead_knee_max"))
@@ -168,7 +180,7 @@ class DSPController(EndPointMPC):
 
     def _graph_options(self) -> tuple:
         return (self.substeps, self.predictor_method, self.foot_flat, self.min_lead_load,
-                self.lead_knee_max, self.trailing_min_load)
+                self.lead_knee_max, self.trailing_min_load, self.lead_path_load)
 
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":

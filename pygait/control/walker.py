@@ -345,6 +345,13 @@ class WalkSettings:
         weight at every predicted sample (``-inf``, the default: no bound; its pin can then
         pull, which the plant's toe cannot; docs/mpc.md, "Three changes tried and not
         kept").
+    dsp_lead_path_load : float
+        Weight acceptance along the double support: the DSP model's leading foot carries at
+        least this fraction of the body weight at every predicted sample (on the free-foot
+        model from the second; 0, the default: none, only the end's
+        ``dsp_min_lead_load``). Without it the MPC lifts the leading foot off after heel
+        strike, so that the leading leg does not brake (docs/mpc.md, "Weight acceptance
+        along the double support").
     reference_tolerance_pct : float
         A completed walk whose step length or COM velocity misses its reference by more
         than this (%) is reported ``"infeasible"`` (it could not meet the reference).
@@ -362,6 +369,7 @@ class WalkSettings:
     ssp_com_velocity_weight: float = 0.0
     ssp_heel_cop: bool = False
     dsp_trailing_min_load: float = -math.inf
+    dsp_lead_path_load: float = 0.0
     knee_ramp: float = 0.05
     dsp_trailing_foot: str = "toe"
     dsp_leading_foot: str = "contact"
@@ -425,6 +433,7 @@ class WalkSettings:
                 "ssp_heel_cop": self.ssp_heel_cop,
                 "dsp_trailing_min_load": (None if math.isinf(self.dsp_trailing_min_load)
                                           else self.dsp_trailing_min_load),
+                "dsp_lead_path_load": self.dsp_lead_path_load,
                 "sample_s": MPC_SAMPLE}
 
     def controller_summary(self) -> dict:
@@ -441,7 +450,7 @@ _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ss
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
                           "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
                           "dsp_end_trigger", "ssp_com_velocity_weight", "ssp_heel_cop",
-                          "dsp_trailing_min_load")
+                          "dsp_trailing_min_load", "dsp_lead_path_load")
 
 
 class Walker:
@@ -493,6 +502,9 @@ class Walker:
         if not (s.dsp_trailing_min_load == -math.inf or 0.0 <= s.dsp_trailing_min_load < 1.0):
             raise ValueError(f"dsp_trailing_min_load must be a fraction 0-1 of the body "
                              f"weight (or -inf: none), got {s.dsp_trailing_min_load}")
+        if not 0.0 <= s.dsp_lead_path_load < 1.0:  # also refuses NaN
+            raise ValueError(f"dsp_lead_path_load must be a fraction 0-1 of the body weight, "
+                             f"got {s.dsp_lead_path_load}")
         if s.dsp_end not in ("free", "planned"):
             raise ValueError(f"dsp_end must be 'free' or 'planned', got {s.dsp_end!r}")
         if s.dsp_end_trigger not in DSP_END_TRIGGERS:
@@ -590,6 +602,7 @@ class Walker:
                                                max_iter=s.max_iter,
                                                min_lead_load=s.dsp_min_lead_load,
                                                trailing_min_load=s.dsp_trailing_min_load,
+                                               lead_path_load=s.dsp_lead_path_load,
                                                lead_knee_max=knee_max,
                                                predictor_method=(
                                                    s.dsp_predictor if model.leading_foot
