@@ -151,18 +151,24 @@ def test_dsp_mpc_reaches_velocity_on_its_model(start_state):
     assert ctrl.stats.solves == n
 
 
-def test_dsp_leading_knee_bound_holds_on_its_model():
-    """``lead_knee_max``: on its own model the DSP MPC reaches the same COM velocity with the
-    leading knee held at or below the bound at every sample, where without it the knee
-    folds (0.67 rad from 0.2)."""
+def _pinned_dsp_start():
+    """A consistent pinned-heel double-support state with both knees flexed (the chain is
+    regular there): ``(model, x0, p, step, v0)``."""
     model = DSPModel(default_subject(), leading_side="right")
     s = np.array([0.25, 0.25, 0.5, 0.2])
     p = np.asarray(model.constraint(s)[0]).ravel()
     J = np.asarray(model.constraint(s)[1])
     ds = np.array([1.0, 0.5, -1.0, 0.5])
     x0 = np.concatenate([s, ds - np.linalg.pinv(J) @ (J @ ds)])
-    step = model.predictor()
     v0 = float(np.asarray(model.outputs(x0, p)[1]).ravel()[0])
+    return model, x0, p, model.predictor(), v0
+
+
+def test_dsp_leading_knee_bound_holds_on_its_model():
+    """``lead_knee_max``: on its own model the DSP MPC reaches the same COM velocity with the
+    leading knee held at or below the bound at every sample, where without it the knee
+    folds (0.67 rad from 0.2)."""
+    model, x0, p, step, v0 = _pinned_dsp_start()
 
     def walk(bound):
         ctrl = DSPController(model, lead_knee_max=bound)
@@ -189,14 +195,7 @@ def test_dsp_weight_acceptance_holds_on_its_model():
     """``lead_path_load``: on its own (pinned-heel) model the DSP MPC reaches the same COM
     velocity with the leading foot carrying at least a tenth of the body weight at every
     sample, where without the bound it starts at 2-5 %."""
-    model = DSPModel(default_subject(), leading_side="right")
-    s = np.array([0.25, 0.25, 0.5, 0.2])
-    p = np.asarray(model.constraint(s)[0]).ravel()
-    J = np.asarray(model.constraint(s)[1])
-    ds = np.array([1.0, 0.5, -1.0, 0.5])
-    x0 = np.concatenate([s, ds - np.linalg.pinv(J) @ (J @ ds)])
-    step = model.predictor()
-    v0 = float(np.asarray(model.outputs(x0, p)[1]).ravel()[0])
+    model, x0, p, step, v0 = _pinned_dsp_start()
     weight = model.total_mass * 9.81
 
     def walk(floor):
