@@ -511,6 +511,20 @@ def test_sweep_places_walks_of_a_graph_group_together():
     assert assign_workers(grid, []) == {}
 
 
+def test_sweep_local_cluster_keeps_walks_where_they_were_placed():
+    """The sweep's own LocalCluster runs without work stealing: a loose placement
+    (``allow_other_workers``) does not stop a thief, which would build a group's NLPs a
+    second time; without the stealing extension a walk waits for its preferred worker."""
+    from pygait.analysis.sweep import _client
+
+    client, cluster = _client(None, 1)
+    try:
+        assert "stealing" not in cluster.scheduler.extensions
+    finally:
+        client.close()
+        cluster.close()
+
+
 def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
     import logging
 

@@ -7,7 +7,8 @@ message).
 
 :func:`run_sweep` runs a list of specifications on ``dask.distributed`` -- a
 :class:`~distributed.LocalCluster` over this machine's cores (worker processes, one thread
-each) by default, or an existing cluster given by its scheduler address -- and writes every
+each, work stealing off so that walks stay on the worker :func:`assign_workers` prefers)
+by default, or an existing cluster given by its scheduler address -- and writes every
 finished row to ``OUT/runs/<key>.json`` as it completes (atomically); specifications whose
 file already exists are not run again. :func:`write_sweep` gathers the rows into
 ``sweep.json`` and ``sweep.csv``; :func:`plot_shortfall` draws the COM-velocity shortfall
@@ -260,6 +261,7 @@ def _read_row(path: Path) -> dict[str, Any] | None:
 
 def _client(scheduler: str | None, workers: int | None):
     """``(client, cluster or None)``: a client of ``scheduler`` or of a new LocalCluster."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -268,8 +270,14 @@ def _client(scheduler: str | None, workers: int | None):
     # CRITICAL: a worker whose heartbeat races the cluster's shutdown logs a traceback at
     # ERROR level (seen once in six benchmark clusters); a failed walk reaches its row
     # through its future, not through the log
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.CRITICAL)
+    # no work stealing: an idle worker would otherwise steal a walk placed behind its
+    # group's first one (a loose restriction does not stop a thief) and build that
+    # group's NLPs a second time, which is slower than waiting for the warm worker
+    # (measured, docs/studies.md: 2 workers took 97.5-102.5 s in two of three runs with
+    # stealing, 65.2 s in the third, where the walk stayed)
+    with dask.config.set({"distributed.scheduler.work-stealing": False}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 
