@@ -216,6 +216,36 @@ def test_dsp_weight_acceptance_holds_on_its_model():
     assert abs(held_v - (v0 + 0.1)) < 1e-3 and abs(free_v - (v0 + 0.1)) < 1e-3
 
 
+def test_dsp_trailing_ankle_term_on_its_model():
+    """``trailing_ankle_weight``: a second end-point row pulls the trailing ankle's final
+    angle to the target given in the context (the NLP's last parameter), while the COM
+    velocity still reaches its reference; without a target the solve is refused."""
+    model, x0, p, step, v0 = _pinned_dsp_start()
+
+    def walk(weight, target=0.0):
+        ctrl = DSPController(model, trailing_ankle_weight=weight)
+        x, u = x0.copy(), np.zeros(4)
+        for k in range(20):
+            u = ctrl.solve(x, 20 - k, v0 + 0.1, u, extra=p,
+                           context={"trailing_ankle_target": target}).moments[0]
+            x = np.asarray(step(x, u, MPC_SAMPLE, p)[0]).ravel()
+        ankle = float(ctrl._trail_ankle(x[:model.nq]))
+        vcom = float(np.asarray(model.outputs(x, p)[1]).ravel()[0])
+        return ankle, vcom, ctrl
+
+    free_ankle, free_v, free = walk(0.0)
+    target = free_ankle + 0.1  # rad: 5.7 deg from where the free plan ends it
+    held_ankle, held_v, held = walk(1.0, target)
+    assert abs(held_ankle - target) < 0.3 * abs(free_ankle - target)
+    assert abs(held_v - (v0 + 0.1)) < 2e-3 and abs(free_v - (v0 + 0.1)) < 1e-3
+    assert (free.n_param, held.n_param) == (model.n_param, model.n_param + 1)
+    assert held.graph_key() != free.graph_key()
+    with pytest.raises(ValueError, match="trailing_ankle_target"):
+        held.solve(x0, 20, v0, np.zeros(4), extra=p)
+    with pytest.raises(ValueError, match="trailing_ankle_weight"):
+        DSPController(model, trailing_ankle_weight=-1.0)
+
+
 def test_bounds_hold_for_an_unreachable_reference(start_state):
     human, plan, q, v = start_state
     model = SSPModel(human.subject, stance_side=plan.first_stance)
@@ -337,14 +367,18 @@ def test_walker_refuses_bad_end_point_options():
                                   ("dsp_trailing_min_load", float("nan"),
                                    "dsp_trailing_min_load"),
                                   ("dsp_lead_path_load", -0.1, "dsp_lead_path_load"),
-                                  ("dsp_lead_path_load", float("nan"), "dsp_lead_path_load")):
+                                  ("dsp_lead_path_load", float("nan"), "dsp_lead_path_load"),
+                                  ("dsp_trailing_ankle_weight", -0.1,
+                                   "dsp_trailing_ankle_weight"),
+                                  ("dsp_trailing_ankle_weight", float("inf"),
+                                   "dsp_trailing_ankle_weight")):
         with pytest.raises(ValueError, match=message):
             Walker(default_subject(), settings=WalkSettings(**{field: value}))
     # the defaults, reported: no term, no bound
     reported = WalkSettings().to_dict()
     assert (reported["ssp_com_velocity_weight"], reported["ssp_heel_cop"],
-            reported["dsp_trailing_min_load"], reported["dsp_lead_path_load"]) == (
-        0.0, False, None, 0.0)
+            reported["dsp_trailing_min_load"], reported["dsp_lead_path_load"],
+            reported["dsp_trailing_ankle_weight"]) == (0.0, False, None, 0.0, 0.0)
 
 
 def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():

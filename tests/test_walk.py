@@ -192,6 +192,36 @@ def test_single_support_ends_on_the_datas_time_and_speed(shared_data):
         Walker(setup.subject, setup.params, settings).walk(setup.q0, setup.v0, bare, steps=1)
 
 
+def test_plans_carry_the_habitual_trailing_ankle_at_push_off(shared_data):
+    """``GaitPlan.dsp_end_trailing_ankle``: the trial's trailing-ankle angle at the end of
+    each double support (subject01: -2.8, -4.3, -3.3 deg), the embedded gait's first; a
+    walker with the trailing-ankle term refuses a plan without one."""
+    from dataclasses import replace
+
+    from pygait.analysis.walk import prepare
+    from pygait.control.plans import default_plan
+    from pygait.control.walker import Walker, WalkSettings
+    from pygait.data.coordinates import COORDINATES
+    from pygait.data.trial import Trial
+
+    trial = Trial.load(shared_data / "gait10dof18musc-subject01")
+    setup = prepare(str(shared_data / "gait10dof18musc-subject01"))
+    dsp = [p for p in trial.phases() if p.kind == "dsp"]
+    expected = [trial.state_at(p.end)[0][COORDINATES.index(f"ankle_angle_{p.trailing_side[0]}")]
+                for p in dsp]
+    assert len(expected) == 3
+    assert setup.plan.dsp_end_trailing_ankle == pytest.approx(expected)
+    assert np.degrees(expected) == pytest.approx([-2.78, -4.30, -3.30], abs=0.01)
+    assert setup.plan.trailing_ankle_target(5) == pytest.approx(expected[-1])  # repeats
+    plan, _coordinates, _rates = default_plan()
+    assert np.degrees(plan.dsp_end_trailing_ankle) == pytest.approx([-2.7771], abs=1e-4)
+    bare = replace(setup.plan, dsp_end_trailing_ankle=())
+    assert bare.trailing_ankle_target(0) is None
+    walker = Walker(setup.subject, setup.params, WalkSettings(dsp_trailing_ankle_weight=0.05))
+    with pytest.raises(ValueError, match="dsp_end_trailing_ankle"):
+        walker.walk(setup.q0, setup.v0, bare, steps=1)
+
+
 def test_sample_trigger_ends_the_double_support_on_the_sample_grid():
     """``dsp_end_trigger="sample"`` (the fourteenth session's controller): the double
     support lasts whole MPC samples."""
@@ -524,12 +554,16 @@ def test_controller_options_map_to_walk_settings():
         "dsp_trailing_min_load": -math.inf}
     assert controller_options(parser.parse_args(["--dsp-lead-path-load", "0.2"])) == {
         "dsp_lead_path_load": 0.2}
+    assert controller_options(parser.parse_args(["--dsp-trailing-ankle-weight", "0.05"])) == {
+        "dsp_trailing_ankle_weight": 0.05}
     for argv, message in ((["--ssp-com-velocity-weight", "-1"], "must be >= 0"),
                           (["--ssp-com-velocity-weight", "nan"], "must be >= 0"),
                           (["--dsp-trailing-min-load", "1.5"], "fraction 0-1"),
                           (["--dsp-trailing-min-load", "some"], "fraction 0-1"),
                           (["--dsp-lead-path-load", "1"], "fraction 0-1"),
-                          (["--dsp-lead-path-load", "nan"], "fraction 0-1")):
+                          (["--dsp-lead-path-load", "nan"], "fraction 0-1"),
+                          (["--dsp-trailing-ankle-weight", "-0.1"], "weight >= 0"),
+                          (["--dsp-trailing-ankle-weight", "inf"], "weight >= 0")):
         with pytest.raises(InputError, match=message):
             controller_options(parser.parse_args(argv))
     settings = WalkSettings(**options)

@@ -55,6 +55,8 @@ def main() -> None:
         "knee_reference_deg": math.degrees(plan.knee_reference),
         "knee_pattern_deg": [round(math.degrees(k), 4) for k in plan.knee_pattern],
         "ssp_end_velocity_ratio": [round(r, 6) for r in plan.ssp_end_velocity_ratio],
+        "dsp_end_trailing_ankle_deg": [round(math.degrees(plan.dsp_end_trailing_ankle[0]),
+                                             4)],
         "coordinates": {n: float(x) for n, x in zip(COORDINATES, q, strict=True)
                         if n not in skip},
         "rates": {n: float(x) for n, x in zip(COORDINATES, v, strict=True) if n != "pelvis_ty"},

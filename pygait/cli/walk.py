@@ -224,6 +224,11 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="weight acceptance along the double support: the model's leading "
                         "foot carries at least this fraction of the body weight at every "
                         "predicted sample (default 0: none; docs/mpc.md)")
+    p.add_argument("--dsp-trailing-ankle-weight", type=float, default=None, metavar="W",
+                   help="weight of a second double-support end-point term, the trailing "
+                        "ankle's angle at the phase end against the habit's (per deg against "
+                        "the COM velocity's per cm/s; default 0: none, the dissertation's; "
+                        "docs/mpc.md)")
     p.add_argument("--stance-knee-rate", choices=("on", "off"), default=None,
                    help="'on': the stance-knee loop tracks its reference's rate as well as "
                         "its angle; 'off' (default; docs/mpc.md, PD loops)")
@@ -302,6 +307,12 @@ def controller_options(args) -> dict:
                 raise InputError(f"--dsp-trailing-min-load: expected a fraction 0-1 of the "
                                  f"body weight or 'none', got {load!r}")
             out["dsp_trailing_min_load"] = value
+    ankle_weight = getattr(args, "dsp_trailing_ankle_weight", None)
+    if ankle_weight is not None:
+        if not (math.isfinite(ankle_weight) and ankle_weight >= 0):
+            raise InputError(f"--dsp-trailing-ankle-weight: expected a weight >= 0, got "
+                             f"{ankle_weight:g}")
+        out["dsp_trailing_ankle_weight"] = ankle_weight
     path_load = getattr(args, "dsp_lead_path_load", None)
     if path_load is not None:
         if not 0.0 <= path_load < 1.0:  # also refuses NaN

@@ -13,7 +13,9 @@ which Eq. 5.6 leaves implicit); a pinned flat foot also bounds the ankle moments
 centre-of-pressure limits (the trailing foot carrying ``W - lambda_z``). With a foot that
 turns about its heel or is free, the leading toe stays out of the ground and is down by the
 end. ``min_lead_load``: weight acceptance, the leading foot's vertical force at the last
-sample at least that fraction of the body weight.
+sample at least that fraction of the body weight. ``trailing_ankle_weight`` adds a second
+end-point row, the trailing ankle's angle at the phase end against a target (the habit's),
+``w (a_N - a_target) / 1 deg``; the target is the NLP's last parameter.
 """
 
 from __future__ import annotations
@@ -77,6 +79,10 @@ class DSPController(EndPointMPC):
         fraction of the body weight at every predicted sample (0: none). On the free-foot
         model the first sample's force is fixed by the current state, so the bound starts
         at the second.
+    trailing_ankle_weight
+        Weight ``w`` of the trailing-ankle end-point row (0: none), per degree against the
+        COM velocity's per cm/s; :meth:`solve` then needs
+        ``context["trailing_ankle_target"]`` (rad).
     predictor_method
         The model's ``predictor(method=...)`` (``None``: the model's default; for the
         free-foot model ``"extrapolated"``, second order).
@@ -88,14 +94,18 @@ class DSPController(EndPointMPC):
                  min_lead_load: float = 0.0, lead_knee_max: float | None = None,
                  predictor_method: str | None = None,
                  trailing_min_load: float | None = None,
-                 lead_path_load: float = 0.0) -> None:
+                 lead_path_load: float = 0.0, trailing_ankle_weight: float = 0.0) -> None:
         basis = basis or Laguerre(0.7, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
                          max_iter)
         self.model = model
         self.n_state = 2 * model.nq
-        self.n_param = model.n_param
+        self.trailing_ankle_weight = float(trailing_ankle_weight)
+        if not (math.isfinite(self.trailing_ankle_weight) and self.trailing_ankle_weight >= 0):
+            raise ValueError(f"trailing_ankle_weight must be >= 0, got {trailing_ankle_weight}")
+        # the model's parameters, and with a trailing-ankle term its target
+        self.n_param = model.n_param + (1 if self.trailing_ankle_weight else 0)
         #: the leading foot is free on the plant's contact (DSPContactModel)
         self.free_foot = model.leading_foot == "contact"
         self.foot_flat = 0.01  # m: leading toe height at the end of the phase, at most
@@ -118,16 +128,45 @@ class DSPController(EndPointMPC):
         self._passive = cs.Function("passive_dsp", [xs], [model.passive.torque(angle, rate)])
         self._lead_knee = cs.Function("lead_knee_angle", [xs[:n]],
                                       [angle[DSP_INPUTS.index("lead_knee")]])
+        self._trail_ankle = cs.Function("trail_ankle_angle", [xs[:n]],
+                                        [angle[DSP_INPUTS.index("trail_ankle")]])
 
     def _step_function(self):
         if self.predictor_method is None:
-            return self.model.predictor(substeps=self.substeps)
-        return self.model.predictor(substeps=self.substeps, method=self.predictor_method)
+            step = self.model.predictor(substeps=self.substeps)
+        else:
+            step = self.model.predictor(substeps=self.substeps, method=self.predictor_method)
+        if self.n_param == self.model.n_param:
+            return step
+        # the target parameter does not enter the dynamics
+        x, u = cs.SX.sym("x", self.n_state), cs.SX.sym("u", self.n_u)
+        dt, p = cs.SX.sym("dt"), cs.SX.sym("p", self.n_param)
+        return cs.Function("dsp_step_target", [x, u, dt, p],
+                           step(x, u, dt, p[:self.model.n_param]))
+
+    def solve(self, x0, samples, reference, u_prev, extra=None, context=None, prior=None):
+        """:meth:`EndPointMPC.solve`; with a trailing-ankle term the target
+        ``context["trailing_ankle_target"]`` (rad) joins the model's parameters ``extra``."""
+        if self.trailing_ankle_weight:
+            target = (context or {}).get("trailing_ankle_target")
+            if target is None:
+                raise ValueError("a trailing-ankle term needs "
+                                 "context['trailing_ankle_target']")
+            model_part = np.zeros(0) if extra is None else np.asarray(extra, float)
+            extra = np.concatenate([model_part, [float(target)]])
+        return super().solve(x0, samples, reference, u_prev, extra=extra, context=context,
+                             prior=prior)
 
     def _phase_terms(self, X, U, x0, extra, reference, horizon, aux):
         outputs = self.model.outputs
+        target = extra[self.model.n_param:]  # the trailing ankle's, or empty
+        extra = extra[:self.model.n_param]  # the model's parameters
         _com, vcom, _phi, _dphi = outputs(X[:, -1], extra)
         residual = (vcom[0] - reference) / 0.01
+        if self.trailing_ankle_weight:
+            ankle = self._trail_ankle(X[:self.model.nq, -1])
+            residual = cs.vertcat(residual, self.trailing_ankle_weight
+                                  * (ankle - target[0]) / math.radians(1.0))
         lam = aux[0]  # (2, horizon): force on the leading leg at the start of each sample
         path = [(lam[1, :].T / 100.0, "push")]
         # both feet must not tip: centre of pressure between heel and toe (as in single
@@ -180,7 +219,8 @@ class DSPController(EndPointMPC):
 
     def _graph_options(self) -> tuple:
         return (self.substeps, self.predictor_method, self.foot_flat, self.min_lead_load,
-                self.lead_knee_max, self.trailing_min_load, self.lead_path_load)
+                self.lead_knee_max, self.trailing_min_load, self.lead_path_load,
+                self.trailing_ankle_weight)
 
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":

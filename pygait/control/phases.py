@@ -325,6 +325,9 @@ class DoubleSupport:
         u_prev = walk.last_moments(dctrl.model.plant_joints)
         trigger = s.dsp_end_trigger == "velocity"
         target = ref["com_velocity"]
+        # with a trailing-ankle term: the habit's angle at this double support's end
+        context = ({"trailing_ankle_target": plan.trailing_ankle_target(self.step)}
+                   if s.dsp_trailing_ankle_weight else None)
         j = 0
         while j < n_dsp:
             # reached a sample before the planned end (a phase lasts one sample at least)
@@ -338,7 +341,7 @@ class DoubleSupport:
             plan_, n_dsp, solved = _solve_sample(
                 dctrl, ist.x, j, n_dsp, s.dsp_end == "free", (n_lo, n_hi), target, u_prev,
                 "com_velocity", s.dsp_end_tolerance,
-                lambda left, j=j: plan.prior("dsp", j, left), extra=extra)
+                lambda left, j=j: plan.prior("dsp", j, left), extra=extra, context=context)
             walk.count(plan_, solved, "com_velocity")
             j += 1
             u_prev = plan_.moments[0]

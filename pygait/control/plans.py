@@ -71,12 +71,17 @@ def plan_from_trial(trial: Trial, human: HumanModel, params: PlantParameters | N
     # the habitual COM velocity at the end of the first single support, per the first
     # step's COM velocity reference
     ssp_end = tuple(v / velocities[0] for v in com_velocity_xz_at(trial, human, s0.end))
+    # the habitual trailing-ankle angle at the end of each double support (push-off)
+    trailing_ankle = tuple(
+        float(trial.state_at(p.end)[0][COORDINATES.index(f"ankle_angle_{p.trailing_side[0]}")])
+        for p in dsp)
     return GaitPlan(step_length=tuple(lengths), com_velocity=tuple(velocities),
                     ssp_duration=tuple(p.duration for p in ssp),
                     dsp_duration=tuple(p.duration for p in dsp),
                     first_stance=s0.stance_side, hat_reference=tilt,
                     knee_reference=max(knee, 0.0), knee_pattern=pattern,
-                    ssp_end_velocity_ratio=ssp_end, source=f"trial {trial.name}",
+                    ssp_end_velocity_ratio=ssp_end, dsp_end_trailing_ankle=trailing_ankle,
+                    source=f"trial {trial.name}",
                     nominal=nominal)
 
 
@@ -162,5 +167,7 @@ def default_plan(mass: float | None = None) -> tuple[GaitPlan, dict, dict]:
                     knee_pattern=tuple(math.radians(k)
                                        for k in data.get("knee_pattern_deg", ())),
                     ssp_end_velocity_ratio=tuple(data.get("ssp_end_velocity_ratio", ())),
+                    dsp_end_trailing_ankle=tuple(
+                        math.radians(a) for a in data.get("dsp_end_trailing_ankle_deg", ())),
                     source=f"default ({data['source']})", nominal=nominal)
     return plan, data["coordinates"], data["rates"]

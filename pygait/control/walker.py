@@ -97,6 +97,11 @@ class GaitPlan:
         vertical, as fractions of the step's COM velocity reference (subject01: 0.866 and
         -0.094); the target of the SSP MPC's COM-velocity term
         (:attr:`WalkSettings.ssp_com_velocity_weight`). Empty: none.
+    dsp_end_trailing_ankle : tuple of float
+        The habitual trailing-ankle angle at the end of each step's double support (rad,
+        clinical sign: dorsiflexion positive; the last value repeats; subject01: -2.8,
+        -4.3 and -3.3 deg): the target of the DSP MPC's trailing-ankle term
+        (:attr:`WalkSettings.dsp_trailing_ankle_weight`). Empty: none.
     source : str
         Where the plan came from (``"trial NAME"``, ``"default"``).
     nominal : dict
@@ -115,6 +120,7 @@ class GaitPlan:
     knee_reference: float = math.radians(5.0)
     knee_pattern: tuple[float, ...] = field(default=(), repr=False)
     ssp_end_velocity_ratio: tuple[float, ...] = ()
+    dsp_end_trailing_ankle: tuple[float, ...] = ()
     source: str = ""
     nominal: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -144,6 +150,11 @@ class GaitPlan:
         return {"step_length": pick(self.step_length), "com_velocity": pick(self.com_velocity),
                 "ssp_duration": pick(self.ssp_duration), "dsp_duration": pick(self.dsp_duration),
                 "stance_side": stance}
+
+    def trailing_ankle_target(self, k: int) -> float | None:
+        """:attr:`dsp_end_trailing_ankle` of step ``k`` (0-based; rad), ``None`` without."""
+        values = self.dsp_end_trailing_ankle
+        return float(values[min(k, len(values) - 1)]) if values else None
 
     def scaled(self, step_length: float = 1.0, com_velocity: float = 1.0) -> GaitPlan:
         """The plan with every step's references multiplied by these factors (how sensitive
@@ -352,6 +363,13 @@ class WalkSettings:
         ``dsp_min_lead_load``). Without it the MPC lifts the leading foot off after heel
         strike, so that the leading leg does not brake (docs/mpc.md, "Weight acceptance
         along the double support").
+    dsp_trailing_ankle_weight : float
+        Weight of a second end-point term of the double support (0, the default: none, the
+        dissertation's Eq. 5.6): the trailing ankle's angle at the phase end against the
+        habit's (:attr:`GaitPlan.dsp_end_trailing_ankle`), per degree against the COM
+        velocity's per cm/s. Without it the push-off plantarflexes the trailing ankle far
+        beyond the data's, and the next swing starts from that foot (docs/mpc.md, "The
+        push-off's ankle").
     reference_tolerance_pct : float
         A completed walk whose step length or COM velocity misses its reference by more
         than this (%) is reported ``"infeasible"`` (it could not meet the reference).
@@ -370,6 +388,7 @@ class WalkSettings:
     ssp_heel_cop: bool = False
     dsp_trailing_min_load: float = -math.inf
     dsp_lead_path_load: float = 0.0
+    dsp_trailing_ankle_weight: float = 0.0
     knee_ramp: float = 0.05
     dsp_trailing_foot: str = "toe"
     dsp_leading_foot: str = "contact"
@@ -434,6 +453,7 @@ class WalkSettings:
                 "dsp_trailing_min_load": (None if math.isinf(self.dsp_trailing_min_load)
                                           else self.dsp_trailing_min_load),
                 "dsp_lead_path_load": self.dsp_lead_path_load,
+                "dsp_trailing_ankle_weight": self.dsp_trailing_ankle_weight,
                 "sample_s": MPC_SAMPLE}
 
     def controller_summary(self) -> dict:
@@ -450,7 +470,8 @@ _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ss
                           "dsp_lead_knee_max_deg", "ssp_landing", "ssp_touchdown_tolerance",
                           "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
                           "dsp_end_trigger", "ssp_com_velocity_weight", "ssp_heel_cop",
-                          "dsp_trailing_min_load", "dsp_lead_path_load")
+                          "dsp_trailing_min_load", "dsp_lead_path_load",
+                          "dsp_trailing_ankle_weight")
 
 
 class Walker:
@@ -505,6 +526,10 @@ class Walker:
         if not 0.0 <= s.dsp_lead_path_load < 1.0:  # also refuses NaN
             raise ValueError(f"dsp_lead_path_load must be a fraction 0-1 of the body weight, "
                              f"got {s.dsp_lead_path_load}")
+        if not (math.isfinite(s.dsp_trailing_ankle_weight)
+                and s.dsp_trailing_ankle_weight >= 0):
+            raise ValueError(f"dsp_trailing_ankle_weight must be >= 0, got "
+                             f"{s.dsp_trailing_ankle_weight}")
         if s.dsp_end not in ("free", "planned"):
             raise ValueError(f"dsp_end must be 'free' or 'planned', got {s.dsp_end!r}")
         if s.dsp_end_trigger not in DSP_END_TRIGGERS:
@@ -603,6 +628,8 @@ class Walker:
                                                min_lead_load=s.dsp_min_lead_load,
                                                trailing_min_load=s.dsp_trailing_min_load,
                                                lead_path_load=s.dsp_lead_path_load,
+                                               trailing_ankle_weight=(
+                                                   s.dsp_trailing_ankle_weight),
                                                lead_knee_max=knee_max,
                                                predictor_method=(
                                                    s.dsp_predictor if model.leading_foot
@@ -667,6 +694,10 @@ class Walker:
         if s.ssp_com_velocity_weight and len(plan.ssp_end_velocity_ratio) != 2:
             raise ValueError("ssp_com_velocity_weight needs the plan's habitual COM velocity "
                              "at the end of a single support (ssp_end_velocity_ratio)")
+        if s.dsp_trailing_ankle_weight and not plan.dsp_end_trailing_ankle:
+            raise ValueError("dsp_trailing_ankle_weight needs the plan's habitual trailing-"
+                             "ankle angle at the end of a double support "
+                             "(dsp_end_trailing_ankle)")
         sim = Simulator(plant, tolerance=s.tolerance)
         planned = sum(plan.step(k)["ssp_duration"] + plan.step(k)["dsp_duration"]
                       for k in range(steps))
