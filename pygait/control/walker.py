@@ -69,6 +69,11 @@ from pygait.urdf import plant_urdf
 __all__ = ["GaitPlan", "WalkSettings", "Walker", "other_side", "clear_shared_graphs"]
 
 
+def _per_step(values: tuple[float, ...], k: int) -> float:
+    """Step ``k``'s value of a per-step plan entry (the last value repeats)."""
+    return float(values[min(k, len(values) - 1)])
+
+
 @dataclass(frozen=True)
 class GaitPlan:
     """What the walker is asked to do, step by step.
@@ -145,7 +150,7 @@ class GaitPlan:
     def step(self, k: int) -> dict:
         """References and durations of step ``k`` (0-based)."""
         def pick(values):
-            return float(values[min(k, len(values) - 1)])
+            return _per_step(values, k)
         stance = self.first_stance if k % 2 == 0 else other_side(self.first_stance)
         return {"step_length": pick(self.step_length), "com_velocity": pick(self.com_velocity),
                 "ssp_duration": pick(self.ssp_duration), "dsp_duration": pick(self.dsp_duration),
@@ -154,7 +159,7 @@ class GaitPlan:
     def trailing_ankle_target(self, k: int) -> float | None:
         """:attr:`dsp_end_trailing_ankle` of step ``k`` (0-based; rad), ``None`` without."""
         values = self.dsp_end_trailing_ankle
-        return float(values[min(k, len(values) - 1)]) if values else None
+        return _per_step(values, k) if values else None
 
     def scaled(self, step_length: float = 1.0, com_velocity: float = 1.0) -> GaitPlan:
         """The plan with every step's references multiplied by these factors (how sensitive
