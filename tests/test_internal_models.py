@@ -21,7 +21,12 @@ from pygait.internal import (
     ssp_to_plant,
 )
 from pygait.internal.common import MPC_SAMPLE
-from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, DSP_TOE_JOINTS, SSP_PIVOT_JOINTS
+from pygait.internal.urdf_models import (
+    DSP_FREE_JOINTS,
+    DSP_TOE_HEEL_JOINTS,
+    DSP_TOE_JOINTS,
+    SSP_PIVOT_JOINTS,
+)
 from pygait.model import HumanModel, default_subject
 
 N_STATES = 100
@@ -60,7 +65,7 @@ def _pin_model(urdf: str, joints: tuple[str, ...]) -> pin.Model:
 
 
 @pytest.mark.parametrize("which", ["ssp", "ssp_folded", "ssp_pivot", "dsp", "dsp_toe",
-                                   "dsp_toe_heel"])
+                                   "dsp_toe_heel", "dsp_free"])
 def test_symbolic_equals_pinocchio(which, subject):
     """M, h, frame positions/velocities/Jacobians and COM equal Pinocchio's to 1e-9."""
     if which == "dsp":
@@ -73,6 +78,12 @@ def test_symbolic_equals_pinocchio(which, subject):
     elif which == "dsp_toe_heel":
         model = DSPModel(subject, trailing_foot="toe", leading_foot="heel")
         joints, frames = DSP_TOE_HEEL_JOINTS, ["hip_point", "lead_heel", "lead_toe"]
+    elif which == "dsp_free":  # adam's floating base as two sliders, Pinocchio's prismatic
+        from pygait.internal.dsp_contact import DSPContactModel
+
+        model = DSPContactModel(subject, trailing_foot="contact")
+        joints = DSP_FREE_JOINTS
+        frames = ["hip_point", "lead_heel", "lead_toe", "trail_heel", "trail_foot"]
     elif which == "dsp_toe":
         model = DSPModel(subject, trailing_foot="toe")
         joints, frames = DSP_TOE_JOINTS, ["hip_point", "lead_ankle", "trail_ankle_point"]
@@ -519,11 +530,12 @@ def test_ssp_pivot_loaded_heel_one_sample():
 
 
 # ---------------------------------------------------------------- DSP, free leading foot
-@pytest.fixture(scope="module")
-def dsp_contact(subject):
+@pytest.fixture(scope="module", params=["toe", "contact"])
+def dsp_contact(subject, request):
+    """The free leading foot, with the trailing toe pinned and free."""
     from pygait.internal.dsp_contact import DSPContactModel
 
-    return DSPContactModel(subject, leading_side="right")
+    return DSPContactModel(subject, leading_side="right", trailing_foot=request.param)
 
 
 def test_dsp_contact_force_law_is_the_plants():
@@ -547,34 +559,49 @@ def test_dsp_contact_force_law_is_the_plants():
         assert off == pytest.approx([fx, fz] if z < 0 else [0.0, 0.0], abs=1e-9)
 
 
+@pytest.mark.parametrize("trailing_foot", ["toe", "contact"])
 @pytest.mark.parametrize("leading", ["right", "left"])
-def test_dsp_contact_state_map_and_parameters(human, subject, leading):
+def test_dsp_contact_state_map_and_parameters(human, subject, leading, trailing_foot):
     """Plant -> contact DSP model: the leading heel and toe are where the plant has them,
     their heights are above the plant's ground, the anchors are the plant's, and the
-    model's COM velocity is the measured one."""
+    model's COM velocity is the measured one. A free trailing toe starts at the origin
+    with the plant toe's velocity, and its foot's points are the plant's too."""
     from pygait.internal.dsp_contact import DSPContactModel, contact_parameters
     from pygait.model import CONTACT_POINTS
 
-    model = DSPContactModel(subject, leading_side=leading)
+    model = DSPContactModel(subject, leading_side=leading, trailing_foot=trailing_foot)
     trailing = "left" if leading == "right" else "right"
     q = human.from_coordinates([0.5, 0.92, 0.1, -0.2, 0.15, 0.05, 0.3, 0.1, -0.1])
     v = human.from_coordinates([1.1, 0.0, 0.2, 0.6, 0.3, -0.2, -0.8, 0.4, 0.5])
     anchors = np.full(4, np.nan)
     heel = CONTACT_POINTS.index(f"heel_{leading[0]}")
     anchors[heel] = human.frame_position(q, f"heel_{leading[0]}")[0] + 0.004
-    p = contact_parameters(human, q, anchors, leading)
+    toe_tr = CONTACT_POINTS.index(f"toe_{trailing[0]}")
+    anchors[toe_tr] = human.frame_position(q, f"toe_{trailing[0]}")[0] - 0.003
+    p = contact_parameters(human, q, anchors, leading, trailing_foot)
     st = plant_to_dsp(human, q, v, leading, model=model, velocity="com")
     n = model.nq
     origin = human.frame_position(q, f"toe_{trailing[0]}")
     assert p[0] == pytest.approx(-origin[2])
-    for frame, point in (("lead_heel", f"heel_{leading[0]}"), ("lead_toe", f"toe_{leading[0]}")):
+    points = [("lead_heel", f"heel_{leading[0]}"), ("lead_toe", f"toe_{leading[0]}")]
+    if trailing_foot == "contact":
+        points += [("trail_heel", f"heel_{trailing[0]}"), ("trail_foot", f"toe_{trailing[0]}")]
+        assert len(p) == 9
+        heel_x = human.frame_position(q, f"heel_{trailing[0]}")[0] - origin[0]
+        assert p[5:] == pytest.approx([heel_x, 0.0, -0.003, 1.0])
+        assert st.x[:2] == pytest.approx([0.0, 0.0], abs=1e-15)
+        toe_v = human.contact_velocities(q, v)[toe_tr, [0, 2]]
+        assert st.x[n:n + 2] == pytest.approx(toe_v, abs=1e-12)  # measured, not corrected
+    else:
+        assert len(p) == 5
+    for frame, point in points:
         got = np.array(model.backend.frame_position(frame)(st.x[:n])).ravel()[[0, 2]]
         plant = human.frame_position(q, point)
         assert got[0] == pytest.approx(plant[0] - origin[0], abs=1e-12)
         assert got[1] - p[0] == pytest.approx(plant[2], abs=1e-12)  # height above ground
     assert p[1:3] == pytest.approx([anchors[heel] - origin[0], 1.0])
     toe_x = human.frame_position(q, f"toe_{leading[0]}")[0] - origin[0]
-    assert p[3:] == pytest.approx([toe_x, 0.0])  # not anchored: its own position
+    assert p[3:5] == pytest.approx([toe_x, 0.0])  # not anchored: its own position
     vcom = np.array(model.outputs(st.x, p)[1]).ravel()
     assert vcom == pytest.approx(human.com(q, v)[1][[0, 2]], abs=1e-9)
 
@@ -628,7 +655,7 @@ def _heel_strike(human, dsp_contact):
     for name, value in zip(dsp_contact.plant_joints, u, strict=True):
         tau[ACTUATED_JOINTS.index(name)] = value
     st = plant_to_dsp(human, state.q, state.v, "right", model=dsp_contact, velocity="com")
-    p = contact_parameters(human, state.q, state.anchors, "right")
+    p = contact_parameters(human, state.q, state.anchors, "right", dsp_contact.trailing_foot)
     return plant, sim, state, u, tau, st, p
 
 
@@ -647,9 +674,10 @@ def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
     lead = [CONTACT_POINTS.index("heel_r"), CONTACT_POINTS.index("toe_r")]
     assert np.array(force).ravel() == pytest.approx(
         [ev.fx[lead].sum(), ev.fz[lead].sum()], rel=1e-6, abs=1e-6)
-    # the model pins the trailing toe, the plant's toe sits on a penalty contact
+    # the toe model pins the trailing toe, the plant's toe sits on a penalty contact
     # (measured: 6.1e-4 and 5.4e-4 m/s, under a 2.9 kN heel force; 1.4e-3 and 1.2e-3
-    # with the first-order Euler step)
+    # with the first-order Euler step); with the toe free on the same contact, 1.2e-4 and
+    # 3.0e-4
     assert model_v == pytest.approx(plant_v, abs=3e-3)
 
 
@@ -670,7 +698,7 @@ def test_dsp_contact_extrapolated_predictor_is_second_order(human, dsp_contact):
 
     airborne = p.copy()
     airborne[0] -= 0.5  # the ground half a metre down: the leading foot is free
-    airborne[[2, 4]] = 0.0  # and not anchored
+    airborne[2::2] = 0.0  # and not anchored (a free trailing toe falls too)
     fine = com_velocity("extrapolated", 1, airborne, calls=256)
     for method, order in (("euler", 2.0), ("extrapolated", 4.0)):
         coarse, finer = (np.linalg.norm(com_velocity(method, n, airborne) - fine)
@@ -681,7 +709,9 @@ def test_dsp_contact_extrapolated_predictor_is_second_order(human, dsp_contact):
     plant_v = human.com(after.q, after.v)[1][[0, 2]]
     euler, extrapolated = (np.linalg.norm(com_velocity(m, 1, p) - plant_v)
                            for m in ("euler", "extrapolated"))
-    assert extrapolated < 0.6 * euler  # measured: 8.1e-4 against 1.9e-3 m/s
+    # measured: 8.1e-4 against 1.9e-3 m/s with the toe pinned; 3.2e-4 against 5.2e-4 with
+    # the toe free (the plant's toe is on a penalty contact too)
+    assert extrapolated < {"toe": 0.6, "contact": 0.7}[dsp_contact.trailing_foot] * euler
     with pytest.raises(ValueError, match="method"):
         dsp_contact.predictor(method="rk4")
 

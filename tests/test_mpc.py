@@ -390,6 +390,15 @@ def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():
     # the pinned heel needs the toe pivot too (DSPModel's rule); a pinned flat foot does not
     Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="flat",
                                                     dsp_leading_foot="flat"))
+    # a free trailing toe is on the plant's contact, as the free leading foot is
+    with pytest.raises(ValueError, match="needs dsp_leading_foot='contact'"):
+        Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="contact",
+                                                        dsp_leading_foot="heel"))
+    with pytest.raises(ValueError, match="dsp_trailing_foot must be"):
+        Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="heel"))
+    walker = Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="contact"))
+    model = walker.dsp_controller("right").model
+    assert (model.trailing_foot, model.nq, model.n_param) == ("contact", 8, 9)
 
 
 def test_free_end_keeps_the_end_whose_prediction_is_closest(start_state):

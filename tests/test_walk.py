@@ -573,14 +573,16 @@ def test_controller_options_map_to_walk_settings():
     from pygait.cli.walk import _CHOSEN_AS_GIVEN
     from pygait.control.ssp_mpc import LANDINGS
     from pygait.control.walker import DSP_END_TRIGGERS, SSP_HATS, STANCE_KNEE_REFERENCES
-    from pygait.internal.dsp_contact import CONTACT_METHODS
+    from pygait.internal.dsp_contact import CONTACT_METHODS, TRAILING_FEET
 
     choices = {a.dest: set(a.choices) for a in parser._actions if a.choices}
     assert {name: choices[name] for name in _CHOSEN_AS_GIVEN} == {
         "dsp_end": {"free", "planned"}, "ssp_end": {"free", "planned"},
         "ssp_landing": set(LANDINGS), "dsp_predictor": set(CONTACT_METHODS),
         "stance_knee": set(STANCE_KNEE_REFERENCES), "ssp_hat": set(SSP_HATS),
-        "dsp_end_trigger": set(DSP_END_TRIGGERS)}
+        "dsp_end_trigger": set(DSP_END_TRIGGERS), "dsp_trailing_foot": set(TRAILING_FEET)}
+    assert controller_options(parser.parse_args(["--dsp-trailing-foot", "contact"])) == {
+        "dsp_trailing_foot": "contact"}
     assert controller_options(parser.parse_args(["--dsp-lead-knee-max", "30"])) == {
         "dsp_lead_knee_max_deg": 30.0}
 

@@ -229,6 +229,11 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                         "ankle's angle at the phase end against the habit's (per deg against "
                         "the COM velocity's per cm/s; default 0: none, the dissertation's; "
                         "docs/mpc.md)")
+    p.add_argument("--dsp-trailing-foot", choices=("toe", "contact"), default=None,
+                   help="the double support model's trailing foot: 'toe' (default: pivoting "
+                        "about its toe, pinned to the ground) or 'contact' (its toe free, "
+                        "heel and toe on the plant's penalty contact, so that the model sees "
+                        "the foot unload and spin at push-off; docs/mpc.md)")
     p.add_argument("--stance-knee-rate", choices=("on", "off"), default=None,
                    help="'on': the stance-knee loop tracks its reference's rate as well as "
                         "its angle; 'off' (default; docs/mpc.md, PD loops)")
@@ -327,7 +332,7 @@ def controller_options(args) -> dict:
 
 #: Controller options whose argparse choice is the WalkSettings field's value itself.
 _CHOSEN_AS_GIVEN = ("dsp_end", "ssp_end", "ssp_landing", "dsp_predictor", "stance_knee",
-                    "ssp_hat", "dsp_end_trigger")
+                    "ssp_hat", "dsp_end_trigger", "dsp_trailing_foot")
 
 
 def format_summary(summary: dict) -> str:

@@ -178,7 +178,7 @@ class DSPController(EndPointMPC):
         net = U + passive
         for moment, force, side in ((net[3, :].T, f_lead, "lead"),
                                     (net[0, :].T, f_trail, "trail")):
-            if side == "trail" and self.model.trailing_foot == "toe":
+            if side == "trail" and self.model.trailing_foot in ("toe", "contact"):
                 continue  # the toe pivot is in the model: the foot tips as it does
             if side == "lead" and self.model.leading_foot in ("heel", "contact"):
                 continue  # the leading foot turns about its heel (or is free) in the model
@@ -186,6 +186,7 @@ class DSPController(EndPointMPC):
                      ((-self.heel_x * force - moment) / 100.0, f"cop_heel_{side}")]
         if self.model.trailing_foot == "toe":
             path.append((X[0, :].T, "heel_rise"))  # the trailing heel stays above ground
+        # (a free trailing foot's heel is on the contact law: the model keeps it up)
         if self.model.leading_foot in ("heel", "contact"):
             n = self.model.nq
             toe = self._lead_toe.map(horizon)(X[:n, :])

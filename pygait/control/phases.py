@@ -336,7 +336,8 @@ class DoubleSupport:
             state = walk.state
             ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
                                velocity=s.dsp_velocity_map)
-            extra = (contact_parameters(human, state.q, state.anchors, swing)
+            extra = (contact_parameters(human, state.q, state.anchors, swing,
+                                        dctrl.model.trailing_foot)
                      if dctrl.free_foot else ist.p)
             plan_, n_dsp, solved = _solve_sample(
                 dctrl, ist.x, j, n_dsp, s.dsp_end == "free", (n_lo, n_hi), target, u_prev,

@@ -208,9 +208,13 @@ class WalkSettings:
     tolerance : float
         Plant integrator tolerance.
     dsp_trailing_foot : str
-        The DSP internal model's trailing foot: ``"toe"`` (pivoting about its toe,
-        default) or ``"flat"`` (the dissertation's pinned flat foot, singular with both
-        knees straight; see :class:`~pygait.internal.dsp.DSPModel`).
+        The DSP internal model's trailing foot: ``"toe"`` (pivoting about its toe, pinned
+        to the ground; default), ``"contact"`` (its toe free to slide and lift, heel and
+        toe on the plant's penalty contact like the leading foot's, so the model sees the
+        foot unload and spin at push-off; needs ``dsp_leading_foot="contact"``; see
+        :class:`~pygait.internal.dsp_contact.DSPContactModel`) or ``"flat"`` (the
+        dissertation's pinned flat foot, singular with both knees straight; see
+        :class:`~pygait.internal.dsp.DSPModel`).
     dsp_leading_foot : str
         ``"contact"`` (default: the leading foot is free on the plant's penalty contact,
         from the plant's anchors, :class:`~pygait.internal.dsp_contact.DSPContactModel`;
@@ -519,9 +523,15 @@ class Walker:
         if prosthesis_side not in (None, "right", "left"):
             raise ValueError(f"prosthesis side must be right or left, got {prosthesis_side!r}")
         s = self.settings
-        if s.dsp_leading_foot == "contact" and s.dsp_trailing_foot != "toe":
-            raise ValueError("dsp_leading_foot='contact' pivots the trailing foot on its toe: "
-                             "it needs dsp_trailing_foot='toe'")
+        if s.dsp_trailing_foot not in ("toe", "flat", "contact"):
+            raise ValueError(f"dsp_trailing_foot must be 'toe', 'flat' or 'contact', got "
+                             f"{s.dsp_trailing_foot!r}")
+        if s.dsp_leading_foot == "contact" and s.dsp_trailing_foot == "flat":
+            raise ValueError("dsp_leading_foot='contact' pivots the trailing foot on its toe "
+                             "or frees it: it needs dsp_trailing_foot='toe' or 'contact'")
+        if s.dsp_trailing_foot == "contact" and s.dsp_leading_foot != "contact":
+            raise ValueError("dsp_trailing_foot='contact' puts both feet on the plant's "
+                             "contact: it needs dsp_leading_foot='contact'")
         if not (math.isfinite(s.ssp_com_velocity_weight) and s.ssp_com_velocity_weight >= 0):
             raise ValueError(f"ssp_com_velocity_weight must be >= 0, got "
                              f"{s.ssp_com_velocity_weight}")
@@ -618,7 +628,8 @@ class Walker:
             s = self.settings
             params = self._params("dsp", other_side(leading))
             if s.dsp_leading_foot == "contact":
-                model = DSPContactModel(self.subject, params, leading_side=leading)
+                model = DSPContactModel(self.subject, params, leading_side=leading,
+                                        trailing_foot=s.dsp_trailing_foot)
             else:
                 model = DSPModel(self.subject, params, leading_side=leading,
                                  trailing_foot=s.dsp_trailing_foot,

@@ -14,14 +14,21 @@ the leading foot is free: its heel and toe points feel the plant's penalty law
 with the plant's contact parameters, on the plant's ground and from the plant's *anchors*
 ``x0`` (where each point touched down), which are model parameters measured every sample
 (:func:`contact_parameters`). A point that is not anchored feels the law only below ground,
-from its position at the start of the prediction. The trailing toe stays a pivot.
+from its position at the start of the prediction. The trailing toe stays a pivot, or, with
+``trailing_foot="contact"``, is free too: two sliders at it (:data:`~pygait.internal.
+urdf_models.DSP_FREE_JOINTS`, a planar floating base) let it slide and lift, and the
+trailing heel and toe feel the same law from their anchors. The pinned toe holds the
+trailing foot on the ground to the phase's end, where the plant's foot unloads, lifts and
+spins under the push-off's ankle moment; the free toe shows the model that.
 
 The contact is far too stiff for an explicit step at the 1/120 s sample, so the predictor is
 linearly implicit in the contact's and the joints' stiffness and damping (the Jacobians of
 the point forces, mapped through the point Jacobians), and extrapolated once to second order.
 
 Parameters ``p`` (model frame: origin at the trailing toe point, world axes):
-``(ground_z, heel_x0, heel_anchored, toe_x0, toe_anchored)``.
+``(ground_z, heel_x0, heel_anchored, toe_x0, toe_anchored)`` for the leading foot's points,
+and with a free trailing toe ``(trail_heel_x0, trail_heel_anchored, trail_toe_x0,
+trail_toe_anchored)`` after them.
 """
 
 from __future__ import annotations
@@ -37,15 +44,19 @@ from pygait.internal.backend import GRAVITY, AdamBackend
 from pygait.internal.common import PassiveJoints, linearly_implicit_velocity
 from pygait.internal.dsp import BackendFactory, TreeAccessors
 from pygait.internal.ssp import SIDE_LETTER, _other
-from pygait.internal.urdf_models import DSP_TOE_HEEL_JOINTS, dsp_urdf
+from pygait.internal.urdf_models import DSP_FREE_JOINTS, DSP_TOE_HEEL_JOINTS, dsp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
 
-__all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS", "CONTACT_METHODS"]
+__all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS", "CONTACT_METHODS",
+           "TRAILING_FEET"]
 
 G = float(np.linalg.norm(GRAVITY[:3]))  # m/s^2
 
-#: Number of model parameters (``p``).
+#: Number of model parameters (``p``) with the trailing toe pinned (and free: ``+ 4``).
 N_CONTACT_PARAMS = 5
+
+#: The trailing foot's models (:class:`DSPContactModel`).
+TRAILING_FEET = ("toe", "contact")
 
 #: The predictor's integration methods (:meth:`DSPContactModel.predictor`).
 CONTACT_METHODS = ("extrapolated", "euler")
@@ -79,15 +90,28 @@ class DSPContactModel(TreeAccessors):
         Override of the passive joint law.
     backend
         Factory ``(urdf, joint_names) -> SymbolicBackend``.
+    trailing_foot
+        ``"toe"`` (default): the trailing foot pivots about its toe point, pinned to the
+        ground. ``"contact"``: the toe is free (two sliders first in ``q``, at zero where
+        the plant's toe is) and the trailing heel and toe are on the contact law too.
     """
 
-    trailing_foot = "toe"
     leading_foot = "contact"
-    n_param = N_CONTACT_PARAMS
 
     def __init__(self, subject: Subject, params: PlantParameters | None = None,
                  leading_side: str = "right", passive: PassiveJoints | None = None,
-                 backend: BackendFactory = AdamBackend) -> None:
+                 backend: BackendFactory = AdamBackend, trailing_foot: str = "toe") -> None:
+        if trailing_foot not in TRAILING_FEET:
+            raise ValueError(f"trailing_foot must be one of {TRAILING_FEET}, got "
+                             f"{trailing_foot!r}")
+        self.trailing_foot = trailing_foot
+        free = trailing_foot == "contact"
+        #: model parameters ``p``
+        self.n_param = N_CONTACT_PARAMS + (4 if free else 0)
+        #: frames of the contact points on the law, in ``p`` order (anchor and flag from
+        #: p[1]); the trailing toe point is the trailing foot's origin
+        self.points = ("lead_heel", "lead_toe") + (("trail_heel", "trail_foot") if free
+                                                   else ())
         self.subject = subject
         self.leading_side = leading_side
         self.trailing_side = _other(leading_side)
@@ -112,15 +136,25 @@ class DSPContactModel(TreeAccessors):
             self.unloaded_passive = PassiveJoints.from_parameters(params.with_loads(()),
                                                                   subject, self.plant_joints)
         self._full_load = params.full_load
-        self.urdf = dsp_urdf(subject, trailing_foot="toe", leading_foot="heel")
-        self.backend = backend(self.urdf, DSP_TOE_HEEL_JOINTS)
-        self.nq = len(DSP_TOE_HEEL_JOINTS)
-        self._o = 1  # index of trail_ankle in q
+        #: the tree (with a free toe, as Pinocchio reads it: two prismatic joints at the root)
+        self.urdf = dsp_urdf(subject, trailing_foot="free" if free else "toe",
+                             leading_foot="heel")
+        if free:  # the toe tree on adam's floating base (adam's sliders fail, backend.py)
+            self.backend = backend(dsp_urdf(subject, trailing_foot="toe", leading_foot="heel"),
+                                   DSP_TOE_HEEL_JOINTS, translating_base=DSP_FREE_JOINTS[:2])
+        else:
+            self.backend = backend(self.urdf, DSP_TOE_HEEL_JOINTS)
+        joints = self.backend.joint_names
+        self.nq = len(joints)
+        #: index of trail_toe (the trailing foot's pitch, heel rise positive) in q
+        self.toe_index = joints.index("trail_toe")
+        self._o = self.toe_index + 1  # index of trail_ankle in q
         eye = np.eye(self.nq)
         #: leading ankle angle = c @ q
         self.c = eye[self.nq - 1].copy()
+        o = self._o
         #: generalised force = S @ u (DSP_INPUTS order)
-        self.S = np.column_stack([eye[:, 1], eye[:, 2], eye[:, 4], self.c])
+        self.S = np.column_stack([eye[:, o], eye[:, o + 1], eye[:, o + 3], self.c])
         self.total_mass = self.backend.total_mass
         self.full_load_n = self._full_load * self.total_mass * G
 
@@ -130,6 +164,7 @@ class DSPContactModel(TreeAccessors):
             return (a is None and b is None) or (a is not None and b is not None
                                                  and a.same_law(b))
         return (isinstance(other, DSPContactModel) and self.urdf == other.urdf
+                and self.trailing_foot == other.trailing_foot
                 and pickle.dumps(self.subject) == pickle.dumps(other.subject)
                 and self.passive.same_law(other.passive) and self.contact == other.contact
                 and same(self.unloaded_passive, other.unloaded_passive)
@@ -141,26 +176,30 @@ class DSPContactModel(TreeAccessors):
         q = cs.SX.sym("q", self.nq)
         v = cs.SX.sym("v", self.nq)
         u = cs.SX.sym("u", 4)
-        p = cs.SX.sym("p", N_CONTACT_PARAMS)
+        p = cs.SX.sym("p", self.n_param)
         return {"q": q, "v": v, "u": u, "p": p, "M": self.backend.mass_matrix()(q),
                 "h": self.backend.bias()(q, v)}
 
     def _angles(self, q, v):
         """Plant joint angles and rates of the four inputs (DSP_INPUTS order)."""
-        return (cs.vertcat(q[1], q[2], q[4], q[5]), cs.vertcat(v[1], v[2], v[4], v[5]))
+        k = [self._o, self._o + 1, self._o + 3, self._o + 4]
+        return cs.vertcat(*(q[i] for i in k)), cs.vertcat(*(v[i] for i in k))
 
     @cached_property
-    def _contact_terms(self) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
-        """Generalised contact force, its damping and stiffness matrices, foot force."""
+    def _contact_terms(self) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX, cs.SX]:
+        """Generalised contact force, its damping and stiffness matrices, the leading and
+        the trailing foot's force (x, z; the trailing one zero with its toe pinned)."""
         S = self._sym
         q, v, p = S["q"], S["v"], S["p"]
         tau = cs.SX.zeros(self.nq)
         D = cs.SX.zeros(self.nq, self.nq)
         K = cs.SX.zeros(self.nq, self.nq)
-        total = cs.SX.zeros(2)
+        totals = {"lead": cs.SX.zeros(2), "trail": cs.SX.zeros(2)}
         point = [cs.SX.sym(n) for n in ("xs", "zs", "dxs", "dzs", "x0", "on")]
-        for k, (frame, values) in enumerate(zip(("lead_heel", "lead_toe"), self.contact,
-                                                strict=True)):
+        # self.contact is (heel, toe): each foot's heel and toe take their own values (zip
+        # stops after the leading foot's where the trailing toe is pinned)
+        for k, (frame, values) in enumerate(zip(self.points, 2 * self.contact,
+                                                    strict=False)):
             law = _point_force(*values)
             F_s = law(*point)
             # the force's slopes in the point's position and velocity (the stiff terms)
@@ -175,20 +214,22 @@ class DSPContactModel(TreeAccessors):
             tau += J.T @ F
             D -= J.T @ dF_dvel @ J
             K -= J.T @ dF_dpos @ J
-            total += F
-        return tau, D, K, total
+            totals[frame.split("_")[0]] += F
+        return tau, D, K, totals["lead"], totals["trail"]
 
-    def _passive_law(self, angle, rate, lead_fz) -> tuple[cs.SX, cs.SX]:
+    def _passive_law(self, angle, rate, lead_fz, trail_fz=None) -> tuple[cs.SX, cs.SX]:
         """Passive moments without linear damping, and the linear damping (DSP_INPUTS
         order). With a load-dependent set each leg blends its unloaded and loaded values by
         its foot's load, as the plant does: the leading foot's force is the model's contact
-        force, the trailing foot carries the rest of the body weight (static split)."""
+        force; the trailing foot's is too where its toe is free (``trail_fz``), and
+        otherwise the rest of the body weight (static split)."""
         loaded = self.passive.torque(angle, rate, linear_damping=False)
         if self.unloaded_passive is None:
             return loaded, cs.DM(self.passive.damping)
         weight = self.total_mass * G
         lead = cs.fmin(1, lead_fz / self.full_load_n)
-        trail = cs.fmin(1, cs.fmax(0, weight - lead_fz) / self.full_load_n)
+        trail_fz = cs.fmax(0, weight - lead_fz) if trail_fz is None else trail_fz
+        trail = cs.fmin(1, trail_fz / self.full_load_n)
         share = cs.vertcat(trail, trail, lead, lead)  # trailing ankle, knee; leading knee, ankle
         unloaded = self.unloaded_passive.torque(angle, rate, linear_damping=False)
         Bu, Bl = cs.DM(self.unloaded_passive.damping), cs.DM(self.passive.damping)
@@ -222,7 +263,7 @@ class DSPContactModel(TreeAccessors):
         x = cs.SX.sym("x", 2 * self.nq)
         u = cs.SX.sym("u", 4)
         dt = cs.SX.sym("dt")
-        p = cs.SX.sym("p", N_CONTACT_PARAMS)
+        p = cs.SX.sym("p", self.n_param)
         g = self._semi_implicit
 
         def euler(n):
@@ -249,8 +290,9 @@ class DSPContactModel(TreeAccessors):
         x = cs.vertcat(S["q"], S["v"])
         angle, rate = self._angles(S["q"], S["v"])
         Sel = cs.DM(self.S)
-        tau_c, D_c, K_c, total = self._contact_terms
-        passive, damping = self._passive_law(angle, rate, total[1])
+        tau_c, D_c, K_c, total, trail = self._contact_terms
+        passive, damping = self._passive_law(
+            angle, rate, total[1], trail[1] if self.trailing_foot == "contact" else None)
         tau = Sel @ (S["u"] + passive) + tau_c
         D = Sel @ cs.diag(damping) @ Sel.T + D_c
         v_next = linearly_implicit_velocity(S["M"], S["v"], h, D, K_c,
@@ -278,10 +320,11 @@ class DSPContactModel(TreeAccessors):
         return cs.Function("dsp_com_jacobian", [S["q"]], [J], ["q"], ["J_com"])
 
 
-def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str
-                       ) -> np.ndarray:
+def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str,
+                       trailing_foot: str = "toe") -> np.ndarray:
     """The model parameters ``p`` of a plant state: the plant's ground height and the
-    leading heel's and toe's anchors in the model frame (origin at the trailing toe).
+    leading heel's and toe's anchors in the model frame (origin at the trailing toe), and
+    with ``trailing_foot="contact"`` the trailing heel's and toe's after them.
 
     Parameters
     ----------
@@ -293,6 +336,8 @@ def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str
         The plant's contact anchors (world x, NaN when not anchored), CONTACT_POINTS order.
     leading : str
         The leading side.
+    trailing_foot : str
+        The model's :attr:`DSPContactModel.trailing_foot`.
     """
     from pygait.model import CONTACT_POINTS
 
@@ -300,7 +345,10 @@ def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str
     points = human.contact_positions(q)
     origin = points[CONTACT_POINTS.index(f"toe_{tr}")]
     p = [-origin[2]]
-    for name in (f"heel_{ld}", f"toe_{ld}"):
+    names = [f"heel_{ld}", f"toe_{ld}"]
+    if trailing_foot == "contact":
+        names += [f"heel_{tr}", f"toe_{tr}"]
+    for name in names:
         k = CONTACT_POINTS.index(name)
         anchored = bool(np.isfinite(anchors[k]))
         x0 = anchors[k] if anchored else points[k, 0]

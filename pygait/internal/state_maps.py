@@ -226,7 +226,8 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
     i = human.index
     trailing_foot = "flat" if model is None else model.trailing_foot
     leading_foot = "flat" if model is None else model.leading_foot
-    toe_model = trailing_foot == "toe"
+    toe_model = trailing_foot in ("toe", "contact")
+    free_toe = trailing_foot == "contact"  # the toe's sliders lead the coordinates
     heel_model = leading_foot in ("heel", "contact")  # the leading ankle is a coordinate
     free_foot = leading_foot == "contact"  # no loop to close
 
@@ -249,8 +250,10 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
 
     origin = f"toe_{tr}" if toe_model else f"foot_{tr}"
     closure = f"heel_{ld}" if heel_model else f"foot_{ld}"
-    (a_tr, _), (a_ld, _) = _frame_state(human, q, v, [origin, closure])
+    (a_tr, da_tr), (a_ld, _) = _frame_state(human, q, v, [origin, closure])
     s, ds = coords(q), coords(v)
+    if free_toe:  # the model's origin is the toe's position now; its velocity is measured
+        s, ds = np.r_[0.0, 0.0, s], np.r_[da_tr[[0, 2]], ds]
     p = (a_ld - a_tr)[[0, 2]]
     if velocity not in ("com", "energy", "raw"):
         raise ValueError(f"velocity must be 'com', 'energy' or 'raw', got {velocity!r}")
@@ -270,8 +273,14 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
             if A.shape[1] == A.shape[0]:
                 ds = np.linalg.lstsq(A, b, rcond=None)[0]
             else:
-                Minv_At = np.linalg.solve(M, A.T)
-                ds = ds + Minv_At @ np.linalg.lstsq(A @ Minv_At, b - A @ ds, rcond=None)[0]
+                # a free toe keeps its measured velocity: the joints' rates take the
+                # correction (the sliders, moving every mass, would take most of it, and a
+                # sliding toe would meet the contact's stiff horizontal spring)
+                k = slice(2, None) if free_toe else slice(None)
+                A_k, M_k = A[:, k], M[k, k]
+                Minv_At = np.linalg.solve(M_k, A_k.T)
+                ds = ds.copy()
+                ds[k] += Minv_At @ np.linalg.lstsq(A_k @ Minv_At, b - A @ ds, rcond=None)[0]
     return InternalState(np.concatenate([s, ds]), a_tr, p)
 
 

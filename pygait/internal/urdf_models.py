@@ -1,7 +1,8 @@
 """URDF text of the MPC internal models (Ch. 4), generated from the same :class:`Subject`.
 
-Both are planar, fixed-base, revolute-only trees rooted at a ``world`` link (the ground),
-with every joint axis along +-y, so the symbolic backend (adam) and Pinocchio both read
+Both are planar, fixed-base trees rooted at a ``world`` link (the ground), with every
+revolute axis along +-y (the only prismatic joints are the two sliders of a free trailing
+toe, :data:`DSP_FREE_JOINTS`), so the symbolic backend (adam) and Pinocchio both read
 them. Lateral (y) offsets of the subject are dropped: they do not enter sagittal dynamics.
 
 Single support (Sec. 4.2, :func:`ssp_urdf`)
@@ -39,7 +40,7 @@ import numpy as np
 from pygait.anthropometry import Subject
 
 __all__ = ["ssp_urdf", "dsp_urdf", "SSP_JOINTS", "SSP_PIVOT_JOINTS", "DSP_JOINTS",
-           "DSP_TOE_JOINTS", "DSP_TOE_HEEL_JOINTS",
+           "DSP_TOE_JOINTS", "DSP_TOE_HEEL_JOINTS", "DSP_FREE_JOINTS",
            "composite_inertia", "sagittal"]
 
 #: Moving joints of the SSP tree, in q order.
@@ -52,6 +53,8 @@ DSP_JOINTS = ("trail_ankle", "trail_knee", "hip", "lead_knee")
 DSP_TOE_JOINTS = ("trail_toe", *DSP_JOINTS)
 #: ... and with the leading foot turning about its heel.
 DSP_TOE_HEEL_JOINTS = (*DSP_TOE_JOINTS, "lead_ankle_joint")
+#: ... and with the trailing toe free to slide and lift (a planar floating base at it).
+DSP_FREE_JOINTS = ("trail_x", "trail_z", *DSP_TOE_HEEL_JOINTS)
 
 _WIDE = np.pi  # joint limits of the trees; the ROM law lives in the passive moments
 
@@ -209,15 +212,20 @@ def dsp_urdf(subject: Subject, name: str | None = None, trailing_foot: str = "fl
         the trailing ankle. ``"toe"``: the trailing foot pivots about its toe point (the
         world origin) through the passive joint ``trail_toe`` (axis +y: positive lifts the
         heel), so push-off on the forefoot is in the model; the foot is part of the tree.
+        ``"free"``: as ``"toe"``, but the toe point itself can slide (``trail_x``) and lift
+        (``trail_z``), two prismatic joints along world x and z before ``trail_toe``: a
+        planar floating base, so that a model can put the toe on a contact law instead of
+        a pin. With either, frame ``trail_heel`` marks the trailing heel.
 
     Returns
     -------
     str
-        URDF text; its moving joints are :data:`DSP_JOINTS` (or :data:`DSP_TOE_JOINTS`); the
-        loop is closed by the model at frame ``lead_ankle``.
+        URDF text; its moving joints are :data:`DSP_JOINTS` (or :data:`DSP_TOE_JOINTS`,
+        :data:`DSP_FREE_JOINTS`); the loop is closed by the model at frame ``lead_ankle``.
     """
-    if trailing_foot not in ("flat", "toe"):
-        raise ValueError(f"trailing_foot must be 'flat' or 'toe', got {trailing_foot!r}")
+    if trailing_foot not in ("flat", "toe", "free"):
+        raise ValueError(f"trailing_foot must be 'flat', 'toe' or 'free', got "
+                         f"{trailing_foot!r}")
     if leading_foot not in ("flat", "heel"):
         raise ValueError(f"leading_foot must be 'flat' or 'heel', got {leading_foot!r}")
     knee = sagittal(subject.knee_offset)
@@ -227,12 +235,23 @@ def dsp_urdf(subject: Subject, name: str | None = None, trailing_foot: str = "fl
         (subject.hat.mass, -knee, np.zeros((3, 3))),       # HAT point mass at the hip
     ])
     out = _header(name or f"{subject.name}_dsp", "dsp_urdf")
-    if trailing_foot == "toe":
+    if trailing_foot in ("toe", "free"):
         toe = sagittal(subject.toe)  # toe seen from the ankle, foot frame
-        out.append(_joint("trail_toe", "revolute", "world", "trail_foot", (0, 0, 0),
+        root = "world"
+        if trailing_foot == "free":
+            # massless sliders: the foot's own mass and everything above it move them
+            out.append(_joint("trail_x", "prismatic", "world", "trail_slider_x", (0, 0, 0),
+                              (1, 0, 0)))
+            out.append(_link("trail_slider_x"))
+            out.append(_joint("trail_z", "prismatic", "trail_slider_x", "trail_slider_z",
+                              (0, 0, 0), (0, 0, 1)))
+            out.append(_link("trail_slider_z"))
+            root = "trail_slider_z"
+        out.append(_joint("trail_toe", "revolute", root, "trail_foot", (0, 0, 0),
                           (0, 1, 0)))
         out.append(_link("trail_foot", _segment(subject, "foot", toe)))  # frame at the toe
         out.append(_frame("trail_ankle_point", "trail_foot", -toe))
+        out.append(_frame("trail_heel", "trail_foot", sagittal(subject.heel) - toe))
         out.append(_joint("trail_ankle", "revolute", "trail_foot", "trail_shank", -toe,
                           (0, 1, 0)))
     else:
