@@ -741,3 +741,31 @@ def test_dsp_contact_load_dependent_legs_follow_the_foot_force(subject):
         assert damping == pytest.approx(Bu + share * (Bl - Bu), abs=1e-9)
     # a load-independent set has no unloaded law
     assert DSPContactModel(subject, leading_side="right").unloaded_passive is None
+
+
+def test_dsp_free_trailing_toe_follows_the_plants_push_off(human, subject):
+    """From the heel-strike state, with a push-off's held moments (trailing ankle -250 N m)
+    and no PD loops, six samples (50 ms) of the model open loop: with the trailing toe free
+    on the plant's contact the trailing ankle stays with the plant's, with it pinned it
+    falls behind (the plant's toe sinks and slides on its penalty contact). Measured: 0.08
+    against 1.34 deg."""
+    from pygait.internal.dsp_contact import DSPContactModel
+    from pygait.model import ACTUATED_JOINTS
+
+    u = np.array([-250.0, 30.0, 20.0, 10.0])
+    error = {}
+    for trailing_foot in ("toe", "contact"):
+        model = DSPContactModel(subject, leading_side="right", trailing_foot=trailing_foot)
+        _plant, sim, state, _u, _tau, st, p = _heel_strike(human, model)
+        tau = np.zeros(6)
+        for name, value in zip(model.plant_joints, u, strict=True):
+            tau[ACTUATED_JOINTS.index(name)] = value
+        step, x = model.predictor(), st.x
+        for _ in range(6):
+            x = np.array(step(x, u, MPC_SAMPLE, p)[0]).ravel()
+            state = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_, tau=tau: tau)
+        plant = plant_to_dsp(human, state.q, state.v, "right", model=model, velocity="raw").x
+        ankle = model.toe_index + 1  # the trailing ankle
+        error[trailing_foot] = abs(np.degrees(x[ankle] - plant[ankle]))
+    assert error["contact"] < 0.2
+    assert error["contact"] < 0.25 * error["toe"]

@@ -86,7 +86,8 @@ def mismatch(path: Path, trial: Path | None = None, dsp_predictor: str | None = 
                 st = plant_to_dsp(human, q, human.from_coordinates(result.v[i]), leading,
                                   model, velocity=settings.dsp_velocity_map)
                 # the free-foot model's parameters are the plant's ground and anchors
-                p = (contact_parameters(human, q, result.anchors[i], leading)
+                p = (contact_parameters(human, q, result.anchors[i], leading,
+                                        model.trailing_foot)
                      if model.leading_foot == "contact" else st.p)
                 return st.x, p, np.array(model.outputs(st.x, p)[1]).ravel()
         step = (model.predictor(substeps=dsp_substeps, method=settings.dsp_predictor)

@@ -480,7 +480,7 @@ _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ss
                           "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
                           "dsp_end_trigger", "ssp_com_velocity_weight", "ssp_heel_cop",
                           "dsp_trailing_min_load", "dsp_lead_path_load",
-                          "dsp_trailing_ankle_weight")
+                          "dsp_trailing_ankle_weight", "dsp_trailing_foot")
 
 
 class Walker:
