@@ -148,14 +148,16 @@ class AdamBackend:
         return self._cache[key]
 
     def mass_matrix(self) -> cs.Function:
-        """``M(q)``, (nq x nq), the joint block of adam's floating-base CRBA."""
+        """``M(q)``, (nq x nq), the joint block of adam's floating-base CRBA (with a
+        translating base, and the base's x and z rows and columns)."""
         def build() -> cs.Function:
             M = self._kd.mass_matrix_fun()(self._H, self._qj)
             return cs.Function("M", [self._q], [M[self._rows, self._rows]], ["q"], ["M"])
         return self._cached(("M", ""), build)
 
     def bias(self) -> cs.Function:
-        """``h(q, v)``: Coriolis, centrifugal and gravity terms (zero base twist)."""
+        """``h(q, v)``: Coriolis, centrifugal and gravity terms (zero base twist, or the
+        translating base's)."""
         def build() -> cs.Function:
             h = self._kd.bias_force_fun()(self._H, self._qj, self._twist, self._vj)
             return cs.Function("h", [self._q, self._v], [h[self._rows]], ["q", "v"], ["h"])
