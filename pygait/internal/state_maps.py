@@ -31,7 +31,9 @@ Plant -> DSP (:func:`plant_to_dsp`)
     whole-body COM velocity (x, z) -- the quantity the DSP MPC controls; ``"energy"``
     projects in the kinetic-energy metric (the velocity a perfectly plastic impact at the
     ankle would leave: it loses most of the forward momentum at heel strike); ``"raw"``
-    keeps the measured coordinate rates.
+    keeps the measured coordinate rates. A contact model's free trailing toe
+    (``trailing_foot="contact"``) adds two leading slider coordinates, zero at the plant's
+    toe and with its measured velocity, which the ``"com"`` correction leaves alone.
 DSP -> plant (:func:`dsp_to_plant`)
     HAT upright, both feet flat, pelvis placed so that the trailing ankle is at ``anchor``.
 """
