@@ -108,10 +108,6 @@ class DSPContactModel(TreeAccessors):
         free = trailing_foot == "contact"
         #: model parameters ``p``
         self.n_param = N_CONTACT_PARAMS + (4 if free else 0)
-        #: frames of the contact points on the law, in ``p`` order (anchor and flag from
-        #: p[1]); the trailing toe point is the trailing foot's origin
-        self.points = ("lead_heel", "lead_toe") + (("trail_heel", "trail_foot") if free
-                                                   else ())
         self.subject = subject
         self.leading_side = leading_side
         self.trailing_side = _other(leading_side)
@@ -196,10 +192,14 @@ class DSPContactModel(TreeAccessors):
         K = cs.SX.zeros(self.nq, self.nq)
         totals = {"lead": cs.SX.zeros(2), "trail": cs.SX.zeros(2)}
         point = [cs.SX.sym(n) for n in ("xs", "zs", "dxs", "dzs", "x0", "on")]
-        # self.contact is (heel, toe): each foot's heel and toe take their own values (zip
-        # stops after the leading foot's where the trailing toe is pinned)
-        for k, (frame, values) in enumerate(zip(self.points, 2 * self.contact,
-                                                    strict=False)):
+        # the points on the law, in ``p`` order (anchor and flag from p[1]); each foot's
+        # heel and toe take the heel's and toe's values; the trailing toe point is the
+        # trailing foot's origin
+        heel, toe = self.contact
+        points = [("lead", "lead_heel", heel), ("lead", "lead_toe", toe)]
+        if self.trailing_foot == "contact":
+            points += [("trail", "trail_heel", heel), ("trail", "trail_foot", toe)]
+        for k, (foot, frame, values) in enumerate(points):
             law = _point_force(*values)
             F_s = law(*point)
             # the force's slopes in the point's position and velocity (the stiff terms)
@@ -214,7 +214,7 @@ class DSPContactModel(TreeAccessors):
             tau += J.T @ F
             D -= J.T @ dF_dvel @ J
             K -= J.T @ dF_dpos @ J
-            totals[frame.split("_")[0]] += F
+            totals[foot] += F
         return tau, D, K, totals["lead"], totals["trail"]
 
     def _passive_law(self, angle, rate, lead_fz, trail_fz=None) -> tuple[cs.SX, cs.SX]:

@@ -281,7 +281,6 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
                 k = slice(2, None) if free_toe else slice(None)
                 A_k, M_k = A[:, k], M[k, k]
                 Minv_At = np.linalg.solve(M_k, A_k.T)
-                ds = ds.copy()
                 ds[k] += Minv_At @ np.linalg.lstsq(A_k @ Minv_At, b - A @ ds, rcond=None)[0]
     return InternalState(np.concatenate([s, ds]), a_tr, p)
 
