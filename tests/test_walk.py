@@ -535,9 +535,9 @@ def test_controller_options_map_to_walk_settings():
                        "moment_continuity": False}
     assert controller_options(parser.parse_args(
         ["--stance-knee", "pattern", "--moment-continuity", "on", "--ssp-hat", "held",
-         "--dsp-end-trigger", "sample"])) == {
+         "--dsp-end-trigger", "sample", "--dsp-toe-off", "on"])) == {
         "stance_knee": "pattern", "moment_continuity": True, "ssp_hat": "held",
-        "dsp_end_trigger": "sample"}
+        "dsp_end_trigger": "sample", "dsp_toe_off": True}
     assert controller_options(parser.parse_args(
         ["--max-iter", "12", "--dsp-end", "planned", "--ssp-end", "free",
          "--stance-knee-rate", "on"])) == {

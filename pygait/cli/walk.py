@@ -203,6 +203,9 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                    help="'on': bound each phase's last moments by the next phase's bounds (plus "
                         "one sample of their rate bound), so the rate bound holds across the "
                         "phase switch; 'off' (default)")
+    p.add_argument("--dsp-toe-off", choices=("on", "off"), default=None,
+                   help="'on': the double support also ends at the first sample at which the "
+                        "plant's trailing foot carries no load (its toe-off); 'off' (default)")
     p.add_argument("--stance-knee", choices=("constant", "pattern"), default=None,
                    help="the single support's stance-knee reference: 'pattern' (default: the "
                         "habitual stance-knee angle over the phase) or 'constant' (its mean, "
@@ -324,7 +327,8 @@ def controller_options(args) -> dict:
             raise InputError(f"--dsp-lead-path-load: expected a fraction 0-1 of the body "
                              f"weight, got {path_load:g}")
         out["dsp_lead_path_load"] = path_load
-    for name in ("moment_continuity", "stance_knee_rate", "ssp_heel_cop"):  # on/off
+    for name in ("moment_continuity", "stance_knee_rate", "ssp_heel_cop",
+                 "dsp_toe_off"):  # on/off
         if getattr(args, name, None) is not None:
             out[name] = getattr(args, name) == "on"
     return out

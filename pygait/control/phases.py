@@ -128,6 +128,14 @@ class WalkRun:
                 return True
         return False
 
+    def vertical_load(self, points: list[int]) -> float:
+        """The plant's vertical ground force (N) on the contact points ``points``
+        (:data:`~pygait.model.CONTACT_POINTS` indices) in the current state."""
+        st = self.state
+        forces = self.sim.plant.evaluate(st.q, st.v, np.zeros(len(ACTUATED_JOINTS)),
+                                         st.anchors)
+        return float(np.sum(forces.fz[points]))
+
     def com_velocity(self) -> float:
         """The plant's horizontal whole-body COM velocity (m/s)."""
         return float(self.human.com(self.state.q, self.state.v)[1][0])
@@ -328,10 +336,17 @@ class DoubleSupport:
         # with a trailing-ankle term: the habit's angle at this double support's end
         context = ({"trailing_ankle_target": plan.trailing_ankle_target(self.step)}
                    if s.dsp_trailing_ankle_weight else None)
+        trailing_points = [CONTACT_POINTS.index(f"{point}_{LETTER[stance]}")
+                           for point in ("heel", "toe")]
+        ended_by = "planned"
         j = 0
         while j < n_dsp:
             # reached a sample before the planned end (a phase lasts one sample at least)
             if trigger and j > 0 and j + 1 >= n_dsp and walk.com_velocity() >= target:
+                ended_by = "velocity"
+                break
+            if s.dsp_toe_off and j > 0 and walk.vertical_load(trailing_points) <= 0.0:
+                ended_by = "toe_off"
                 break
             state = walk.state
             ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
@@ -359,6 +374,7 @@ class DoubleSupport:
                 reached = False
             walk.report()
             if reached:
+                ended_by = "velocity"
                 break
             if armed and j == n_dsp < n_hi and walk.com_velocity() > before:
                 n_dsp += 1  # short of it and still speeding up: one more sample
@@ -366,7 +382,8 @@ class DoubleSupport:
         report = walk.step_reports[-1]
         report["touched_down"] = True
         report["com_velocity"] = _check(target, walk.com_velocity(), at="double_support_end")
-        report["dsp_duration"] = {"planned": ref["dsp_duration"], "achieved": duration}
+        report["dsp_duration"] = {"planned": ref["dsp_duration"], "achieved": duration,
+                                  "ended_by": ended_by}
 
 
 class _PhaseTorque:

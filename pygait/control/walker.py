@@ -249,6 +249,14 @@ class WalkSettings:
         ``"velocity"`` since the fifteenth session: late in the push-off the COM gains
         about 1 % of its velocity per sample, so the sample grid alone is that coarse
         (docs/mpc.md, "The double support ends when the speed is reached").
+    dsp_toe_off : bool
+        End the double support at the plant's trailing toe-off at the latest (``False``,
+        the default: the phase ends as ``dsp_end`` and ``dsp_end_trigger`` say, and it may
+        go on after the plant's trailing foot has stopped carrying load). With ``True`` the
+        phase also ends at the first sample at whose start the plant's trailing foot
+        carries no vertical force: from there on the foot is a swing foot, and a double
+        support's push-off moment would only spin it (docs/mpc.md, "The double support
+        ends at toe-off").
     ssp_stance_foot : str
         The SSP internal model's stance foot: ``"pivot"`` (default: rolling about its toe
         with a one-sided heel contact, so the MPC can push off before heel strike,
@@ -409,6 +417,7 @@ class WalkSettings:
     dsp_end_range: tuple[float, float] = (0.75, 1.5)
     dsp_end_tolerance: float = 0.002
     dsp_end_trigger: str = "velocity"
+    dsp_toe_off: bool = False
     ssp_ground: str = "plant"
     ssp_end: str = "planned"
     ssp_end_tolerance: float = 0.001
@@ -443,7 +452,7 @@ class WalkSettings:
                 "dsp_min_lead_load": self.dsp_min_lead_load,
                 "dsp_end": self.dsp_end, "dsp_end_range": list(self.dsp_end_range),
                 "dsp_end_tolerance": self.dsp_end_tolerance,
-                "dsp_end_trigger": self.dsp_end_trigger,
+                "dsp_end_trigger": self.dsp_end_trigger, "dsp_toe_off": self.dsp_toe_off,
                 "dsp_lead_knee_max_deg": self.lead_knee_bound_deg,
                 "ssp_landing": self.ssp_landing,
                 "ssp_touchdown_tolerance": self.ssp_touchdown_tolerance,
@@ -480,7 +489,7 @@ _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ss
                           "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
                           "dsp_end_trigger", "ssp_com_velocity_weight", "ssp_heel_cop",
                           "dsp_trailing_min_load", "dsp_lead_path_load",
-                          "dsp_trailing_ankle_weight", "dsp_trailing_foot")
+                          "dsp_trailing_ankle_weight", "dsp_trailing_foot", "dsp_toe_off")
 
 
 class Walker:
