@@ -634,3 +634,41 @@ def test_rmse_weights_each_sample_by_its_duration(shared_data):
     assert rmse["dsp"] == pytest.approx(dsp_rms, abs=1e-9)
     full = np.sqrt((40 * 1.0 + 19 * 4.0 + 0.2 * 100.0) / 59.2)
     assert rmse["full"] == pytest.approx(full, abs=1e-9)
+
+
+
+def test_double_support_ends_at_the_plants_toe_off(default_walk):
+    """``dsp_toe_off``: the double support ends at the first sample start at which the
+    plant's trailing foot carries no load, and says so. Here step 2's double support is run
+    from the walk's initial state, whose step-2 trailing foot is the swing foot: in the air
+    at the start, it comes down under the plan, and the phase ends when it unloads again
+    (measured: after 15 samples of the 20 planned). The default walk (the option off)
+    reports its velocity trigger."""
+    from pygait.analysis.walk import prepare
+    from pygait.control.phases import DoubleSupport, WalkRun
+    from pygait.control.walker import Walker, WalkSettings
+    from pygait.internal.common import MPC_SAMPLE
+    from pygait.model import CONTACT_POINTS
+    from pygait.plant.integrator import Simulator
+
+    _, out = default_walk
+    default = json.loads((out / "w.json").read_text())["steps"][0]["dsp_duration"]
+    assert default["ended_by"] == "velocity"
+
+    setup = prepare()
+    walker = Walker(setup.subject, setup.params, WalkSettings(dsp_toe_off=True))
+    sim = Simulator(walker.plant, tolerance=walker.settings.tolerance)
+    walk = WalkRun(walker, sim, sim.initial_state(setup.q0, setup.v0), setup.plan, None, 1.0)
+    walk.step_reports.append({})  # the single support's part, not run here
+    trailing = setup.plan.step(1)["stance_side"][0]
+    points = [CONTACT_POINTS.index(f"{p}_{trailing}") for p in ("heel", "toe")]
+    assert walk.vertical_load(points) == 0.0
+    DoubleSupport(walker, 1).run(walk)
+    assert walk.step_reports[-1]["dsp_duration"]["ended_by"] == "toe_off"
+    assert walk.vertical_load(points) <= 0.0  # the end state
+    loads = np.array([grf[points, 1].sum() for grf in walk.rec["grf"]])
+    assert loads[0] == 0.0 and np.all(loads[1:] > 0.0)  # every sample after the first
+    phase = walk.phases[-1]
+    samples = (phase["end"] - phase["start"]) / MPC_SAMPLE
+    assert samples == pytest.approx(len(loads))
+    assert samples < setup.plan.step(1)["dsp_duration"] / MPC_SAMPLE
