@@ -636,7 +636,6 @@ def test_rmse_weights_each_sample_by_its_duration(shared_data):
     assert rmse["full"] == pytest.approx(full, abs=1e-9)
 
 
-
 def test_double_support_ends_at_the_plants_toe_off(default_walk):
     """``dsp_toe_off``: the double support ends at the first sample start at which the
     plant's trailing foot carries no load, and says so. Here step 2's double support is run
