@@ -173,6 +173,11 @@ def test_standing_settles_at_body_weight(human):
     ev = plant.evaluate(state.q, state.v, pd(state.t, state.q, state.v), state.anchors)
     assert np.max(np.abs(ev.point_velocities)) < 1e-3
     assert np.all(~np.isnan(state.anchors))
+    # the forces alone (no dynamics, not counted) are evaluate's
+    count = plant.evaluations
+    fx, fz = plant.contact_forces(state.q, state.v, state.anchors)
+    assert np.array_equal(fx, ev.fx) and np.array_equal(fz, ev.fz)
+    assert plant.evaluations == count
 
 
 def _drop_and_tumble(human, tolerance):

@@ -644,10 +644,9 @@ def test_double_support_ends_at_the_plants_toe_off(default_walk):
     (measured: after 15 samples of the 20 planned). The default walk (the option off)
     reports its velocity trigger."""
     from pygait.analysis.walk import prepare
-    from pygait.control.phases import DoubleSupport, WalkRun
+    from pygait.control.phases import DoubleSupport, WalkRun, foot_points
     from pygait.control.walker import Walker, WalkSettings
     from pygait.internal.common import MPC_SAMPLE
-    from pygait.model import CONTACT_POINTS
     from pygait.plant.integrator import Simulator
 
     _, out = default_walk
@@ -659,8 +658,7 @@ def test_double_support_ends_at_the_plants_toe_off(default_walk):
     sim = Simulator(walker.plant, tolerance=walker.settings.tolerance)
     walk = WalkRun(walker, sim, sim.initial_state(setup.q0, setup.v0), setup.plan, None, 1.0)
     walk.step_reports.append({})  # the single support's part, not run here
-    trailing = setup.plan.step(1)["stance_side"][0]
-    points = [CONTACT_POINTS.index(f"{p}_{trailing}") for p in ("heel", "toe")]
+    points = foot_points(setup.plan.step(1)["stance_side"])
     assert walk.vertical_load(points) == 0.0
     DoubleSupport(walker, 1).run(walk)
     assert walk.step_reports[-1]["dsp_duration"]["ended_by"] == "toe_off"

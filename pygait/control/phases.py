@@ -28,11 +28,16 @@ from pygait.plant.integrator import Simulator
 if TYPE_CHECKING:
     from pygait.control.walker import GaitPlan, Walker
 
-__all__ = ["WalkRun", "SingleSupport", "DoubleSupport", "other_side"]
+__all__ = ["WalkRun", "SingleSupport", "DoubleSupport", "foot_points", "other_side"]
 
 LETTER = {"right": "r", "left": "l"}
 #: The velocity trigger watches the COM velocity this many times per MPC sample.
 TRIGGER_SUBSAMPLES = 10
+
+
+def foot_points(side: str) -> list[int]:
+    """Indices of ``side``'s heel and toe in :data:`~pygait.model.CONTACT_POINTS`."""
+    return [CONTACT_POINTS.index(f"{point}_{LETTER[side]}") for point in ("heel", "toe")]
 
 
 def other_side(side: str) -> str:
@@ -132,9 +137,8 @@ class WalkRun:
         """The plant's vertical ground force (N) on the contact points ``points``
         (:data:`~pygait.model.CONTACT_POINTS` indices) in the current state."""
         st = self.state
-        forces = self.sim.plant.evaluate(st.q, st.v, np.zeros(len(ACTUATED_JOINTS)),
-                                         st.anchors)
-        return float(np.sum(forces.fz[points]))
+        _, fz = self.sim.plant.contact_forces(st.q, st.v, st.anchors)
+        return float(np.sum(fz[points]))
 
     def com_velocity(self) -> float:
         """The plant's horizontal whole-body COM velocity (m/s)."""
@@ -215,10 +219,7 @@ class SingleSupport:
                     "swing_side": swing})
         n_planned = max(1, int(round(ref["ssp_duration"] / MPC_SAMPLE)))
         n_max = int(math.ceil(s.overrun * n_planned))
-        swing_points = [CONTACT_POINTS.index(f"heel_{LETTER[swing]}"),
-                        CONTACT_POINTS.index(f"toe_{LETTER[swing]}")]
-        stance_points = [CONTACT_POINTS.index(f"heel_{LETTER[stance]}"),
-                         CONTACT_POINTS.index(f"toe_{LETTER[stance]}")]
+        swing_points, stance_points = foot_points(swing), foot_points(stance)
         # the knee reference starts at the knee the double support left and moves to its
         # target with the ramp's time constant
         knee_offset = float(walk.state.q[human.index(f"knee_angle_{LETTER[stance]}")]) \
@@ -336,8 +337,7 @@ class DoubleSupport:
         # with a trailing-ankle term: the habit's angle at this double support's end
         context = ({"trailing_ankle_target": plan.trailing_ankle_target(self.step)}
                    if s.dsp_trailing_ankle_weight else None)
-        trailing_points = [CONTACT_POINTS.index(f"{point}_{LETTER[stance]}")
-                           for point in ("heel", "toe")]
+        trailing_points = foot_points(stance)
         ended_by = "planned"
         j = 0
         while j < n_dsp:

@@ -139,6 +139,19 @@ class Plant:
                 force[2 * i + 1] = fz
         return force
 
+    def contact_forces(self, q: np.ndarray, v: np.ndarray,
+                       anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Horizontal and vertical ground force (N) on each contact point at (q, v): the
+        ``fx``, ``fz`` of :meth:`evaluate`, without the dynamics (not counted in
+        :attr:`evaluations`)."""
+        if not self._contact:
+            return self._zeros4, self._zeros4
+        points, _, vxz = self._kinematics(q, v)
+        force = self._ground_force(points, vxz, anchors)
+        if force is None:
+            return self._zeros4, self._zeros4
+        return np.array(force[0::2]), np.array(force[1::2])
+
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                      anchors: np.ndarray) -> np.ndarray:
         """Generalised accelerations at (q, v) under joint moments ``tau`` (6): the ``a`` of
