@@ -15,7 +15,10 @@ from pygait.data.osim_model import (
     _evaluate_function,
     _fmm_spline,
     composite,
+    read_osim,
     subject_from_osim,
+    trunk_coordinates,
+    trunk_pose,
 )
 
 TRIAL = "gait10dof18musc-subject01"
@@ -70,6 +73,51 @@ def test_subject01_hat_is_pelvis_plus_torso(osim: Path) -> None:
         izz += m * ((c[0] - com[0]) ** 2 + (c[1] - com[1]) ** 2)
     assert s.hat.sagittal_inertia == pytest.approx(izz, rel=1e-9)
     assert s.hat.length == pytest.approx(2 * np.linalg.norm(com), rel=1e-12)
+
+
+def test_subject01_hat_folded_at_a_trunk_pose(osim: Path, shared_data: Path) -> None:
+    """The torso turns about the back joint by the lumbar angle (OpenSim z: positive =
+    extension), the legs do not move, and the trial's mean lumbar angle is what
+    ``trunk_pose`` gives."""
+    from pygait.data import Trial
+
+    assert trunk_coordinates(read_osim(osim)) == ["lumbar_extension"]
+    trial = Trial.load(shared_data / TRIAL)
+    pose = trunk_pose(osim, trial.kinematics_table)
+    lumbar = np.mean(trial.kinematics_table.column("lumbar_extension"))
+    assert lumbar == pytest.approx(-20.82, abs=0.01)  # subject01 walks flexed forward
+    assert pose == {"lumbar_extension": pytest.approx(math.radians(lumbar), rel=1e-12)}
+    theta = pose["lumbar_extension"]
+    default, posed = subject_from_osim(osim), subject_from_osim(osim, pose=pose)
+    m_pelvis, m_torso = 11.3751712907406, 33.068454565047901
+    c_p = np.array([-0.0724378, 0.0, 0.0])
+    c_t = np.array([-0.103175, 0.0835033, 0.0]) + _rot("z", theta) @ np.array(
+        [-0.0323916, 0.34551, 0.0])
+    com = (m_pelvis * c_p + m_torso * c_t) / (m_pelvis + m_torso)
+    np.testing.assert_allclose(posed.hat.com, _os(com), atol=1e-9)
+    assert posed.hat.com[0] - default.hat.com[0] == pytest.approx(0.0929, abs=5e-4)
+    assert posed.hat.mass == default.hat.mass
+    for name in ("thigh", "shank", "foot"):
+        a, b = getattr(posed, name), getattr(default, name)
+        assert a.mass == b.mass and a.length == b.length
+        np.testing.assert_array_equal(a.com, b.com)
+        np.testing.assert_array_equal(a.inertia, b.inertia)
+    for name in ("hip_offset", "knee_offset", "ankle_offset", "heel", "toe"):
+        np.testing.assert_array_equal(getattr(posed, name), getattr(default, name))
+    # the default angle is the default fold, exactly
+    zero = subject_from_osim(osim, pose={"lumbar_extension": 0.0})
+    np.testing.assert_array_equal(zero.hat.com, default.hat.com)
+
+
+def test_trunk_pose_rejects_non_trunk_coordinates(osim: Path) -> None:
+    with pytest.raises(SubjectError, match="'knee_angle_r' moves tibia_r, not the trunk"):
+        subject_from_osim(osim, pose={"knee_angle_r": 0.1})
+    with pytest.raises(SubjectError, match="'pelvis_tilt' moves pelvis"):
+        subject_from_osim(osim, pose={"pelvis_tilt": 0.1})
+    with pytest.raises(SubjectError, match="'nosuch' is not in the model"):
+        subject_from_osim(osim, pose={"nosuch": 0.1})
+    with pytest.raises(SubjectError, match="'lumbar_extension' is nan"):
+        subject_from_osim(osim, pose={"lumbar_extension": float("nan")})
 
 
 def test_subject01_segments_and_offsets(osim: Path) -> None:
@@ -435,3 +483,26 @@ def test_bad_inputs(tmp_path: Path) -> None:
     bad.write_text(good.replace("<mass>3.5</mass>", "<mass>heavy</mass>", 1))
     with pytest.raises(SubjectError, match="tibia_r mass"):
         subject_from_osim(bad)
+
+
+def test_walks_can_fold_the_trunk_at_the_trials_posture(shared_data: Path) -> None:
+    """``pygait walk --trunk trial`` (``WalkSpec.trunk``, ``prepare``) folds subject01's HAT
+    at the trial's mean lumbar angle, the default ``"model"`` at the model's default; the
+    plan's references follow the model's COM. Bad values are input errors."""
+    from pygait.analysis.walk import WalkSpec, prepare
+    from pygait.cli import InputError
+    from pygait.cli.model import subject_from_trial
+    from pygait.data import Trial
+
+    trial = str(shared_data / TRIAL)
+    assert WalkSpec("w", trial=trial).trunk == "model"
+    walking, default = prepare(trial, trunk="trial"), prepare(trial)
+    shift = walking.subject.hat.com[0] - default.subject.hat.com[0]
+    assert shift == pytest.approx(0.0929, abs=5e-4)
+    np.testing.assert_array_equal(default.subject.hat.com,
+                                  subject_from_trial(Trial.load(trial)).hat.com)
+    assert walking.plan.step(0)["com_velocity"] != default.plan.step(0)["com_velocity"]
+    with pytest.raises(InputError, match="--trunk must be one of model, trial"):
+        prepare(trial, trunk="upright")
+    with pytest.raises(ValueError, match="trunk must be one of"):
+        subject_from_trial(Trial.load(trial), trunk="upright")

@@ -261,7 +261,9 @@ def test_run_fingerprint_follows_what_the_result_depends_on():
                   WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
                            com_velocity=1.1),
                   WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
-                           settings={"ssp_hat": "held"})):
+                           settings={"ssp_hat": "held"}),
+                  WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
+                           trunk="trial")):
         assert run_fingerprint(other) != run_fingerprint(base)
     # a setting given at its default value walks the same: the same fingerprint
     assert run_fingerprint(WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",

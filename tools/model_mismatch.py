@@ -45,7 +45,9 @@ def mismatch(path: Path, trial: Path | None = None, dsp_predictor: str | None = 
         from pygait.cli.model import subject_from_trial
         from pygait.data import Trial
 
-        subject = subject_from_trial(Trial.load(trial))
+        # the walk's own fold of the HAT (walks before the twenty-first session: "model")
+        trunk = (result.summary or {}).get("trunk") or "model"
+        subject = subject_from_trial(Trial.load(trial), trunk=trunk)
     else:
         subject = default_subject()
     if "per_phase_role" in result.params:

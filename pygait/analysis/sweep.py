@@ -215,8 +215,8 @@ def spec_key(stiffness: float | None, speed: str) -> str:
 
 def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
                 trial: str | None = None, steps: int = 2, side: str = "right",
-                params: str = WALKING_DEFAULT, settings: dict[str, Any] | None = None
-                ) -> list[WalkSpec]:
+                params: str = WALKING_DEFAULT, settings: dict[str, Any] | None = None,
+                trunk: str = "model") -> list[WalkSpec]:
     """The grid ``stiffnesses x speeds`` as walk specifications.
 
     Parameters
@@ -226,7 +226,7 @@ def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
         no prosthesis (the intact walker, a baseline).
     speeds : sequence of SpeedReference
         The references of each speed (:func:`pygait.analysis.speeds.parse_speeds`).
-    trial, steps, side, params, settings
+    trial, steps, side, params, settings, trunk
         As :class:`WalkSpec`; ``side`` is the prosthetic side; ``settings`` (controller
         settings, plain values) are every run's.
     """
@@ -242,7 +242,7 @@ def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
             out.append(WalkSpec(
                 key=spec_key(k, ref.name), trial=None if trial is None else str(trial),
                 params=params, steps=steps, step_length=ref.step_length,
-                com_velocity=ref.com_velocity, prosthesis=prosthesis,
+                com_velocity=ref.com_velocity, prosthesis=prosthesis, trunk=trunk,
                 meta={"speed": ref.name, "stiffness_nm_per_rad": k},
                 settings=dict(settings or {})))
     keys = [s.key for s in out]

@@ -41,6 +41,9 @@ class WalkSpec:
         Constant references (``None``: the plan's own).
     prosthesis : str
         As ``pygait walk --prosthesis``.
+    trunk : str
+        Where a trial's scaled model folds the HAT, as ``pygait walk --trunk``
+        (:func:`~pygait.cli.model.subject_from_trial`).
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
@@ -56,6 +59,7 @@ class WalkSpec:
     step_length: float | None = None
     com_velocity: float | None = None
     prosthesis: str = "none"
+    trunk: str = "model"
     meta: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
 
@@ -111,20 +115,26 @@ class WalkSetup:
 
 
 def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAULT,
-            prosthesis: str = "none") -> WalkSetup:
+            prosthesis: str = "none", trunk: str = "model") -> WalkSetup:
     """Subject, parameters (with the prosthesis), plan and initial state, as ``pygait walk``.
+
+    ``trunk``: where a trial's scaled model folds the HAT
+    (:func:`~pygait.cli.model.subject_from_trial`; ``"model"`` or ``"trial"``).
 
     Raises
     ------
     InputError, DataError, ParameterError
-        Bad parameters, prosthesis or trial (``pygait`` exit code 2).
+        Bad parameters, prosthesis, trunk or trial (``pygait`` exit code 2).
     """
     from pygait.analysis.openloop import load_parameter_sets
     from pygait.analysis.prosthesis import prosthetic_parameters
     from pygait.cli import InputError
+    from pygait.cli.model import TRUNK_POSTURES
     from pygait.cli.walk import parse_prosthesis
     from pygait.model import HumanModel
 
+    if trunk not in TRUNK_POSTURES:
+        raise InputError(f"--trunk must be one of {', '.join(TRUNK_POSTURES)}, got {trunk!r}")
     parsed = parse_prosthesis(prosthesis)
     phase_params = None
     if params == "table2.3-phases":
@@ -148,7 +158,7 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
         from pygait.data import Trial
 
         trial_obj = Trial.load(trial)
-        subject = subject_from_trial(trial_obj)
+        subject = subject_from_trial(trial_obj, trunk=trunk)
         human = HumanModel(subject)
         plan = plan_from_trial(trial_obj, human, sets)
         q0, v0, _ = initial_state_from_trial(trial_obj, human, sets)
@@ -164,16 +174,17 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
     return WalkSetup(subject, sets, source, plan, q0, v0, trial_obj, parsed, phase_params)
 
 
-def self_selected_references(trial: str | os.PathLike | None = None):
+def self_selected_references(trial: str | os.PathLike | None = None, trunk: str = "model"):
     """The subject's self-selected references (:func:`pygait.analysis.speeds.self_selected`)
-    from a trial's plan, or from the default plan without one."""
+    from a trial's plan (its subject's HAT folded as ``trunk`` says, :func:`prepare`), or
+    from the default plan without one."""
     from pygait.analysis.speeds import self_selected
 
     if trial is None:
         from pygait.control.plans import default_plan
 
         return self_selected(default_plan()[0])
-    return self_selected(prepare(trial).plan)
+    return self_selected(prepare(trial, trunk=trunk).plan)
 
 
 def run_walk(spec: WalkSpec, settings=None,
@@ -205,7 +216,7 @@ def run_walk(spec: WalkSpec, settings=None,
         raise ValueError(f"steps must be >= 1, got {spec.steps}")
     if settings is None:
         settings = walk_settings(spec.settings)
-    setup = prepare(spec.trial, spec.params, spec.prosthesis)
+    setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk)
     plan = setup.plan.with_references(spec.step_length, spec.com_velocity).scaled(
         *reference_scale)
     walker = Walker(setup.subject, setup.params, settings,
@@ -216,6 +227,7 @@ def run_walk(spec: WalkSpec, settings=None,
     summary["params_source"] = setup.params_source
     summary["prosthesis"] = spec.prosthesis
     summary["subject"] = setup.subject.name
+    summary["trunk"] = spec.trunk if setup.trial is not None else None
     if setup.trial is not None:
         from pygait.analysis.compare import compare_with_trial
 

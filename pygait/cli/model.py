@@ -15,6 +15,10 @@ EXAMPLES = """examples:
 """
 
 
+#: ``trunk`` choices of :func:`subject_from_trial`
+TRUNK_POSTURES = ("model", "trial")
+
+
 def register(sub) -> None:
     p = sub.add_parser("model", help="write the plant URDF of a subject",
                        description="Build the 7-segment, 9-DOF sagittal walker of a subject "
@@ -24,6 +28,10 @@ def register(sub) -> None:
     source.add_argument("--trial", type=Path, help="trial folder or trial.toml (uses its model "
                         "if it names one, else Winter's tables at its mass and height)")
     source.add_argument("--osim", type=Path, help="scaled OpenSim model (.osim)")
+    p.add_argument("--trunk", default="model", choices=TRUNK_POSTURES,
+                   help="with --trial: fold the HAT with the trunk joints at the model's "
+                        "defaults ('model', default) or at their mean over the trial "
+                        "('trial', as pygait walk --trunk trial)")
     p.add_argument("--mass", type=float, help="body mass, kg (Winter's tables)")
     p.add_argument("--height", type=float, help="body height, m")
     p.add_argument("--out", type=Path, required=True, help="URDF file to write")
@@ -40,7 +48,7 @@ def subject_from_args(args) -> Subject:
             raise InputError("--mass/--height cannot be combined with --trial")
         from pygait.data import Trial
 
-        return subject_from_trial(Trial.load(args.trial))
+        return subject_from_trial(Trial.load(args.trial), trunk=getattr(args, "trunk", "model"))
     if args.osim is not None:
         from pygait.data.osim_model import subject_from_osim
 
@@ -52,13 +60,26 @@ def subject_from_args(args) -> Subject:
     return Subject.winter(args.mass, args.height)
 
 
-def subject_from_trial(trial) -> Subject:
-    """The trial's scaled model if it has one, else Winter's tables at its mass and height."""
-    if trial.model is not None:
-        from pygait.data.osim_model import subject_from_osim
+def subject_from_trial(trial, trunk: str = "model") -> Subject:
+    """The trial's scaled model if it has one, else Winter's tables at its mass and height.
 
-        subject = subject_from_osim(trial.model, name=trial.name, height=trial.height)
-        return subject
+    Parameters
+    ----------
+    trial : pygait.data.Trial
+        The trial.
+    trunk : str
+        Where the scaled model's HAT is folded: ``"model"`` (the trunk joints at the
+        model's default angles, 0) or ``"trial"`` (at their mean over the trial's
+        kinematics, :func:`~pygait.data.osim_model.trunk_pose`: subject01's lumbar spine at
+        -20.8 deg). Winter's HAT has no trunk joint: ignored without a model.
+    """
+    if trunk not in TRUNK_POSTURES:
+        raise ValueError(f"trunk must be one of {TRUNK_POSTURES}, got {trunk!r}")
+    if trial.model is not None:
+        from pygait.data.osim_model import subject_from_osim, trunk_pose
+
+        pose = trunk_pose(trial.model, trial.kinematics_table) if trunk == "trial" else None
+        return subject_from_osim(trial.model, name=trial.name, height=trial.height, pose=pose)
     return Subject.winter(trial.mass, trial.height, name=trial.name)
 
 

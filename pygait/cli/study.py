@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from pygait.cli import InputError, TaskFailed, write_json, write_text_atomic
-from pygait.cli.walk import controller_arguments, controller_options
+from pygait.cli.walk import controller_arguments, controller_options, trunk_argument
 from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
@@ -60,6 +60,7 @@ def register(sub) -> None:
     p.add_argument("--side", default="both", choices=("both", "right", "left"),
                    help="prosthesis study: the prosthetic side (default both, one after "
                         "the other)")
+    trunk_argument(p)
     controller_arguments(p)
     p.add_argument("--repeats", type=int, default=1,
                    help="walks per variant, the references nudged by 0.01 %% in the "
@@ -70,13 +71,13 @@ def register(sub) -> None:
 
 
 def _variants(study: str, trial: Path | None, params: str, steps: int,
-              sides: tuple[str, ...] | None = None):
+              sides: tuple[str, ...] | None = None, trunk: str = "model"):
     """``(specs, context)`` of a study."""
     from pygait.analysis import prosthesis as pros
     from pygait.analysis import speeds
     from pygait.analysis.walk import WalkSpec, prepare
 
-    setup = prepare(trial, params)
+    setup = prepare(trial, params, trunk=trunk)
     ssws = speeds.self_selected(setup.plan)
     trial_s = None if trial is None else str(Path(trial).resolve())
     context: dict[str, Any] = {"self_selected": ssws.to_dict(),
@@ -88,7 +89,7 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
             ref = speeds.preset(name, ssws)
             specs.append(WalkSpec(key=name, trial=trial_s, params=params, steps=steps,
                                   step_length=ref.step_length, com_velocity=ref.com_velocity,
-                                  meta={"speed": name}))
+                                  trunk=trunk, meta={"speed": name}))
         context["relation"] = {
             "citation": speeds.CITATION,
             "form": "L / L_ss = ALPHA + BETA * v / v_ss",
@@ -103,7 +104,7 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
             specs.append(WalkSpec(key=label, trial=trial_s, params=params, steps=steps,
                                   step_length=ssws.step_length,
                                   com_velocity=ssws.com_velocity, prosthesis=spec,
-                                  meta={"variant": kind, "side": side}))
+                                  trunk=trunk, meta={"variant": kind, "side": side}))
         context["prosthesis_sides"] = list(sides)
         context["default_spring"] = {"stiffness_nm_per_rad": pros.DEFAULT_SPRING_STIFFNESS,
                                      "source": pros.DEFAULT_SPRING_SOURCE}
@@ -150,7 +151,8 @@ def run(args) -> int:
     from pygait.analysis.prosthesis import SIDES
 
     sides = SIDES if args.side == "both" else (args.side,)
-    specs, context, trial = _variants(args.study, args.trial, args.params, args.steps, sides)
+    specs, context, trial = _variants(args.study, args.trial, args.params, args.steps, sides,
+                                      args.trunk)
     try:
         (out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:

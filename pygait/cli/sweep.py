@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from pygait.cli import InputError, TaskFailed
-from pygait.cli.walk import controller_arguments, controller_options
+from pygait.cli.walk import controller_arguments, controller_options, trunk_argument
 from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
@@ -57,6 +57,7 @@ def register(sub) -> None:
                                                "one per core)")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no per-run lines")
+    trunk_argument(p)
     controller_arguments(p)  # every run's controller, as pygait walk's
     p.set_defaults(run=run)
 
@@ -113,14 +114,14 @@ def run(args) -> int:
                          "--scheduler")
     settings = controller_options(args)
     stiffnesses = parse_stiffnesses(args.prosthesis_stiffness)
-    ssws = self_selected_references(args.trial)
+    ssws = self_selected_references(args.trial, trunk=args.trunk)
     try:
         speeds = parse_speeds(args.speed, ssws)
     except ValueError as exc:
         raise InputError(f"--speed: {exc}") from None
     trial = None if args.trial is None else str(Path(args.trial).resolve())
     specs = sweep_specs(stiffnesses, speeds, trial=trial, steps=args.steps, side=args.side,
-                        params=args.params, settings=settings)
+                        params=args.params, settings=settings, trunk=args.trunk)
     out = _out_dir(args.out)
     total = len(specs)
     done = [0]

@@ -56,6 +56,7 @@ def register(sub) -> None:
                    help="none | passive[:SIDE] | spring[:K_NM_PER_RAD[:SIDE]] | spring::SIDE "
                         "(SIDE right|left, default right; K default 540 N m/rad, see "
                         "docs/studies.md): a transtibial prosthesis on that side's ankle")
+    trunk_argument(p)
     controller_arguments(p)
     p.add_argument("--out", type=Path, help="write the result object (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
@@ -145,7 +146,8 @@ def run(args) -> int:
     # one assembly for the command line, the studies and the sweeps (analysis.walk)
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps, step_length=args.step_length,
-                    com_velocity=args.com_velocity, prosthesis=args.prosthesis)
+                    com_velocity=args.com_velocity, prosthesis=args.prosthesis,
+                    trunk=args.trunk)
     # only what was given: the rest are WalkSettings' defaults
     settings = WalkSettings(**controller_options(args))
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
@@ -160,6 +162,17 @@ def run(args) -> int:
     if result.status != "ok":
         raise TaskFailed(f"status {result.status}: {result.message}")
     return 0
+
+
+def trunk_argument(p: argparse.ArgumentParser) -> None:
+    """``--trunk``: where a trial's scaled model folds the HAT (``pygait walk``, ``study``,
+    ``sweep``)."""
+    p.add_argument("--trunk", default="model", choices=("model", "trial"),
+                   help="with --trial: fold the scaled model's HAT with the trunk joints at "
+                        "the model's defaults ('model', default: 0) or at their mean over "
+                        "the trial ('trial': subject01's lumbar spine flexed 20.8 deg, the "
+                        "HAT's centre of mass 9.3 cm further forward; docs/mpc.md, \"The "
+                        "trunk's posture\")")
 
 
 def controller_arguments(p: argparse.ArgumentParser) -> None:

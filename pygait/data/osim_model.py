@@ -5,7 +5,8 @@ OpenSim 4.x layout (a ``JointSet`` whose joints own ``PhysicalOffsetFrame`` s un
 ``<frames>``) and the 3.x layout (each joint nested in its child body, with
 ``location_in_parent`` / ``orientation_in_parent`` / ``location`` / ``orientation``) are read.
 
-Folding, at the model's default pose (every coordinate at its ``default_value``):
+Folding, at the model's default pose (every coordinate at its ``default_value``), except
+for the trunk coordinates given as a ``pose`` (:func:`subject_from_osim`):
 
 * ``hat``: the pelvis and every body that is not on a leg below a hip (torso, head, arms, ...);
   origin at the pelvis origin.
@@ -41,6 +42,13 @@ Choices worth knowing:
   otherwise it is estimated as the leg length (hip joint centre to sole, standing) divided
   by Winter's 0.530 (greater trochanter height per body height), which underestimates a
   little because the hip centre lies below the trochanter.
+* The HAT is rigid, so the trunk joints (``lumbar_extension`` of gait10dof18musc, the
+  ``back`` joint of gait2392, ...) are frozen at one angle. At the model's default (0 for
+  every model we know) a subject who walks with a flexed lumbar spine gets a HAT whose
+  centre of mass is centimetres behind theirs: subject01 walks at ``lumbar_extension``
+  -20.8 deg on average, and folded at 0 the HAT COM lies 9.3 cm further back in the pelvis
+  frame (4.7 cm for the whole body) than folded at that angle. :func:`trunk_pose` gives a
+  trial's mean trunk angles, and ``pose`` folds the HAT there.
 * ``Segment.length`` of the HAT is twice the pelvis-origin-to-HAT-COM distance; it only
   sizes visuals.
 * ``SimmSpline`` is evaluated as OpenSim does: the Forsythe-Malcolm-Moler cubic spline,
@@ -55,8 +63,8 @@ from __future__ import annotations
 import math
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +76,8 @@ __all__ = [
     "OsimBody",
     "read_osim",
     "subject_from_osim",
+    "trunk_coordinates",
+    "trunk_pose",
     "composite",
     "OPENSIM_TO_PYGAIT",
     "WINTER_HIP_HEIGHT_FRACTION",
@@ -292,6 +302,8 @@ class OsimModel:
         ``(body, centre in body frame, radius)`` of every ``ContactSphere``.
     source
         The file, for messages.
+    coordinates
+        Coordinate name -> ``(child body of its joint, rotational?)``.
     """
 
     name: str
@@ -300,6 +312,7 @@ class OsimModel:
     pose: dict[str, np.ndarray]
     spheres: list[tuple[str, np.ndarray, float]]
     source: str
+    coordinates: dict[str, tuple[str, bool]] = field(default_factory=dict)
 
     def relative(self, body: str, frame: str) -> np.ndarray:
         """4x4 transform of ``body``'s frame in ``frame``'s frame (default pose)."""
@@ -439,6 +452,23 @@ def _read_joints_3x(bodyset: ET.Element, bodies: dict[str, OsimBody], src: str) 
     return joints
 
 
+def _rotational(joint: _Joint, coordinate: str) -> bool:
+    """Whether ``coordinate`` turns ``joint`` (an angle) rather than sliding it."""
+    kind = joint.kind
+    if kind == "SliderJoint":
+        return False
+    index = joint.coordinates.index(coordinate)
+    if kind == "FreeJoint":
+        return index < 3
+    if kind == "PlanarJoint":
+        return index == 0
+    if kind == "CustomJoint":
+        for ta in joint.element.findall("SpatialTransform/TransformAxis"):
+            if coordinate in (ta.findtext("coordinates") or "").split():
+                return (ta.get("name") or "").startswith("rotation")
+    return True
+
+
 def _mobilizer(joint: _Joint, q: dict[str, float], src: str) -> np.ndarray:
     """Transform of the joint child frame in the joint parent frame at the default pose."""
     what = f"{src}: joint {joint.name}"
@@ -499,24 +529,30 @@ def _mobilizer(joint: _Joint, q: dict[str, float], src: str) -> np.ndarray:
     raise SubjectError(f"{what}: unsupported joint type {kind} with nonzero default coordinates")
 
 
-def read_osim(path: str | os.PathLike[str]) -> OsimModel:
+def read_osim(path: str | os.PathLike[str],
+              pose: Mapping[str, float] | None = None) -> OsimModel:
     """Read the bodies, joints and contact spheres of an OpenSim model file.
 
     Parameters
     ----------
     path
         The ``.osim`` file (OpenSim 3.x or 4.x XML).
+    pose
+        Coordinate values (OpenSim's names and signs; rad or m) that replace their
+        ``default_value`` in the pose the bodies are placed at.
 
     Returns
     -------
     OsimModel
-        Bodies with their default-pose transforms in the ground frame (OpenSim axes).
+        Bodies with their transforms in the ground frame (OpenSim axes) at the default
+        pose, or at ``pose`` where given.
 
     Raises
     ------
     SubjectError
         Missing or unreadable file, XML that does not parse, no ``<Model>``, malformed
-        numbers, a body without a joint or a joint to an unknown body.
+        numbers, a body without a joint or a joint to an unknown body, a ``pose``
+        coordinate the model does not have or a non-finite ``pose`` value.
     """
     src = str(path)
     try:
@@ -551,6 +587,12 @@ def read_osim(path: str | os.PathLike[str]) -> OsimModel:
     coord_elems = model.findall("JointSet/objects/*/coordinates/Coordinate")
     coord_elems += bodyset.findall("Body/Joint/*/CoordinateSet/objects/Coordinate")
     q = _coordinate_defaults(coord_elems, src)
+    for cname, value in (pose or {}).items():
+        if cname not in q:
+            raise SubjectError(f"{src}: pose coordinate {cname!r} is not in the model")
+        if not math.isfinite(value):
+            raise SubjectError(f"{src}: pose coordinate {cname!r} is {value}")
+        q[cname] = float(value)
 
     by_child: dict[str, _Joint] = {}
     for joint in joints:
@@ -564,17 +606,18 @@ def read_osim(path: str | os.PathLike[str]) -> OsimModel:
         if name not in by_child:
             raise SubjectError(f"{src}: body {name} has no joint")
 
-    pose: dict[str, np.ndarray] = {"ground": np.eye(4)}
+    placed: dict[str, np.ndarray] = {"ground": np.eye(4)}
 
     def place(name: str, depth: int = 0) -> np.ndarray:
-        if name in pose:
-            return pose[name]
+        if name in placed:
+            return placed[name]
         if depth > len(bodies):
             raise SubjectError(f"{src}: the joints form a loop through body {name}")
         j = by_child[name]
         X_parent = place(j.parent, depth + 1)
-        pose[name] = X_parent @ j.X_parent_frame @ _mobilizer(j, q, src) @ _inv(j.X_child_frame)
-        return pose[name]
+        placed[name] = (X_parent @ j.X_parent_frame @ _mobilizer(j, q, src)
+                        @ _inv(j.X_child_frame))
+        return placed[name]
 
     for name in bodies:
         place(name)
@@ -590,7 +633,9 @@ def read_osim(path: str | os.PathLike[str]) -> OsimModel:
         radius = float(_floats(sph.find("radius"), f"{src}: sphere radius", 1)[0])
         spheres.append((body, loc, radius))
 
-    return OsimModel(model.get("name") or Path(src).stem, bodies, parent, pose, spheres, src)
+    coordinates = {c: (j.child, _rotational(j, c)) for j in joints for c in j.coordinates}
+    return OsimModel(model.get("name") or Path(src).stem, bodies, parent, placed, spheres, src,
+                     coordinates)
 
 
 # ---------------------------------------------------------------------- folding
@@ -761,10 +806,60 @@ def _mean_sides(right: _Leg, left: _Leg, src: str) -> dict[str, object]:
     return out
 
 
+def trunk_coordinates(model: OsimModel) -> list[str]:
+    """The model's trunk coordinates: those of the joints inside the HAT.
+
+    A coordinate is a trunk coordinate when its joint moves a body that is neither on a leg
+    (a femur and everything hanging from it) nor the pelvis (whose joint places the whole
+    model): ``lumbar_extension`` (and ``lumbar_bending``, ``lumbar_rotation``, arm
+    coordinates) in OpenSim's gait models. They are the coordinates a ``pose`` of
+    :func:`subject_from_osim` may set.
+    """
+    legs = set()
+    for side in ("r", "l"):
+        if f"femur_{side}" in model.bodies:
+            legs.update(model.descendants(f"femur_{side}"))
+    return [c for c, (body, _) in model.coordinates.items()
+            if body in model.bodies and body not in legs and body != "pelvis"]
+
+
+def trunk_pose(path: str | os.PathLike[str], kinematics) -> dict[str, float]:
+    """A trial's mean trunk posture: the mean of each trunk coordinate (rad or m).
+
+    Parameters
+    ----------
+    path
+        The trial's scaled ``.osim`` model.
+    kinematics
+        The trial's inverse-kinematics :class:`~pygait.data.opensim_io.Table`; columns
+        named after the model's :func:`trunk_coordinates` are averaged (over the whole
+        table; degrees converted when the table says ``inDegrees=yes``); a trunk
+        coordinate without a column keeps its default.
+
+    Returns
+    -------
+    dict
+        Coordinate name -> mean value, for ``subject_from_osim(..., pose=...)``.
+    """
+    model = read_osim(path)
+    pose = {}
+    for cname in trunk_coordinates(model):
+        if not kinematics.has_column(cname):
+            continue
+        values = np.asarray(kinematics.column(cname), dtype=float)
+        if values.size == 0 or not np.all(np.isfinite(values)):
+            raise SubjectError(f"{kinematics.source}: column {cname} is empty or not finite")
+        mean = float(np.mean(values))
+        rotational = model.coordinates[cname][1]
+        pose[cname] = math.radians(mean) if rotational and kinematics.in_degrees else mean
+    return pose
+
+
 def subject_from_osim(
     path: str | os.PathLike[str],
     name: str | None = None,
     height: float | None = None,
+    pose: Mapping[str, float] | None = None,
 ) -> Subject:
     """Fold a scaled OpenSim model into the 7-segment sagittal :class:`Subject`.
 
@@ -777,20 +872,33 @@ def subject_from_osim(
     height
         Body height in m. OpenSim models do not store it; default: the standing leg length
         (hip joint centre to sole) divided by :data:`WINTER_HIP_HEIGHT_FRACTION`.
+    pose
+        Trunk coordinate values (:func:`trunk_coordinates`; OpenSim's names and signs,
+        rad) at which the HAT is folded, e.g. a trial's :func:`trunk_pose`; the others
+        stay at their defaults.
 
     Returns
     -------
     Subject
-        Total mass = sum of every body's mass; segments folded at the default pose as the
-        module docstring describes; ``rom_deg`` = :data:`DEFAULT_ROM_DEG`.
+        Total mass = sum of every body's mass; segments folded at the default pose (the
+        trunk at ``pose``) as the module docstring describes; ``rom_deg`` =
+        :data:`DEFAULT_ROM_DEG`.
 
     Raises
     ------
     SubjectError
         Unreadable or malformed file, a missing pelvis, femur, tibia or talus/calcaneus,
-        left and right sides that differ by more than 1 %, or an impossible subject.
+        left and right sides that differ by more than 1 %, an impossible subject, or a
+        ``pose`` coordinate that is not a trunk coordinate.
     """
-    model = read_osim(path)
+    model = read_osim(path, pose)
+    trunk = trunk_coordinates(model)
+    for cname in pose or {}:
+        if cname not in trunk:
+            body = model.coordinates[cname][0]
+            raise SubjectError(f"{model.source}: pose coordinate {cname!r} moves {body}, "
+                               "not the trunk; only trunk coordinates (inside the HAT) "
+                               "can be posed")
     src = model.source
     pelvis = "pelvis"
     if pelvis not in model.bodies:
