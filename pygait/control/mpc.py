@@ -128,7 +128,10 @@ def _expanded_functions(flat: cs.Function, n_c: int, n_p: int
     The rolled MX graph is expanded to SX once and differentiated in SX: expanding an MX
     graph that already holds its Jacobians costs several times more. (Caching the result on
     disk was tried: the serialised SX Jacobians of one walk take 1.6 GB and load slower
-    than they build.)
+    than they build. Not expanding at all, MX Jacobians through the rolled SX steps, builds
+    each NLP in 0.06-0.4 s instead of 0.5-10 s but evaluates 1.2-2.1 times slower: a cold
+    one-step walk 38.5 s instead of 50.3, the MPC's median sample 250 ms instead of 154;
+    the twenty-first session, not kept.)
     """
     expanded = flat.expand()
     c, p = cs.SX.sym("c", n_c), cs.SX.sym("p", n_p)
