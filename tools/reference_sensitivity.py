@@ -3,7 +3,7 @@ scaled, one at a time.
 
     python tools/reference_sensitivity.py [--trial DIR | --default] [--steps 2]
                                           [--scale 0.02] [--params P]
-                                          [--prosthesis SPEC]
+                                          [--prosthesis SPEC] [--trunk model|trial]
                                           [--dsp-end free|planned] [--workers 2]
                                           [--walks 5] [--set FIELD=VALUE ...]
 
@@ -17,7 +17,7 @@ of both errors over the walks, and of the PD loops' largest errors (HAT / stance
 deg); with a trial, also each joint role's full-step kinematic RMSE against it (deg).
 ``--set`` changes any other
 :class:`~pygait.control.walker.WalkSettings` field (e.g. ``--set ssp_end=free``);
-``--prosthesis`` is ``pygait walk --prosthesis``. One walk's errors are a single sample of a
+``--prosthesis`` and ``--trunk`` are ``pygait walk``'s. One walk's errors are a single sample of a
 spread of several points (docs/mpc.md, "How robust the first stride is to its references");
 this measures the spread. With a tiny ``--scale`` (``0.0001``: references changed by
 0.07 mm and 0.1 mm/s) it measures the noise floor of one walk (docs/mpc.md, "One walk is one
@@ -37,14 +37,15 @@ from pygait.analysis.spread import perturbations
 
 
 def walk(trial: str | None, params: str, steps: int, settings: dict,
-         step_length: float, com_velocity: float, prosthesis: str = "none") -> dict:
+         step_length: float, com_velocity: float, prosthesis: str = "none",
+         trunk: str = "model") -> dict:
     """The summary of one walk with the plan's references scaled by these factors."""
     warnings.filterwarnings("ignore", category=DeprecationWarning)
     from pygait.analysis.walk import WalkSpec, run_walk
     from pygait.control.walker import WalkSettings
 
     spec = WalkSpec("sensitivity", trial=trial, params=params, steps=steps,
-                    prosthesis=prosthesis)
+                    prosthesis=prosthesis, trunk=trunk)
     return run_walk(spec, WalkSettings(**settings),
                     reference_scale=(step_length, com_velocity)).summary
 
@@ -144,6 +145,8 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=0.02)
     parser.add_argument("--params", default=None, help="as pygait walk (default: its default)")
     parser.add_argument("--prosthesis", default="none", help="as pygait walk --prosthesis")
+    parser.add_argument("--trunk", choices=("model", "trial"), default="model",
+                        help="as pygait walk --trunk")
     parser.add_argument("--dsp-end", choices=("free", "planned"), default="free")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="another WalkSettings field (repeatable), e.g. ssp_ground=model")
@@ -163,10 +166,11 @@ def main() -> None:
     cases = [(label(sl, v), sl, v) for sl, v in perturbations(args.walks, s)]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(walk, trial, args.params, args.steps, settings, sl, v,
-                               args.prosthesis) for _, sl, v in cases]
+                               args.prosthesis, args.trunk) for _, sl, v in cases]
         summaries = [f.result() for f in futures]
     print(f"{'default walker' if trial is None else Path(trial).name}, {args.steps} steps, "
-          f"--params {args.params}, --prosthesis {args.prosthesis}, --scale {s:g}, "
+          f"--params {args.params}, --prosthesis {args.prosthesis}, --trunk {args.trunk}, "
+          f"--scale {s:g}, "
           f"settings {settings}; step length / COM velocity "
           "errors in %")
     print("| references | " + " | ".join(f"step {k + 1}" for k in range(args.steps)) +
