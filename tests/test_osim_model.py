@@ -504,5 +504,7 @@ def test_walks_can_fold_the_trunk_at_the_trials_posture(shared_data: Path) -> No
     assert walking.plan.step(0)["com_velocity"] != default.plan.step(0)["com_velocity"]
     with pytest.raises(InputError, match="--trunk must be one of model, trial"):
         prepare(trial, trunk="upright")
+    with pytest.raises(InputError, match="--trunk trial needs --trial"):
+        prepare(None, trunk="trial")
     with pytest.raises(ValueError, match="trunk must be one of"):
         subject_from_trial(Trial.load(trial), trunk="upright")

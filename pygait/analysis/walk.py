@@ -135,6 +135,8 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
 
     if trunk not in TRUNK_POSTURES:
         raise InputError(f"--trunk must be one of {', '.join(TRUNK_POSTURES)}, got {trunk!r}")
+    if trunk == "trial" and trial is None:
+        raise InputError("--trunk trial needs --trial (the embedded walker has no trunk joint)")
     parsed = parse_prosthesis(prosthesis)
     phase_params = None
     if params == "table2.3-phases":

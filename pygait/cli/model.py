@@ -43,6 +43,8 @@ def subject_from_args(args) -> Subject:
     """The subject named by --trial / --osim / --mass --height (default subject if none)."""
     from pygait.model import default_subject
 
+    if getattr(args, "trunk", "model") == "trial" and args.trial is None:
+        raise InputError("--trunk trial needs --trial (only a trial has a trunk posture)")
     if args.trial is not None:
         if args.mass is not None or args.height is not None:
             raise InputError("--mass/--height cannot be combined with --trial")
