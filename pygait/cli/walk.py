@@ -167,7 +167,9 @@ def run(args) -> int:
 def trunk_argument(p: argparse.ArgumentParser) -> None:
     """``--trunk``: where a trial's scaled model folds the HAT (``pygait walk``, ``study``,
     ``sweep``)."""
-    p.add_argument("--trunk", default="model", choices=("model", "trial"),
+    from pygait.cli.model import TRUNK_POSTURES
+
+    p.add_argument("--trunk", default="model", choices=TRUNK_POSTURES,
                    help="with --trial: fold the scaled model's HAT with the trunk joints at "
                         "the model's defaults ('model', default: 0) or at their mean over "
                         "the trial ('trial': subject01's lumbar spine flexed 20.8 deg, the "

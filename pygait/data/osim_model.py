@@ -43,8 +43,8 @@ Choices worth knowing:
   by Winter's 0.530 (greater trochanter height per body height), which underestimates a
   little because the hip centre lies below the trochanter.
 * The HAT is rigid, so the trunk joints (``lumbar_extension`` of gait10dof18musc, the
-  ``back`` joint of gait2392, ...) are frozen at one angle. At the model's default (0 for
-  every model we know) a subject who walks with a flexed lumbar spine gets a HAT whose
+  ``back`` joint of gait2392, ...) are frozen at one angle. At the model's default (0 in
+  gait10dof18musc) a subject who walks with a flexed lumbar spine gets a HAT whose
   centre of mass is centimetres behind theirs: subject01 walks at ``lumbar_extension``
   -20.8 deg on average, and folded at 0 the HAT COM lies 9.3 cm further back in the pelvis
   frame (4.7 cm for the whole body) than folded at that angle. :func:`trunk_pose` gives a
