@@ -371,14 +371,18 @@ def test_walker_refuses_bad_end_point_options():
                                   ("dsp_trailing_ankle_weight", -0.1,
                                    "dsp_trailing_ankle_weight"),
                                   ("dsp_trailing_ankle_weight", float("inf"),
-                                   "dsp_trailing_ankle_weight")):
+                                   "dsp_trailing_ankle_weight"),
+                                  ("dsp_velocity_ceiling", -0.01, "dsp_velocity_ceiling"),
+                                  ("dsp_velocity_ceiling", float("nan"),
+                                   "dsp_velocity_ceiling")):
         with pytest.raises(ValueError, match=message):
             Walker(default_subject(), settings=WalkSettings(**{field: value}))
     # the defaults, reported: no term, no bound
     reported = WalkSettings().to_dict()
     assert (reported["ssp_com_velocity_weight"], reported["ssp_heel_cop"],
             reported["dsp_trailing_min_load"], reported["dsp_lead_path_load"],
-            reported["dsp_trailing_ankle_weight"]) == (0.0, False, None, 0.0, 0.0)
+            reported["dsp_trailing_ankle_weight"], reported["dsp_velocity_ceiling"]) == (
+        0.0, False, None, 0.0, 0.0, None)
 
 
 def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():
@@ -668,3 +672,32 @@ def test_walker_moment_bounds_come_from_the_settings():
     assert amputee.ssp_controller("left").limits[0].max_moment == 0.0
     assert WalkSettings().to_dict()["ssp_max_moments"] == [
         lim.max_moment for lim in DEFAULT_SSP_LIMITS]
+
+
+def test_dsp_velocity_ceiling_holds_on_its_model():
+    """``velocity_ceiling``: on its own model the DSP MPC reaches the same COM velocity
+    without passing it on the way (one row per predicted sample), where without the
+    bound the plan overshoots by ~1.5 % of the reference and brakes back."""
+    model, x0, p, step, v0 = _pinned_dsp_start()
+    reference = v0 + 0.1
+
+    def walk(ceiling):
+        ctrl = DSPController(model, velocity_ceiling=ceiling)
+        x, u, speeds = x0.copy(), np.zeros(4), []
+        for k in range(20):
+            u = ctrl.solve(x, 20 - k, reference, u, extra=p).moments[0]
+            x = np.asarray(step(x, u, MPC_SAMPLE, p)[0]).ravel()
+            speeds.append(float(np.asarray(model.outputs(x, p)[1]).ravel()[0]))
+        return np.array(speeds), ctrl
+
+    free, free_ctrl = walk(None)
+    held, held_ctrl = walk(0.002)
+    assert free.max() > reference + 5e-4  # the premise: unbounded, the plan overshoots
+    assert held.max() <= reference + 0.002 * abs(reference) + 1e-6
+    assert abs(held[-1] - reference) < 1e-3 and abs(free[-1] - reference) < 1e-3
+    rows = dict(held_ctrl._solver_for(20)["kinds"])
+    assert rows["velocity_ceiling"] == rows["push"]
+    assert "velocity_ceiling" not in dict(free_ctrl._solver_for(20)["kinds"])
+    assert held_ctrl.graph_key() != free_ctrl.graph_key()
+    with pytest.raises(ValueError, match="velocity_ceiling"):
+        DSPController(model, velocity_ceiling=-0.1)

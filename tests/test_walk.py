@@ -556,7 +556,14 @@ def test_controller_options_map_to_walk_settings():
         "dsp_lead_path_load": 0.2}
     assert controller_options(parser.parse_args(["--dsp-trailing-ankle-weight", "0.05"])) == {
         "dsp_trailing_ankle_weight": 0.05}
-    for argv, message in ((["--ssp-com-velocity-weight", "-1"], "must be >= 0"),
+    assert controller_options(parser.parse_args(["--dsp-velocity-ceiling", "0.002"])) == {
+        "dsp_velocity_ceiling": 0.002}
+    assert controller_options(parser.parse_args(["--dsp-velocity-ceiling", "none"])) == {
+        "dsp_velocity_ceiling": None}
+    for argv, message in ((["--dsp-velocity-ceiling", "-0.1"], "fraction >= 0"),
+                          (["--dsp-velocity-ceiling", "inf"], "fraction >= 0"),
+                          (["--dsp-velocity-ceiling", "fast"], "fraction >= 0"),
+                          (["--ssp-com-velocity-weight", "-1"], "must be >= 0"),
                           (["--ssp-com-velocity-weight", "nan"], "must be >= 0"),
                           (["--dsp-trailing-min-load", "1.5"], "fraction 0-1"),
                           (["--dsp-trailing-min-load", "some"], "fraction 0-1"),

@@ -70,6 +70,9 @@ def settings_from(pairs: list[str]) -> dict:
                 raise SystemExit(f"--set {pair!r}: expected a boolean (true/false)")
             out[name] = value.lower() in ("true", "on", "1")
             continue
+        if default is None:  # an optional number (e.g. dsp_velocity_ceiling)
+            out[name] = None if value.lower() == "none" else float(value)
+            continue
         out[name] = (tuple(type(default[0])(v) for v in value.split(","))
                      if isinstance(default, tuple) else type(default)(value))
     return out

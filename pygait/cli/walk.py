@@ -247,6 +247,11 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                         "ankle's angle at the phase end against the habit's (per deg against "
                         "the COM velocity's per cm/s; default 0: none, the dissertation's; "
                         "docs/mpc.md)")
+    p.add_argument("--dsp-velocity-ceiling", default=None, metavar="FRACTION|none",
+                   help="the double support model's COM velocity at every predicted sample at "
+                        "most 1 + FRACTION times the reference (or the current velocity where "
+                        "higher): the plan approaches the speed from below (default 'none': "
+                        "only the end-point, the dissertation's; docs/mpc.md)")
     p.add_argument("--dsp-trailing-foot", choices=("toe", "contact"), default=None,
                    help="the double support model's trailing foot: 'toe' (default: pivoting "
                         "about its toe, pinned to the ground) or 'contact' (its toe free, "
@@ -342,6 +347,19 @@ def controller_options(args) -> dict:
             raise InputError(f"--dsp-lead-path-load: expected a fraction 0-1 of the body "
                              f"weight, got {path_load:g}")
         out["dsp_lead_path_load"] = path_load
+    ceiling = getattr(args, "dsp_velocity_ceiling", None)
+    if ceiling is not None:
+        if ceiling.strip().lower() == "none":
+            out["dsp_velocity_ceiling"] = None
+        else:
+            try:
+                value = float(ceiling)
+            except ValueError:
+                value = math.nan
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InputError(f"--dsp-velocity-ceiling: expected a fraction >= 0 of the "
+                                 f"reference or 'none', got {ceiling!r}")
+            out["dsp_velocity_ceiling"] = value
     for name in ("moment_continuity", "stance_knee_rate", "ssp_heel_cop",
                  "dsp_toe_off"):  # on/off
         if getattr(args, name, None) is not None:

@@ -16,6 +16,9 @@ end. ``min_lead_load``: weight acceptance, the leading foot's vertical force at 
 sample at least that fraction of the body weight. ``trailing_ankle_weight`` adds a second
 end-point row, the trailing ankle's angle at the phase end against a target (the habit's),
 ``w (a_N - a_target) / 1 deg``; the target is the NLP's last parameter.
+``velocity_ceiling``: the COM velocity at no predicted sample above
+``R_v + ceiling |R_v|`` (or above the current velocity, where that is higher), so that the
+plan approaches the reference from below instead of overshooting it and braking back.
 """
 
 from __future__ import annotations
@@ -83,6 +86,12 @@ class DSPController(EndPointMPC):
         Weight ``w`` of the trailing-ankle end-point row (0: none), per degree against the
         COM velocity's per cm/s; :meth:`solve` then needs
         ``context["trailing_ankle_target"]`` (rad).
+    velocity_ceiling
+        The COM velocity stays at or below ``R_v + velocity_ceiling |R_v|`` at every
+        predicted sample (``R_v`` the reference), or at or below the current velocity where that is
+        higher (``None``: no bound). Eq. 5.6 constrains only the end; a plan that
+        overshoots and means to brake back leaves the phase past the reference when it
+        ends early (docs/mpc.md, "A ceiling on the double support's speed").
     predictor_method
         The model's ``predictor(method=...)`` (``None``: the model's default; for the
         free-foot model ``"extrapolated"``, second order).
@@ -94,7 +103,8 @@ class DSPController(EndPointMPC):
                  min_lead_load: float = 0.0, lead_knee_max: float | None = None,
                  predictor_method: str | None = None,
                  trailing_min_load: float | None = None,
-                 lead_path_load: float = 0.0, trailing_ankle_weight: float = 0.0) -> None:
+                 lead_path_load: float = 0.0, trailing_ankle_weight: float = 0.0,
+                 velocity_ceiling: float | None = None) -> None:
         basis = basis or Laguerre(0.7, 6)
         scale = np.array([lim.max_moment for lim in limits])
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
@@ -120,6 +130,10 @@ class DSPController(EndPointMPC):
                                   or math.isinf(trailing_min_load) else float(trailing_min_load))
         self.lead_knee_max = None if lead_knee_max is None else float(lead_knee_max)
         self.lead_path_load = float(lead_path_load)
+        self.velocity_ceiling = None if velocity_ceiling is None else float(velocity_ceiling)
+        if self.velocity_ceiling is not None and not (
+                math.isfinite(self.velocity_ceiling) and self.velocity_ceiling >= 0):
+            raise ValueError(f"velocity_ceiling must be >= 0 or None, got {velocity_ceiling}")
         self.heel_x = float(sagittal(model.subject.heel)[0])
         self.toe_x = float(sagittal(model.subject.toe)[0])
         n = model.nq
@@ -212,6 +226,13 @@ class DSPController(EndPointMPC):
             toe = mass * dv + (mass * 9.81 - lead - self.trailing_min_load * weight) * \
                 self.sample_lengths
             path.append((toe.T / (100.0 * MPC_SAMPLE), "trail_load"))
+        if self.velocity_ceiling is not None:
+            # approach the reference from below: no predicted sample faster than the
+            # ceiling, or than now where the COM is already past it
+            v_now = outputs(x0, extra)[1][0]
+            v_path = outputs.map(horizon)(X, cs.repmat(extra, 1, horizon))[1][0, :]
+            ceiling = cs.fmax(reference + self.velocity_ceiling * cs.fabs(reference), v_now)
+            path.append(((ceiling - v_path.T) / 0.01, "velocity_ceiling"))
         if self.min_lead_load:
             # weight acceptance: the leading foot carries a share of the body weight when
             # the double support ends (the force at the start of the last sample)
@@ -221,7 +242,7 @@ class DSPController(EndPointMPC):
     def _graph_options(self) -> tuple:
         return (self.substeps, self.predictor_method, self.foot_flat, self.min_lead_load,
                 self.lead_knee_max, self.trailing_min_load, self.lead_path_load,
-                self.trailing_ankle_weight)
+                self.trailing_ankle_weight, self.velocity_ceiling)
 
     def _bounds(self, kind, size, active, context):
         if kind == "lead_toe":

@@ -387,6 +387,12 @@ class WalkSettings:
         velocity's per cm/s. Without it the push-off plantarflexes the trailing ankle far
         beyond the data's, and the next swing starts from that foot (docs/mpc.md, "The
         push-off's ankle").
+    dsp_velocity_ceiling : float or None
+        The DSP model's COM velocity at every predicted sample at most ``1 +`` this times
+        the reference (or the current velocity where that is higher; ``None``, the
+        default: no bound, the dissertation's Eq. 5.6). The plan then approaches the
+        reference from below rather than overshooting it and braking back (docs/mpc.md,
+        "A ceiling on the double support's speed").
     reference_tolerance_pct : float
         A completed walk whose step length or COM velocity misses its reference by more
         than this (%) is reported ``"infeasible"`` (it could not meet the reference).
@@ -406,6 +412,7 @@ class WalkSettings:
     dsp_trailing_min_load: float = -math.inf
     dsp_lead_path_load: float = 0.0
     dsp_trailing_ankle_weight: float = 0.0
+    dsp_velocity_ceiling: float | None = None
     knee_ramp: float = 0.05
     dsp_trailing_foot: str = "toe"
     dsp_leading_foot: str = "contact"
@@ -472,6 +479,7 @@ class WalkSettings:
                                           else self.dsp_trailing_min_load),
                 "dsp_lead_path_load": self.dsp_lead_path_load,
                 "dsp_trailing_ankle_weight": self.dsp_trailing_ankle_weight,
+                "dsp_velocity_ceiling": self.dsp_velocity_ceiling,
                 "sample_s": MPC_SAMPLE}
 
     def controller_summary(self) -> dict:
@@ -489,7 +497,8 @@ _MPC_SETTINGS_REPORTED = ("effort_weight", "max_iter", "dsp_end", "ssp_end", "ss
                           "ssp_max_moments", "dsp_max_moments", "dsp_predictor",
                           "dsp_end_trigger", "ssp_com_velocity_weight", "ssp_heel_cop",
                           "dsp_trailing_min_load", "dsp_lead_path_load",
-                          "dsp_trailing_ankle_weight", "dsp_trailing_foot", "dsp_toe_off")
+                          "dsp_trailing_ankle_weight", "dsp_trailing_foot", "dsp_toe_off",
+                          "dsp_velocity_ceiling")
 
 
 class Walker:
@@ -554,6 +563,10 @@ class Walker:
                 and s.dsp_trailing_ankle_weight >= 0):
             raise ValueError(f"dsp_trailing_ankle_weight must be >= 0, got "
                              f"{s.dsp_trailing_ankle_weight}")
+        if s.dsp_velocity_ceiling is not None and not (
+                math.isfinite(s.dsp_velocity_ceiling) and s.dsp_velocity_ceiling >= 0):
+            raise ValueError(f"dsp_velocity_ceiling must be >= 0 or None, got "
+                             f"{s.dsp_velocity_ceiling}")
         if s.dsp_end not in ("free", "planned"):
             raise ValueError(f"dsp_end must be 'free' or 'planned', got {s.dsp_end!r}")
         if s.dsp_end_trigger not in DSP_END_TRIGGERS:
@@ -656,6 +669,7 @@ class Walker:
                                                trailing_ankle_weight=(
                                                    s.dsp_trailing_ankle_weight),
                                                lead_knee_max=knee_max,
+                                               velocity_ceiling=s.dsp_velocity_ceiling,
                                                predictor_method=(
                                                    s.dsp_predictor if model.leading_foot
                                                    == "contact" else None))
