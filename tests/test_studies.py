@@ -565,3 +565,17 @@ def test_prosthesis_parameters_are_the_same_for_walk_study_and_sweep():
         got = phases.phase_params(phase, stance).joint("ankle", "l")
         want = table_2_3_roles(phase, stance).joint("ankle", "l")
         assert got.stiffness == 0.0 and got.damping == want.damping
+
+
+def test_study_context_records_the_trunk_posture(shared_data):
+    """A study's table records how its walks' HAT was folded (``--trunk``), as each walk's
+    JSON does: with a trial ``model`` or ``trial``, without one nothing."""
+    from pygait.cli.study import _variants
+    from pygait.plant.parameters import WALKING_DEFAULT
+
+    trial = shared_data / "gait10dof18musc-subject01"
+    for trunk in ("model", "trial"):
+        specs, context, _trial = _variants("speeds", trial, WALKING_DEFAULT, 2, trunk=trunk)
+        assert context["trunk"] == trunk
+        assert {spec.trunk for spec in specs} == {trunk}
+    assert _variants("speeds", None, WALKING_DEFAULT, 2)[1]["trunk"] is None

@@ -82,7 +82,9 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
     trial_s = None if trial is None else str(Path(trial).resolve())
     context: dict[str, Any] = {"self_selected": ssws.to_dict(),
                                "subject": setup.subject.name,
-                               "trial": None if setup.trial is None else setup.trial.name}
+                               "trial": None if setup.trial is None else setup.trial.name,
+                               # how the HAT was folded (with a trial; as each walk's JSON)
+                               "trunk": None if setup.trial is None else trunk}
     specs = []
     if study == "speeds":
         for name in speeds.PRESETS:
@@ -273,6 +275,8 @@ def format_study(payload: dict[str, Any]) -> str:
              f"Self-selected references (mean of the plan's steps): COM velocity "
              f"{ss['com_velocity']:.4f} m/s, step length {ss['step_length']:.4f} m. "
              f"{payload['steps']} step(s) per walk, parameters {payload['params']}"
+             + (", the HAT folded at the trial's trunk posture (--trunk trial)"
+                if payload.get("trunk") == "trial" else "")
              + (f", double-support leading knee at most {payload['dsp_lead_knee_max_deg']:g} "
                 "deg" if payload.get("dsp_lead_knee_max_deg") is not None else "") + ".", ""]
     if study == "speeds":
