@@ -506,6 +506,14 @@ def test_reference_sensitivity_takes_walk_settings():
         module.settings_from(["bogus=1"])
     with pytest.raises(SystemExit, match="FIELD=VALUE"):
         module.settings_from(["ssp_end"])
+    # an optional number takes 'none'; a value of the wrong type is a message, not a traceback
+    assert module.settings_from(["dsp_velocity_ceiling=none", "dsp_velocity_ceiling=0.01"]) \
+        == {"dsp_velocity_ceiling": 0.01}
+    for pair, message in (("dsp_velocity_ceiling=fast", "a number or 'none'"),
+                          ("max_iter=many", "of type int"),
+                          ("dsp_max_moments=250,x,60,120", "comma-separated float")):
+        with pytest.raises(SystemExit, match=message):
+            module.settings_from([pair])
 
 
 def test_controller_options_map_to_walk_settings():

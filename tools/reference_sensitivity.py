@@ -70,11 +70,17 @@ def settings_from(pairs: list[str]) -> dict:
                 raise SystemExit(f"--set {pair!r}: expected a boolean (true/false)")
             out[name] = value.lower() in ("true", "on", "1")
             continue
-        if default is None:  # an optional number (e.g. dsp_velocity_ceiling)
-            out[name] = None if value.lower() == "none" else float(value)
-            continue
-        out[name] = (tuple(type(default[0])(v) for v in value.split(","))
-                     if isinstance(default, tuple) else type(default)(value))
+        try:
+            if default is None:  # an optional number (e.g. dsp_velocity_ceiling)
+                out[name] = None if value.lower() == "none" else float(value)
+            else:
+                out[name] = (tuple(type(default[0])(v) for v in value.split(","))
+                             if isinstance(default, tuple) else type(default)(value))
+        except ValueError:
+            kind = "a number or 'none'" if default is None else (
+                f"comma-separated {type(default[0]).__name__} values"
+                if isinstance(default, tuple) else f"a value of type {type(default).__name__}")
+            raise SystemExit(f"--set {pair!r}: expected {kind}") from None
     return out
 
 
