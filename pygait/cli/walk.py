@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from pygait.cli import InputError, TaskFailed, write_json
@@ -272,6 +273,22 @@ def controller_arguments(p: argparse.ArgumentParser) -> None:
                         "on, before the fifteenth session)")
 
 
+def _number_or_none(text: str, option: str, expected: str, none_value: float | None,
+                    valid: Callable[[float], bool]) -> float | None:
+    """An option's number, or ``none_value`` for the word 'none'; :class:`InputError`
+    ("OPTION: expected EXPECTED or 'none', got TEXT") where ``valid(number)`` is false or
+    the text is not a number."""
+    if text.strip().lower() == "none":
+        return none_value
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not valid(value):
+        raise InputError(f"{option}: expected {expected} or 'none', got {text!r}")
+    return value
+
+
 def controller_options(args) -> dict:
     """The given controller options as :class:`~pygait.control.walker.WalkSettings`
     fields, checked (:class:`~pygait.cli.InputError` names a bad one)."""
@@ -324,17 +341,9 @@ def controller_options(args) -> dict:
         out["ssp_com_velocity_weight"] = weight
     load = getattr(args, "dsp_trailing_min_load", None)
     if load is not None:
-        if load.strip().lower() == "none":
-            out["dsp_trailing_min_load"] = -math.inf
-        else:
-            try:
-                value = float(load)
-            except ValueError:
-                value = math.nan
-            if not 0.0 <= value < 1.0:  # also refuses NaN
-                raise InputError(f"--dsp-trailing-min-load: expected a fraction 0-1 of the "
-                                 f"body weight or 'none', got {load!r}")
-            out["dsp_trailing_min_load"] = value
+        out["dsp_trailing_min_load"] = _number_or_none(
+            load, "--dsp-trailing-min-load", "a fraction 0-1 of the body weight", -math.inf,
+            lambda value: 0.0 <= value < 1.0)  # also refuses NaN
     ankle_weight = getattr(args, "dsp_trailing_ankle_weight", None)
     if ankle_weight is not None:
         if not (math.isfinite(ankle_weight) and ankle_weight >= 0):
@@ -349,17 +358,9 @@ def controller_options(args) -> dict:
         out["dsp_lead_path_load"] = path_load
     ceiling = getattr(args, "dsp_velocity_ceiling", None)
     if ceiling is not None:
-        if ceiling.strip().lower() == "none":
-            out["dsp_velocity_ceiling"] = None
-        else:
-            try:
-                value = float(ceiling)
-            except ValueError:
-                value = math.nan
-            if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f"--dsp-velocity-ceiling: expected a fraction >= 0 of the "
-                                 f"reference or 'none', got {ceiling!r}")
-            out["dsp_velocity_ceiling"] = value
+        out["dsp_velocity_ceiling"] = _number_or_none(
+            ceiling, "--dsp-velocity-ceiling", "a fraction >= 0 of the reference", None,
+            lambda value: math.isfinite(value) and value >= 0.0)
     for name in ("moment_continuity", "stance_knee_rate", "ssp_heel_cop",
                  "dsp_toe_off"):  # on/off
         if getattr(args, name, None) is not None:
