@@ -363,6 +363,25 @@ def test_energy_audit_balances(default_walk):
         assert abs(row["contact_and_error"]) < 0.1 * row["active_work"]
 
 
+def test_tools_rebuild_the_subject_a_walk_used(shared_data):
+    """``subject_of_walk``: the diagnostic tools rebuild a saved walk's subject with the
+    HAT folded as its summary records; a summary without ``trunk`` (older walks) is the
+    model's fold, and no trial is the embedded default subject."""
+    from pygait.analysis.walk import subject_of_walk
+    from pygait.cli.model import subject_from_trial
+    from pygait.data import Trial
+    from pygait.model import default_subject
+
+    trial = shared_data / "gait10dof18musc-subject01"
+    folded = subject_from_trial(Trial.load(trial), trunk="trial").hat.com
+    default = subject_from_trial(Trial.load(trial)).hat.com
+    assert np.linalg.norm(folded - default) > 0.05  # the premise: the folds differ
+    np.testing.assert_allclose(subject_of_walk({"trunk": "trial"}, trial).hat.com, folded)
+    np.testing.assert_allclose(subject_of_walk({"trunk": "model"}, trial).hat.com, default)
+    np.testing.assert_allclose(subject_of_walk({}, trial).hat.com, default)
+    assert subject_of_walk({"trunk": None}, None).name == default_subject().name
+
+
 def test_model_mismatch_tool(default_walk):
     """``tools/model_mismatch.py`` on a real walk: one row per phase with every sample, and
     one-step COM-velocity errors of the size docs/mpc.md reports (a few mm/s per sample in

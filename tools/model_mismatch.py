@@ -33,23 +33,16 @@ def mismatch(path: Path, trial: Path | None = None, dsp_predictor: str | None = 
     leading foot (N). ``dsp_predictor`` (``None``: the walk's) and ``dsp_substeps`` choose
     how the free-foot DSP model steps."""
     from pygait.analysis.result import WalkResult
+    from pygait.analysis.walk import subject_of_walk
     from pygait.control.walker import Walker, WalkSettings, _gather
     from pygait.internal.common import MPC_SAMPLE
     from pygait.internal.dsp_contact import contact_parameters
     from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
-    from pygait.model import CONTACT_POINTS, HumanModel, default_subject
+    from pygait.model import CONTACT_POINTS, HumanModel
     from pygait.plant.parameters import PlantParameters
 
     result = WalkResult.load(path)
-    if trial is not None:
-        from pygait.cli.model import subject_from_trial
-        from pygait.data import Trial
-
-        # the walk's own fold of the HAT (walks before the twenty-first session: "model")
-        trunk = (result.summary or {}).get("trunk") or "model"
-        subject = subject_from_trial(Trial.load(trial), trunk=trunk)
-    else:
-        subject = default_subject()
+    subject = subject_of_walk(result.summary, trial)
     if "per_phase_role" in result.params:
         raise SystemExit("per-phase parameter sets are not supported by this tool")
     # a walk recorded before the leading foot (the DSP predictor) was in the settings used

@@ -34,6 +34,7 @@ from pathlib import Path
 from _paths import default_trial
 
 from pygait.analysis.spread import perturbations
+from pygait.cli.model import TRUNK_POSTURES
 
 
 def walk(trial: str | None, params: str, steps: int, settings: dict,
@@ -154,7 +155,7 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=0.02)
     parser.add_argument("--params", default=None, help="as pygait walk (default: its default)")
     parser.add_argument("--prosthesis", default="none", help="as pygait walk --prosthesis")
-    parser.add_argument("--trunk", choices=("model", "trial"), default="model",
+    parser.add_argument("--trunk", choices=TRUNK_POSTURES, default="model",
                         help="as pygait walk --trunk")
     parser.add_argument("--dsp-end", choices=("free", "planned"), default="free")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",

@@ -27,22 +27,15 @@ def rollout(path: Path, trial: Path | None = None, start: int = 20, phase: int =
     """Per sample ahead ``k`` (from 0): ``model`` and ``plant`` ``(com_velocity_x,
     heel_height)`` (m/s, m), the heel in the model's frame (above the model's ground)."""
     from pygait.analysis.result import WalkResult
+    from pygait.analysis.walk import subject_of_walk
     from pygait.control.walker import Walker, WalkSettings, _gather
     from pygait.internal.common import MPC_SAMPLE
     from pygait.internal.state_maps import plant_to_ssp
-    from pygait.model import HumanModel, default_subject
+    from pygait.model import HumanModel
     from pygait.plant.parameters import PlantParameters
 
     result = WalkResult.load(path)
-    if trial is not None:
-        from pygait.cli.model import subject_from_trial
-        from pygait.data import Trial
-
-        # the walk's own fold of the HAT (walks before the twenty-first session: "model")
-        trunk = (result.summary or {}).get("trunk") or "model"
-        subject = subject_from_trial(Trial.load(trial), trunk=trunk)
-    else:
-        subject = default_subject()
+    subject = subject_of_walk(result.summary, trial)
     if "per_phase_role" in result.params:
         raise SystemExit("per-phase parameter sets are not supported by this tool")
     if not 0 <= phase < len(result.phases) or result.phases[phase]["kind"] != "ssp":

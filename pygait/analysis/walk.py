@@ -189,6 +189,25 @@ def self_selected_references(trial: str | os.PathLike | None = None, trunk: str 
     return self_selected(prepare(trial, trunk=trunk).plan)
 
 
+def subject_of_walk(summary: dict | None, trial: str | os.PathLike | None = None):
+    """The subject a saved walk walked with, rebuilt for tools that re-run its models.
+
+    With ``trial``: the trial's subject (:func:`~pygait.cli.model.subject_from_trial`),
+    its HAT folded as the walk's summary records (``trunk``; walks saved before the
+    twenty-first session recorded none and used ``"model"``); without: the embedded
+    default subject.
+    """
+    if trial is None:
+        from pygait.model import default_subject
+
+        return default_subject()
+    from pygait.cli.model import subject_from_trial
+    from pygait.data import Trial
+
+    trunk = (summary or {}).get("trunk") or "model"
+    return subject_from_trial(Trial.load(trial), trunk=trunk)
+
+
 def run_walk(spec: WalkSpec, settings=None,
              progress: Callable[[float, str], None] | None = None,
              reference_scale: tuple[float, float] = (1.0, 1.0)):
