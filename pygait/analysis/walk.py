@@ -192,10 +192,20 @@ def self_selected_references(trial: str | os.PathLike | None = None, trunk: str 
 def subject_of_walk(summary: dict | None, trial: str | os.PathLike | None = None):
     """The subject a saved walk walked with, rebuilt for tools that re-run its models.
 
-    With ``trial``: the trial's subject (:func:`~pygait.cli.model.subject_from_trial`),
-    its HAT folded as the walk's summary records (``trunk``; walks saved before the
-    twenty-first session recorded none and used ``"model"``); without: the embedded
-    default subject.
+    Parameters
+    ----------
+    summary : dict or None
+        The walk's summary (:attr:`~pygait.analysis.result.WalkResult.summary`); its
+        ``trunk`` says how the HAT was folded (walks saved before the twenty-first session
+        recorded none and used ``"model"``).
+    trial : path-like or None
+        The trial the walk used (``None``: the embedded default walker).
+
+    Returns
+    -------
+    pygait.anthropometry.Subject
+        The trial's subject (:func:`~pygait.cli.model.subject_from_trial`) folded as
+        recorded, or the embedded default subject without a trial.
     """
     if trial is None:
         from pygait.model import default_subject
