@@ -6,7 +6,7 @@ convenience functions that are not on a hot path.
 
 State layout: Pinocchio's generalised coordinates ``q`` (nq = 9) and velocities ``v``
 (nv = 9). Pinocchio orders joints depth first as its URDF parser meets them, which is
-*not* the :data:`~pygait.data.coordinates.COORDINATES` order (it puts the left leg first),
+*not* the :data:`~pygait.core.coordinates.COORDINATES` order (it puts the left leg first),
 so every access goes through names: :meth:`HumanModel.index`, :meth:`to_coordinates` and
 :meth:`from_coordinates`.
 """
@@ -20,16 +20,28 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from pygait.anthropometry import Subject
-from pygait.data.coordinates import COORDINATES
+from pygait.core.coordinates import COORDINATES
+from pygait.core.sides import LETTER, SIDES
+from pygait.subject.anthropometry import Subject
 from pygait.urdf import plant_urdf
 
-__all__ = ["HumanModel", "COORDINATES", "CONTACT_POINTS", "ACTUATED_JOINTS", "default_subject"]
+__all__ = ["HumanModel", "CONTACT_POINTS", "FOOT_POINTS", "foot_points", "ACTUATED_JOINTS",
+           "default_subject"]
 
 #: The six actuated joints (the base is unactuated).
 ACTUATED_JOINTS = COORDINATES[3:]
 #: Contact frames, in the order used for contact arrays everywhere.
 CONTACT_POINTS = ("heel_r", "toe_r", "heel_l", "toe_l")
+#: Each side's heel and toe: their indices in :data:`CONTACT_POINTS`.
+FOOT_POINTS: dict[str, tuple[int, int]] = {
+    side: tuple(CONTACT_POINTS.index(f"{point}_{LETTER[side]}") for point in ("heel", "toe"))
+    for side in SIDES}
+
+
+def foot_points(side: str) -> list[int]:
+    """Indices of ``side``'s heel and toe in :data:`CONTACT_POINTS` (a list, for indexing
+    arrays)."""
+    return list(FOOT_POINTS[side])
 
 #: Embedded default subject: Winter's tables at subject01's mass and height, so that
 #: ``pygait walk`` runs with no data.

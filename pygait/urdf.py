@@ -9,7 +9,7 @@ flexion, knee flexion and ankle dorsiflexion positive. Each foot carries fixed `
 ``toe_*`` frames, the contact points of Eqs. 2.1-2.2.
 
 Pinocchio orders the generalised coordinates as the joints appear in the tree (depth
-first), which here is :data:`pygait.data.coordinates.COORDINATES`: base, right leg, left leg.
+first), which here is :data:`pygait.core.coordinates.COORDINATES`: base, right leg, left leg.
 
 The internal models of the MPC (SSP pendulum chain, DSP five-bar chain) are revolute-only
 trees produced by :mod:`pygait.internal`; this module writes the plant.
@@ -22,7 +22,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from pygait.anthropometry import Segment, Subject
+from pygait.subject.anthropometry import Segment, Subject
 
 __all__ = ["plant_urdf", "SIDES", "JOINT_AXES"]
 
@@ -131,7 +131,7 @@ def plant_urdf(subject: Subject, name: str | None = None) -> str:
     -------
     str
         URDF XML. Loading it with ``pinocchio.buildModelFromUrdf`` gives nq = nv = 9 with
-        coordinates in the order of :data:`pygait.data.coordinates.COORDINATES`.
+        coordinates in the order of :data:`pygait.core.coordinates.COORDINATES`.
     """
     robot = escape(name or subject.name, {'"': "&quot;"})
     rom = {k: tuple(math.radians(v) for v in lim) for k, lim in subject.rom_deg.items()}

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pygait.data import DataError, Table, read_table, write_table
+from pygait.core.errors import DataError
+from pygait.data import Table, read_table, write_table
 
 TRIAL = "gait10dof18musc-subject01"
 

@@ -62,10 +62,10 @@ def test_fall_gives_large_finite_cost(shared_data):
     """A parameter set that collapses the walker must cost much more, and stay finite."""
     from pygait.analysis.identify import VARIABLES, X_LOWER, Identification, to_vector
     from pygait.analysis.openloop import select_window
-    from pygait.cli.model import subject_from_trial
     from pygait.data import Trial
     from pygait.model import HumanModel
     from pygait.plant.parameters import table_2_3
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = Trial.load(shared_data / TRIAL)
     human = HumanModel(subject_from_trial(trial))
@@ -94,8 +94,7 @@ def test_identify_short_run_decreases_cost(shared_data, tmp_path):
     for key in ("params", "rmse_deg_before", "rmse_deg_after", "wall_time_s", "simulations"):
         assert key in s
     # the written file is what openloop --params reads
-    from pygait.analysis.openloop import load_parameter_sets
-    from pygait.plant.parameters import PlantParameters
+    from pygait.plant.parameters import PlantParameters, load_parameter_sets
 
     sets, _ = load_parameter_sets(str(out))
     assert isinstance(sets, PlantParameters) and sets.load_dependent
@@ -140,10 +139,10 @@ def test_each_phase_protocol_is_both_single_phase_problems(shared_data):
     residuals are those of the two single-phase problems, one penalty entry per run."""
     from pygait.analysis.identify import Identification, to_vector
     from pygait.analysis.openloop import select_window
-    from pygait.cli.model import subject_from_trial
     from pygait.data import Trial
     from pygait.model import HumanModel
     from pygait.plant.parameters import table_2_3_load_dependent
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = Trial.load(shared_data / TRIAL)
     human = HumanModel(subject_from_trial(trial))

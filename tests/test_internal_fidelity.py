@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from pygait.data import Trial
-from pygait.data.osim_model import subject_from_osim
 from pygait.internal import plant_to_ssp
 from pygait.internal.fidelity import dsp_fidelity, ssp_fidelity
 from pygait.model import HumanModel
+from pygait.subject.osim_model import subject_from_osim
 
 
 @pytest.fixture(scope="module")

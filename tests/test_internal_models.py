@@ -158,7 +158,7 @@ def _plant_holding_the_hat(human, subject, params, pitch, x, u, stance="left"):
 
     st, sw = ("l", "r") if stance == "left" else ("r", "l")
     a, hip, knee, ankle, da, dhip, dknee, dankle = x
-    from pygait.data.coordinates import COORDINATES
+    from pygait.core.coordinates import COORDINATES
 
     zero = dict.fromkeys(COORDINATES, 0.0)
     q = human.from_coordinates({**zero, "pelvis_ty": 0.9, "pelvis_tilt": pitch,

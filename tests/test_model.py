@@ -11,8 +11,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pygait.anthropometry import Subject, SubjectError
-from pygait.model import COORDINATES, HumanModel, default_subject
+from pygait.core.coordinates import COORDINATES
+from pygait.core.errors import SubjectError
+from pygait.model import HumanModel, default_subject
+from pygait.subject.anthropometry import Subject
 from pygait.urdf import plant_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,8 +32,8 @@ def test_default_model_layout_and_mass():
 
 
 def test_subject01_model(shared_data):
-    from pygait.cli.model import subject_from_trial
     from pygait.data import Trial
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = Trial.load(shared_data / "gait10dof18musc-subject01")
     human = HumanModel(subject_from_trial(trial))

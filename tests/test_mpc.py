@@ -19,8 +19,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 @pytest.fixture(scope="module")
 def start_state():
     """The embedded default gait at its single-support start (no data needed)."""
-    from pygait.control.plans import default_plan, initial_state_on_ground
     from pygait.plant.parameters import table_2_3
+    from pygait.sim.initial_state import initial_state_on_ground
+    from pygait.sim.plans import default_plan
 
     human = HumanModel(default_subject())
     plan, coordinates, rates = default_plan(human.total_mass)
@@ -260,8 +261,8 @@ def test_bounds_hold_for_an_unreachable_reference(start_state):
 def test_walker_switches_parameter_sets_per_phase_and_role():
     """``--params table2.3-phases``: the walker's plant and internal models take Table 2.3's
     column of the phase and the role of each leg, and the result records all four sets."""
-    from pygait.control.walker import Walker
     from pygait.plant.parameters import table_2_3_roles
+    from pygait.sim.walker import Walker
 
     walker = Walker(default_subject(), table_2_3_roles("ssp", "left"),
                     phase_params=table_2_3_roles)
@@ -288,8 +289,8 @@ def test_walker_shares_graphs_between_symmetric_sides():
     random points), so the second side, and the next walker of the same subject and
     parameters, reuse the first side's NLPs; a prosthesis on one side, or another subject,
     makes the models differ, and then nothing is shared."""
-    from pygait.control.walker import Walker
     from pygait.plant.parameters import table_2_3
+    from pygait.sim.walker import Walker
 
     rng = np.random.default_rng(3)
     walker = Walker(default_subject())
@@ -318,7 +319,7 @@ def test_walker_shares_graphs_between_symmetric_sides():
     d_right, d_left = amputee.dsp_controller("right"), amputee.dsp_controller("left")
     assert d_left._solvers is not d_right._solvers
     # another subject: nothing shared either
-    from pygait.anthropometry import Subject
+    from pygait.subject.anthropometry import Subject
 
     tall = Walker(Subject.winter(80.0, 1.95, name="tall"))
     assert tall.ssp_controller("left")._solvers is not left._solvers
@@ -329,7 +330,7 @@ def test_held_hat_controllers_hold_the_plans_pitch():
     plan's HAT reference), one controller per pitch, its graphs shared with the other side
     but not with the point-mass model; ``"point"`` ignores the pitch; "held" without one is
     refused."""
-    from pygait.control.walker import Walker, WalkSettings
+    from pygait.sim.walker import Walker, WalkSettings
 
     held = Walker(default_subject(), settings=WalkSettings(ssp_hat="held"))
     left, right = held.ssp_controller("left", 0.134), held.ssp_controller("right", 0.134)
@@ -358,7 +359,7 @@ def test_sqp_stopping_test_never_converges_on_an_infinite_start():
 
 
 def test_walker_refuses_bad_end_point_options():
-    from pygait.control.walker import Walker, WalkSettings
+    from pygait.sim.walker import Walker, WalkSettings
 
     for field, value, message in (("ssp_com_velocity_weight", -0.1, "ssp_com_velocity_weight"),
                                   ("ssp_com_velocity_weight", float("nan"),
@@ -386,8 +387,8 @@ def test_walker_refuses_bad_end_point_options():
 
 
 def test_walker_refuses_a_free_leading_foot_with_a_flat_trailing_foot():
-    from pygait.control.walker import Walker, WalkSettings
     from pygait.model import default_subject
+    from pygait.sim.walker import Walker, WalkSettings
 
     with pytest.raises(ValueError, match="dsp_trailing_foot='toe'"):
         Walker(default_subject(), settings=WalkSettings(dsp_trailing_foot="flat"))
@@ -527,7 +528,7 @@ def test_ssp_landing_on_the_ground_extrapolates_the_heel(start_state):
 
 
 def test_walker_refuses_unknown_ssp_settings():
-    from pygait.control.walker import Walker, WalkSettings
+    from pygait.sim.walker import Walker, WalkSettings
 
     with pytest.raises(ValueError, match="ssp_end"):
         Walker(default_subject(), settings=WalkSettings(ssp_end="late"))
@@ -593,7 +594,7 @@ def test_walker_end_limits_are_the_next_phases_bounds():
     prosthetic ankle is 0 in either role."""
     from pygait.control.dsp_mpc import DEFAULT_DSP_LIMITS
     from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS
-    from pygait.control.walker import Walker
+    from pygait.sim.walker import Walker
 
     walker = Walker(default_subject())
     # the double support with the right leg leading ends in the right leg's single support
@@ -629,8 +630,8 @@ def test_stance_knee_pattern_stretches_over_the_planned_phase():
     outside it; the constant reference without a pattern or when not asked for."""
     import math
 
-    from pygait.control.plans import default_plan
-    from pygait.control.walker import GaitPlan
+    from pygait.control.plan import GaitPlan
+    from pygait.sim.plans import default_plan
 
     plan = GaitPlan(step_length=(0.6,), com_velocity=(1.2,), ssp_duration=(0.45,),
                     dsp_duration=(0.17,), knee_reference=0.1, knee_pattern=(0.3, 0.1, -0.05))
@@ -658,7 +659,7 @@ def test_walker_moment_bounds_come_from_the_settings():
     rate bounds stay the defaults); a prosthetic ankle is still 0."""
     from pygait.control.dsp_mpc import DEFAULT_DSP_LIMITS
     from pygait.control.ssp_mpc import DEFAULT_SSP_LIMITS
-    from pygait.control.walker import Walker, WalkSettings
+    from pygait.sim.walker import Walker, WalkSettings
 
     settings = WalkSettings(ssp_max_moments=(210.0, 160.0, 190.0, 90.0),
                             dsp_max_moments=(240.0, 180.0, 130.0, 110.0))

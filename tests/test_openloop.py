@@ -42,7 +42,9 @@ def _schema() -> dict:
 
 def test_select_window_and_roles(shared_data):
     from pygait.analysis.openloop import role_joint_indices, select_window
-    from pygait.data import COORDINATES, DataError, Trial
+    from pygait.core.coordinates import COORDINATES
+    from pygait.core.errors import DataError
+    from pygait.data import Trial
 
     trial = Trial.load(shared_data / TRIAL)
     ssp, dsp = select_window(trial)
@@ -59,11 +61,12 @@ def test_select_window_and_roles(shared_data):
 
 
 def test_floor_offset_carries_the_measured_load(shared_data):
-    from pygait.analysis.openloop import floor_offset, select_window
-    from pygait.cli.model import subject_from_trial
+    from pygait.analysis.openloop import select_window
     from pygait.data import Trial
     from pygait.model import HumanModel
     from pygait.plant.parameters import table_2_3
+    from pygait.sim.initial_state import floor_offset
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = Trial.load(shared_data / TRIAL)
     human = HumanModel(subject_from_trial(trial))

@@ -1,4 +1,4 @@
-"""Tests of pygait.data.osim_model: folding an OpenSim model into the 7-segment Subject."""
+"""Tests of pygait.subject.osim_model: folding an OpenSim model into the 7-segment Subject."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pygait.anthropometry import DEFAULT_ROM_DEG, Subject, SubjectError
-from pygait.data.osim_model import (
+from pygait.core.errors import SubjectError
+from pygait.subject.anthropometry import DEFAULT_ROM_DEG
+from pygait.subject.osim_model import (
     OPENSIM_TO_PYGAIT,
     _evaluate_function,
     _fmm_spline,
@@ -45,7 +46,7 @@ def _rot(axis: str, a: float) -> np.ndarray:
 
 # ---------------------------------------------------------------------- subject01
 def test_subject01_total_mass(osim: Path) -> None:
-    s = Subject.from_osim(osim)
+    s = subject_from_osim(osim)
     masses = [float(m) for m in re.findall(r"<mass>([^<]*)</mass>", osim.read_text())]
     assert len(masses) == 12
     assert s.mass == pytest.approx(sum(masses), rel=1e-9)
@@ -489,10 +490,10 @@ def test_walks_can_fold_the_trunk_at_the_trials_posture(shared_data: Path) -> No
     """``pygait walk --trunk trial`` (``WalkSpec.trunk``, ``prepare``) folds subject01's HAT
     at the trial's mean lumbar angle, the default ``"model"`` at the model's default; the
     plan's references follow the model's COM. Bad values are input errors."""
-    from pygait.analysis.walk import WalkSpec, prepare
-    from pygait.cli import InputError
-    from pygait.cli.model import subject_from_trial
+    from pygait.core.errors import InputError
     from pygait.data import Trial
+    from pygait.studies.walk import WalkSpec, prepare
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = str(shared_data / TRIAL)
     assert WalkSpec("w", trial=trial).trunk == "model"

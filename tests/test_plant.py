@@ -232,9 +232,9 @@ def test_landing_anchor_converges_with_identified_contact(shared_data):
     millisecond; its anchor is where it stopped. The anchor
     must converge with the tolerance (moved only at the end of the first step after the
     touch-down, it was 17 mm apart between these two tolerances)."""
-    from pygait.cli.model import subject_from_trial
     from pygait.data import Trial
     from pygait.plant.feedback import RecordedMoments
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = Trial.load(shared_data / "gait10dof18musc-subject01")
     human = HumanModel(subject_from_trial(trial))
@@ -299,7 +299,8 @@ def test_load_dependent_impedance_blends_by_foot_load(human):
 
 
 def test_load_dependent_parameters_round_trip_and_validate(tmp_path):
-    from pygait.plant.parameters import ParameterError, table_2_3_load_dependent
+    from pygait.core.errors import ParameterError
+    from pygait.plant.parameters import table_2_3_load_dependent
 
     params = table_2_3_load_dependent().with_joint("ankle", "l", stiffness=300.0)
     path = tmp_path / "p.json"
@@ -324,8 +325,7 @@ def test_load_dependent_parameters_round_trip_and_validate(tmp_path):
 def test_ankle11_set_changes_only_the_ankle_damping():
     """``--params table2.3-ankle11``: Table 2.3's SSP column with the closed-loop scan's
     ankle damping (11 N m s/rad), everything else equal."""
-    from pygait.analysis.openloop import load_parameter_sets
-    from pygait.plant.parameters import table_2_3
+    from pygait.plant.parameters import load_parameter_sets, table_2_3
 
     light, source = load_parameter_sets("table2.3-ankle11")
     base = table_2_3()
@@ -340,8 +340,7 @@ def test_ankle11_set_changes_only_the_ankle_damping():
 def test_light_ankle_set_changes_only_the_ankle_damping():
     """``--params table2.3-light-ankle``: Table 2.3's SSP column with its DSP column's ankle
     damping, everything else equal."""
-    from pygait.analysis.openloop import load_parameter_sets
-    from pygait.plant.parameters import DEG, table_2_3
+    from pygait.plant.parameters import DEG, load_parameter_sets, table_2_3
 
     light, source = load_parameter_sets("table2.3-light-ankle")
     base = table_2_3()

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.signal import butter, filtfilt
 
-from pygait.cli.model import subject_from_trial
 from pygait.data import Trial
-from pygait.data.references import com_trajectory, com_velocity_at, step_lengths
 from pygait.model import HumanModel
+from pygait.sim.references import com_trajectory, com_velocity_at, step_lengths
+from pygait.subject.from_trial import subject_from_trial
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +61,8 @@ def test_step_lengths_and_com_velocity(trial_and_model):
 def test_plan_knee_pattern_is_the_measured_stance_knee(trial_and_model):
     """The plan's habitual stance-knee pattern samples the measured stance knee over the
     first single support, from its start to its end."""
-    from pygait.control.plans import KNEE_PATTERN_POINTS, plan_from_trial
-    from pygait.data.coordinates import COORDINATES
+    from pygait.core.coordinates import COORDINATES
+    from pygait.sim.plans import KNEE_PATTERN_POINTS, plan_from_trial
 
     trial, human = trial_and_model
     plan = plan_from_trial(trial, human)

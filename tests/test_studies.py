@@ -10,10 +10,11 @@ import time
 import numpy as np
 import pytest
 
-from pygait.analysis import prosthesis as pros
-from pygait.analysis import speeds
-from pygait.cli import InputError, main
-from pygait.cli.walk import parse_prosthesis
+from pygait.cli import main
+from pygait.core.errors import InputError
+from pygait.plant.prosthesis import DEFAULT_SPRING_STIFFNESS, parse_prosthesis
+from pygait.studies import prosthesis as pros
+from pygait.studies import speeds
 
 STATUSES = {"ok", "fell", "infeasible", "error"}
 
@@ -60,7 +61,7 @@ def test_presets_scale_with_the_subject_and_free_references():
 
 
 def test_self_selected_is_the_mean_of_the_plan():
-    from pygait.control.plans import default_plan
+    from pygait.sim.plans import default_plan
 
     plan = default_plan()[0]
     ss = speeds.self_selected(plan)
@@ -70,8 +71,8 @@ def test_self_selected_is_the_mean_of_the_plan():
 
 def _fake_result(scale: float):
     """A two-phase walk whose knee flexion and moments grow with ``scale``."""
-    from pygait.analysis.result import WalkResult
-    from pygait.data.coordinates import COORDINATES
+    from pygait.core.coordinates import COORDINATES
+    from pygait.sim.result import WalkResult
 
     n = 61
     t = np.linspace(0.0, 0.6, n)
@@ -119,11 +120,11 @@ def test_speed_trends_on_synthetic_walks():
     ("none", None),
     ("passive", ("passive", "right", 0.0)),
     ("passive:left", ("passive", "left", 0.0)),
-    ("spring", ("spring", "right", pros.DEFAULT_SPRING_STIFFNESS)),
-    ("spring:", ("spring", "right", pros.DEFAULT_SPRING_STIFFNESS)),
+    ("spring", ("spring", "right", DEFAULT_SPRING_STIFFNESS)),
+    ("spring:", ("spring", "right", DEFAULT_SPRING_STIFFNESS)),
     ("spring:300", ("spring", "right", 300.0)),
     ("spring:300:left", ("spring", "left", 300.0)),
-    ("spring::left", ("spring", "left", pros.DEFAULT_SPRING_STIFFNESS)),
+    ("spring::left", ("spring", "left", DEFAULT_SPRING_STIFFNESS)),
     ("spring:0", ("spring", "right", 0.0)),
 ])
 def test_parse_prosthesis(spec, expected):
@@ -140,14 +141,14 @@ def test_parse_prosthesis_rejects(spec):
 def test_default_spring_and_its_source(shared_data):
     from pygait.data import Trial
 
-    assert pros.DEFAULT_SPRING_STIFFNESS == 540.0
+    assert DEFAULT_SPRING_STIFFNESS == 540.0
     assert pros.VARIANTS["spring"] == "spring::right"
     trial = Trial.load(shared_data / "gait10dof18musc-subject01")
     right = pros.ankle_quasi_stiffness(trial, "right")
     left = pros.ankle_quasi_stiffness(trial, "left")
     assert right == pytest.approx([618.1], abs=1.0)
     assert left == pytest.approx([461.0], abs=1.0)
-    assert np.mean(right + left) == pytest.approx(pros.DEFAULT_SPRING_STIFFNESS, abs=1.0)
+    assert np.mean(right + left) == pytest.approx(DEFAULT_SPRING_STIFFNESS, abs=1.0)
 
 
 def test_prosthesis_checks_logic():
@@ -170,8 +171,8 @@ def test_prosthesis_checks_logic():
 
 # ---------------------------------------------------------------------- runner
 def test_run_point_never_raises(tmp_path):
-    from pygait.analysis.sweep import run_point
-    from pygait.analysis.walk import WalkSpec
+    from pygait.studies.sweep import run_point
+    from pygait.studies.walk import WalkSpec
 
     row = run_point(WalkSpec(key="bad", trial=str(tmp_path / "missing")).to_dict())
     assert row["status"] == "error" and row["key"] == "bad" and row["message"]
@@ -248,8 +249,8 @@ def test_sweep_on_local_cluster_and_resume(tmp_path, capfd):
 
 
 def test_run_fingerprint_follows_what_the_result_depends_on():
-    from pygait.analysis.sweep import run_fingerprint
-    from pygait.analysis.walk import WalkSpec
+    from pygait.studies.sweep import run_fingerprint
+    from pygait.studies.walk import WalkSpec
 
     base = WalkSpec("a", params="table2.3", steps=2, prosthesis="passive")
     assert run_fingerprint(base) == run_fingerprint(WalkSpec("b", params="table2.3", steps=2,
@@ -275,9 +276,9 @@ def test_walk_settings_from_plain_values():
     is not a setting is refused; run_point records a bad one as an error row."""
     import json
 
-    from pygait.analysis.sweep import run_point
-    from pygait.analysis.walk import WalkSpec, walk_settings
-    from pygait.control.walker import WalkSettings
+    from pygait.sim.walker import WalkSettings
+    from pygait.studies.sweep import run_point
+    from pygait.studies.walk import WalkSpec, walk_settings
 
     spec = WalkSpec("a", settings={"ssp_max_moments": (200.0, 150.0, 200.0, 80.0),
                                    "ssp_hat": "held"})
@@ -360,8 +361,8 @@ def test_study_speeds_default_walker(tmp_path, capfd):
 def test_repeats_nudge_one_reference_at_a_time():
     """``--repeats``: the first walk is the spec itself, then the COM velocity down and up,
     the step length down and up, then twice as far; keys and meta name the original."""
-    from pygait.analysis.spread import perturbations, repeated
-    from pygait.analysis.walk import WalkSpec
+    from pygait.studies.spread import perturbations, repeated
+    from pygait.studies.walk import WalkSpec
 
     assert perturbations(1) == [(1.0, 1.0)]
     factors = perturbations(7, 0.01)
@@ -384,7 +385,7 @@ def test_repeats_nudge_one_reference_at_a_time():
 def test_spread_summarises_errors_per_step():
     """Mean, sample SD, min and max per step over the walks that reached it; a walk that
     ended early counts in ``walks`` and ``ok`` but not in later steps."""
-    from pygait.analysis.spread import spread
+    from pygait.studies.spread import spread
 
     def walk(status, *errors):
         return {"status": status, "steps": [
@@ -407,7 +408,7 @@ def test_spread_summarises_errors_per_step():
 def test_spread_summarises_pd_tracking_and_rmse_where_walks_have_them():
     """Walks compared with a trial: the PD loops' errors per step and the full-step RMSE per
     joint role, over the walks that have them (a step without a knee figure is left out)."""
-    from pygait.analysis.spread import spread
+    from pygait.studies.spread import spread
 
     def walk(knees, ankle_rmse):
         return {"status": "ok",
@@ -491,8 +492,8 @@ def test_study_prosthesis_default_walker_one_side(tmp_path):
 
 
 def test_sweep_places_walks_of_a_graph_group_together():
-    from pygait.analysis.sweep import assign_workers, graph_group, sweep_specs
-    from pygait.analysis.walk import self_selected_references
+    from pygait.studies.sweep import assign_workers, graph_group, sweep_specs
+    from pygait.studies.walk import self_selected_references
 
     refs = speeds.parse_speeds("slow,ssws", self_selected_references(None))
     specs = sweep_specs([0.0, 540.0], refs)  # 2 groups (stiffness) x 2 speeds
@@ -517,7 +518,7 @@ def test_sweep_local_cluster_keeps_walks_where_they_were_placed():
     """The sweep's own LocalCluster runs without work stealing: a loose placement
     (``allow_other_workers``) does not stop a thief, which would build a group's NLPs a
     second time; without the stealing extension a walk waits for its preferred worker."""
-    from pygait.analysis.sweep import _client
+    from pygait.studies.sweep import _client
 
     client, cluster = _client(None, 1)
     try:
@@ -532,8 +533,8 @@ def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
 
     from distributed import LocalCluster
 
-    from pygait.analysis.sweep import run_sweep, write_sweep
-    from pygait.analysis.walk import WalkSpec
+    from pygait.studies.sweep import run_sweep, write_sweep
+    from pygait.studies.walk import WalkSpec
 
     specs = [WalkSpec(key=f"bad{k}", trial=str(tmp_path / "missing"), steps=1)
              for k in range(2)]
@@ -551,8 +552,8 @@ def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
 def test_prosthesis_parameters_are_the_same_for_walk_study_and_sweep():
     """One assembly (``analysis.walk.prepare``): the prosthetic ankle gets the spring and
     keeps the subject's ankle damping, with one set or with per-phase sets."""
-    from pygait.analysis.walk import prepare
     from pygait.plant.parameters import table_2_3, table_2_3_roles
+    from pygait.studies.walk import prepare
 
     damping = table_2_3().joints["ankle"].damping
     setup = prepare(None, "table2.3", "spring:300:right")

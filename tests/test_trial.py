@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pygait.data import COORDINATES, DataError, GaitEvent, Phase, Trial, read_table
+from pygait.core.coordinates import COORDINATES
+from pygait.core.errors import DataError
+from pygait.data import GaitEvent, Phase, Trial, read_table
 
 TRIAL = "gait10dof18musc-subject01"
 DT_GRF = 1 / 600

@@ -10,8 +10,11 @@ import subprocess
 import numpy as np
 import pytest
 
-from pygait.analysis.result import ARRAY_FIELDS, WalkResult
-from pygait.data import COORDINATES, Trial
+from pygait.core.coordinates import COORDINATES
+from pygait.data import Trial
+from pygait.sim.result import ARRAY_FIELDS, WalkResult
+from pygait.viz.animation import animate_result
+from pygait.viz.figures import plot_result
 
 TRIAL = "gait10dof18musc-subject01"
 _META = ("urdf", "phases", "references", "summary", "subject", "params", "settings", "status",
@@ -110,10 +113,9 @@ def test_role_series_switches_sides_at_heel_strike(replay):
 def test_plot_result_writes_readable_figures(replay, trial, tmp_path):
     import matplotlib.image as mpimg
 
-    from pygait.viz.figures import plot_result
 
     out = tmp_path / "figs"
-    files = replay.plot(out, trial=trial)
+    files = plot_result(replay, out, trial=trial)
     assert [f.name for f in files] == ["angles.png", "moments.png", "grf.png", "stick.png"]
     for f in files:
         assert f.is_file() and f.stat().st_size > 5000
@@ -131,7 +133,8 @@ def test_plot_result_writes_readable_figures(replay, trial, tmp_path):
 def test_plot_variants_overlays_results(replay, trial, tmp_path):
     from dataclasses import replace
 
-    from pygait.viz.figures import plot_variants, step_windows
+    from pygait.sim.result import step_windows
+    from pygait.viz.figures import plot_variants
 
     assert len(step_windows(replay)) == 3
     bent = replace(replay, q=replay.q + 0.1)
@@ -147,7 +150,7 @@ _SCRIPT_SRC = re.compile(r"<script\b[^>]*\bsrc\s*=", re.IGNORECASE)
 
 
 def test_static_html_is_self_contained(replay, trial, tmp_path):
-    path = replay.animate(html=tmp_path / "walk.html", trial=trial)
+    path = animate_result(replay, html=tmp_path / "walk.html", trial=trial)
     assert path == tmp_path / "walk.html"
     text = path.read_text(encoding="utf-8")
     assert not _SCRIPT_SRC.search(text), "page loads an external script"
@@ -214,7 +217,7 @@ def test_static_html_renders_walker_offline(replay, trial, tmp_path):
         if os.environ.get("CI", "").lower() == "true":
             pytest.fail(msg)
         pytest.skip(msg)
-    page = replay.animate(html=tmp_path / "walk.html", trial=trial)
+    page = animate_result(replay, html=tmp_path / "walk.html", trial=trial)
     shot = tmp_path / "shot.png"
     cmd = [exe, "--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
            "--enable-unsafe-swiftshader", "--window-size=800,600",

@@ -7,8 +7,8 @@ import jsonschema
 import numpy as np
 import pytest
 
-from pygait.analysis.result import ARRAY_FIELDS, WalkResult
 from pygait.cli import main
+from pygait.sim.result import ARRAY_FIELDS, WalkResult
 
 SCHEMA = Path(__file__).resolve().parents[2] / "shared" / "contract" / "walk.schema.json"
 
@@ -128,10 +128,10 @@ def test_phases_run_on_their_own_hand_on_the_walk(default_walk):
     WalkRun hand the plant state on as the walker does (the same step as ``pygait walk
     --steps 1``, to the last digit), and each leaves its phase record and its part of the
     step report."""
-    from pygait.analysis.walk import prepare
     from pygait.control.phases import DoubleSupport, SingleSupport, WalkRun
-    from pygait.control.walker import Walker, WalkSettings
     from pygait.plant.integrator import Simulator
+    from pygait.sim.walker import Walker, WalkSettings
+    from pygait.studies.walk import prepare
 
     _, out = default_walk
     expected = json.loads((out / "w.json").read_text())["steps"][0]
@@ -167,10 +167,10 @@ def test_single_support_ends_on_the_datas_time_and_speed(shared_data):
     0.867 m/s. The plan carries the data's velocity ratio, and a plan without one is refused."""
     from dataclasses import replace
 
-    from pygait.analysis.walk import WalkSpec, prepare, run_walk
-    from pygait.control.walker import Walker, WalkSettings
     from pygait.data.trial import Trial
     from pygait.model import HumanModel, default_subject
+    from pygait.sim.walker import Walker, WalkSettings
+    from pygait.studies.walk import WalkSpec, prepare, run_walk
 
     trial = shared_data / "gait10dof18musc-subject01"
     settings = WalkSettings(ssp_hat="held", ssp_com_velocity_weight=0.3, ssp_heel_cop=True)
@@ -198,11 +198,11 @@ def test_plans_carry_the_habitual_trailing_ankle_at_push_off(shared_data):
     walker with the trailing-ankle term refuses a plan without one."""
     from dataclasses import replace
 
-    from pygait.analysis.walk import prepare
-    from pygait.control.plans import default_plan
-    from pygait.control.walker import Walker, WalkSettings
-    from pygait.data.coordinates import COORDINATES
+    from pygait.core.coordinates import COORDINATES
     from pygait.data.trial import Trial
+    from pygait.sim.plans import default_plan
+    from pygait.sim.walker import Walker, WalkSettings
+    from pygait.studies.walk import prepare
 
     trial = Trial.load(shared_data / "gait10dof18musc-subject01")
     setup = prepare(str(shared_data / "gait10dof18musc-subject01"))
@@ -225,9 +225,9 @@ def test_plans_carry_the_habitual_trailing_ankle_at_push_off(shared_data):
 def test_sample_trigger_ends_the_double_support_on_the_sample_grid():
     """``dsp_end_trigger="sample"`` (the fourteenth session's controller): the double
     support lasts whole MPC samples."""
-    from pygait.analysis.walk import WalkSpec, run_walk
-    from pygait.control.walker import WalkSettings
     from pygait.internal.common import MPC_SAMPLE
+    from pygait.sim.walker import WalkSettings
+    from pygait.studies.walk import WalkSpec, run_walk
 
     result = run_walk(WalkSpec("grid", steps=1), WalkSettings(dsp_end_trigger="sample"))
     assert result.summary["mpc"]["dsp_end_trigger"] == "sample"
@@ -367,10 +367,10 @@ def test_tools_rebuild_the_subject_a_walk_used(shared_data):
     """``subject_of_walk``: the diagnostic tools rebuild a saved walk's subject with the
     HAT folded as its summary records; a summary without ``trunk`` (older walks) is the
     model's fold, and no trial is the embedded default subject."""
-    from pygait.analysis.walk import subject_of_walk
-    from pygait.cli.model import subject_from_trial
     from pygait.data import Trial
     from pygait.model import default_subject
+    from pygait.studies.walk import subject_of_walk
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = shared_data / "gait10dof18musc-subject01"
     folded = subject_from_trial(Trial.load(trial), trunk="trial").hat.com
@@ -428,7 +428,7 @@ def test_ssp_rollout_tool(default_walk):
 def test_progress_reaches_100_percent_only_at_the_end():
     """Phases may outlast their plan (the free double-support end): the progress callback
     stays below 100 % until the walk is over, never goes backwards, and ends at 100 %."""
-    from pygait.analysis.walk import WalkSpec, run_walk
+    from pygait.studies.walk import WalkSpec, run_walk
 
     fractions = []
     result = run_walk(WalkSpec("p", steps=1), progress=lambda f, msg: fractions.append(f))
@@ -441,7 +441,7 @@ def test_progress_reaches_100_percent_only_at_the_end():
 def test_reference_sensitivity_scales_every_step_and_reports_rows():
     """``tools/reference_sensitivity.py``'s pieces: the plan scaled per step, and a summary
     as a Markdown row (a step without a COM velocity shows '-')."""
-    from pygait.control.walker import GaitPlan
+    from pygait.control.plan import GaitPlan
 
     plan = GaitPlan(step_length=(0.6, 0.7), com_velocity=(1.2, 1.3), ssp_duration=(0.45,),
                     dsp_duration=(0.17,))
@@ -477,8 +477,7 @@ def test_reference_sensitivity_scales_every_step_and_reports_rows():
 def test_damping_scan_writes_the_set_and_pads_rows(tmp_path):
     """``tools/damping_scan.py``: the parameter file is Table 2.3 with only the ankle and knee
     damping replaced (it loads as ``--params``), and a walk that ended early gets '-' cells."""
-    from pygait.analysis.openloop import load_parameter_sets
-    from pygait.plant.parameters import table_2_3
+    from pygait.plant.parameters import load_parameter_sets, table_2_3
 
     module = _tool("damping_scan")
     path = module.parameter_file(tmp_path, 11.0, 20.0)
@@ -499,8 +498,8 @@ def test_free_ssp_end_meets_the_step_length():
     """``ssp_end="free"``: the single-support MPC also solves for a later and an earlier
     plan end (more NLPs than samples) and the step length lands within 0.5 % of its
     reference (measured +0.13 %; the planned end overshoots by 2.1 %, docs/mpc.md)."""
-    from pygait.analysis.walk import WalkSpec, run_walk
-    from pygait.control.walker import WalkSettings
+    from pygait.sim.walker import WalkSettings
+    from pygait.studies.walk import WalkSpec, run_walk
 
     summary = run_walk(WalkSpec("free-ssp", steps=1),
                        WalkSettings(ssp_end="free")).summary
@@ -542,9 +541,9 @@ def test_controller_options_map_to_walk_settings():
     import argparse
     import math
 
-    from pygait.cli import InputError
     from pygait.cli.walk import controller_arguments, controller_options
-    from pygait.control.walker import WalkSettings
+    from pygait.core.errors import InputError
+    from pygait.sim.walker import WalkSettings
 
     parser = argparse.ArgumentParser()
     controller_arguments(parser)
@@ -606,8 +605,8 @@ def test_controller_options_map_to_walk_settings():
     # the controller's own
     from pygait.cli.walk import _CHOSEN_AS_GIVEN
     from pygait.control.ssp_mpc import LANDINGS
-    from pygait.control.walker import DSP_END_TRIGGERS, SSP_HATS, STANCE_KNEE_REFERENCES
     from pygait.internal.dsp_contact import CONTACT_METHODS, TRAILING_FEET
+    from pygait.sim.walker import DSP_END_TRIGGERS, SSP_HATS, STANCE_KNEE_REFERENCES
 
     choices = {a.dest: set(a.choices) for a in parser._actions if a.choices}
     assert {name: choices[name] for name in _CHOSEN_AS_GIVEN} == {
@@ -625,8 +624,8 @@ def test_rmse_weights_each_sample_by_its_duration(shared_data):
     """The kinematic RMSE is over time: a sample lasting a fifth of the others (a double
     support ended by the velocity trigger) counts a fifth as much."""
     from pygait.analysis.compare import compare_with_trial
+    from pygait.core.coordinates import COORDINATES
     from pygait.data import Trial
-    from pygait.data.coordinates import COORDINATES
     from pygait.internal.common import MPC_SAMPLE
 
     trial = Trial.load(shared_data / "gait10dof18musc-subject01")
@@ -677,11 +676,11 @@ def test_double_support_ends_at_the_plants_toe_off(default_walk):
     at the start, it comes down under the plan, and the phase ends when it unloads again
     (measured: after 15 samples of the 20 planned). The default walk (the option off)
     reports its velocity trigger."""
-    from pygait.analysis.walk import prepare
     from pygait.control.phases import DoubleSupport, WalkRun, foot_points
-    from pygait.control.walker import Walker, WalkSettings
     from pygait.internal.common import MPC_SAMPLE
     from pygait.plant.integrator import Simulator
+    from pygait.sim.walker import Walker, WalkSettings
+    from pygait.studies.walk import prepare
 
     _, out = default_walk
     default = json.loads((out / "w.json").read_text())["steps"][0]["dsp_duration"]

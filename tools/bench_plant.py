@@ -32,8 +32,8 @@ def _setup(trial_dir: Path | None, params_path: Path | None = None):
 
     params = table_2_3() if params_path is None else PlantParameters.load(params_path)
     if trial_dir is not None and (trial_dir / "trial.toml").exists():
-        from pygait.cli.model import subject_from_trial
         from pygait.data import Trial
+        from pygait.subject.from_trial import subject_from_trial
 
         trial = Trial.load(trial_dir)
         human = HumanModel(subject_from_trial(trial))

@@ -35,9 +35,9 @@ def main() -> None:
     args = parser.parse_args()
     warnings.filterwarnings("ignore", category=DeprecationWarning)
 
-    from pygait.analysis.speeds import parse_speeds
-    from pygait.analysis.sweep import run_sweep, sweep_specs
-    from pygait.analysis.walk import self_selected_references
+    from pygait.studies.speeds import parse_speeds
+    from pygait.studies.sweep import run_sweep, sweep_specs
+    from pygait.studies.walk import self_selected_references
 
     trial = None if args.default or not (args.trial / "trial.toml").exists() else args.trial
     speeds = parse_speeds(args.speed, self_selected_references(trial))

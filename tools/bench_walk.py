@@ -31,15 +31,16 @@ def main() -> None:
     args = parser.parse_args()
     warnings.filterwarnings("ignore", category=DeprecationWarning)
 
-    from pygait.control.walker import Walker
     from pygait.model import HumanModel
     from pygait.plant.parameters import walking_default
+    from pygait.sim.walker import Walker
 
     params = walking_default()
     if not args.default and (args.trial / "trial.toml").exists():
-        from pygait.cli.model import subject_from_trial
-        from pygait.control.plans import initial_state_from_trial, plan_from_trial
         from pygait.data import Trial
+        from pygait.sim.initial_state import initial_state_from_trial
+        from pygait.sim.plans import plan_from_trial
+        from pygait.subject.from_trial import subject_from_trial
 
         trial = Trial.load(args.trial)
         subject = subject_from_trial(trial)
@@ -48,15 +49,16 @@ def main() -> None:
         q0, v0, _ = initial_state_from_trial(trial, human, params)
         label = trial.name
     else:
-        from pygait.control.plans import default_plan, initial_state_on_ground
         from pygait.model import default_subject
+        from pygait.sim.initial_state import initial_state_on_ground
+        from pygait.sim.plans import default_plan
 
         subject = default_subject()
         human = HumanModel(subject)
         plan, coords, rates = default_plan(human.total_mass)
         q0, v0 = initial_state_on_ground(human, coords, rates, params, plan.first_stance)
         label = "default walker"
-    from pygait.control.walker import clear_shared_graphs
+    from pygait.sim.walker import clear_shared_graphs
 
     def one_walk(label_run: str) -> tuple[float, dict]:
         walker = Walker(subject, params)

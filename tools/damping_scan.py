@@ -47,7 +47,7 @@ def parameter_file(folder: Path, ankle: float, knee: float) -> Path:
 def walk(trial: str | None, params: str, steps: int) -> dict:
     """The ``pygait walk --json`` summary of one walk with the default settings."""
     warnings.filterwarnings("ignore", category=DeprecationWarning)
-    from pygait.analysis.walk import WalkSpec, run_walk
+    from pygait.studies.walk import WalkSpec, run_walk
 
     return run_walk(WalkSpec("damping-scan", trial=trial, params=params, steps=steps)).summary
 

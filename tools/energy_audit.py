@@ -21,8 +21,9 @@ import numpy as np
 def audit(path: Path) -> list[dict]:
     """Per phase: ``kind``, ``step``, ``delta_energy``, ``active_work``, ``passive_work``,
     ``contact_and_error`` (J)."""
-    from pygait.analysis.result import WalkResult
-    from pygait.model import ACTUATED_JOINTS, COORDINATES, HumanModel, default_subject
+    from pygait.core.coordinates import COORDINATES
+    from pygait.model import ACTUATED_JOINTS, HumanModel, default_subject
+    from pygait.sim.result import WalkResult
 
     result = WalkResult.load(path)
     # the energy needs only the plant URDF the walk used (stored in the result)

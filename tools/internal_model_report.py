@@ -22,10 +22,10 @@ import casadi as cs
 import numpy as np
 
 from pygait.data import Trial
-from pygait.data.osim_model import subject_from_osim
 from pygait.internal import DSPModel, SSPModel
 from pygait.internal.fidelity import dsp_fidelity, ssp_fidelity
 from pygait.model import HumanModel
+from pygait.subject.osim_model import subject_from_osim
 
 DEFAULT_TRIAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / \
     "gait10dof18musc-subject01"

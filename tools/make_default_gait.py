@@ -30,12 +30,12 @@ def main() -> None:
     parser.add_argument("--trial", type=Path, default=default)
     args = parser.parse_args()
 
-    from pygait.cli.model import subject_from_trial
-    from pygait.control.plans import plan_from_trial
+    from pygait.core.coordinates import COORDINATES
     from pygait.data import Trial
-    from pygait.data.coordinates import COORDINATES
     from pygait.model import HumanModel
     from pygait.plant.parameters import table_2_3
+    from pygait.sim.plans import plan_from_trial
+    from pygait.subject.from_trial import subject_from_trial
 
     trial = Trial.load(args.trial)
     human = HumanModel(subject_from_trial(trial))

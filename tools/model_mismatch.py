@@ -32,14 +32,14 @@ def mismatch(path: Path, trial: Path | None = None, dsp_predictor: str | None = 
     ``forces``: per sample ``(time, model lambda_x, lambda_z, plant F_x, plant F_z)`` of the
     leading foot (N). ``dsp_predictor`` (``None``: the walk's) and ``dsp_substeps`` choose
     how the free-foot DSP model steps."""
-    from pygait.analysis.result import WalkResult
-    from pygait.analysis.walk import subject_of_walk
-    from pygait.control.walker import Walker, WalkSettings, _gather
     from pygait.internal.common import MPC_SAMPLE
     from pygait.internal.dsp_contact import contact_parameters
     from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
     from pygait.model import CONTACT_POINTS, HumanModel
     from pygait.plant.parameters import PlantParameters
+    from pygait.sim.result import WalkResult
+    from pygait.sim.walker import Walker, WalkSettings, _gather
+    from pygait.studies.walk import subject_of_walk
 
     result = WalkResult.load(path)
     subject = subject_of_walk(result.summary, trial)

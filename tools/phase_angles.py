@@ -25,9 +25,9 @@ def phase_angles(path: Path, trial: Path, joints: tuple[str, ...]) -> list[dict]
     """Per compared phase: ``kind``, ``stance`` (the step's stance side), ``duration`` and per
     joint ``sim`` and ``data`` (deg, at :data:`FRACTIONS` of its samples) and ``rms``."""
     from pygait.analysis.compare import ROLE_JOINTS, _column
-    from pygait.analysis.result import WalkResult
-    from pygait.data.coordinates import COORDINATES
+    from pygait.core.coordinates import COORDINATES
     from pygait.data.trial import Trial
+    from pygait.sim.result import WalkResult
 
     unknown = [j for j in joints if j not in ROLE_JOINTS]
     if unknown:

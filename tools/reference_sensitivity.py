@@ -10,13 +10,13 @@ scaled, one at a time.
 Walks the plan as measured, then with every step's COM velocity reference and then every
 step's step-length reference multiplied by ``1 - scale`` and ``1 + scale`` (five walks, run
 in ``--workers`` processes; ``--walks N`` goes on with ``2 scale``, ``3 scale`` and so on,
-as :func:`pygait.analysis.spread.perturbations`). Prints one Markdown row per walk (step
+as :func:`pygait.studies.spread.perturbations`). Prints one Markdown row per walk (step
 length / COM velocity errors in % per step, and the status), then how many walks are "ok"
 and the largest COM-velocity error per step, then each step's mean and standard deviation
 of both errors over the walks, and of the PD loops' largest errors (HAT / stance knee,
 deg); with a trial, also each joint role's full-step kinematic RMSE against it (deg).
 ``--set`` changes any other
-:class:`~pygait.control.walker.WalkSettings` field (e.g. ``--set ssp_end=free``);
+:class:`~pygait.sim.walker.WalkSettings` field (e.g. ``--set ssp_end=free``);
 ``--prosthesis`` and ``--trunk`` are ``pygait walk``'s. One walk's errors are a single sample of a
 spread of several points (docs/mpc.md, "How robust the first stride is to its references");
 this measures the spread. With a tiny ``--scale`` (``0.0001``: references changed by
@@ -33,8 +33,8 @@ from pathlib import Path
 
 from _paths import default_trial
 
-from pygait.analysis.spread import perturbations
-from pygait.cli.model import TRUNK_POSTURES
+from pygait.studies.spread import perturbations
+from pygait.subject.from_trial import TRUNK_POSTURES
 
 
 def walk(trial: str | None, params: str, steps: int, settings: dict,
@@ -42,8 +42,8 @@ def walk(trial: str | None, params: str, steps: int, settings: dict,
          trunk: str = "model") -> dict:
     """The summary of one walk with the plan's references scaled by these factors."""
     warnings.filterwarnings("ignore", category=DeprecationWarning)
-    from pygait.analysis.walk import WalkSpec, run_walk
-    from pygait.control.walker import WalkSettings
+    from pygait.sim.walker import WalkSettings
+    from pygait.studies.walk import WalkSpec, run_walk
 
     spec = WalkSpec("sensitivity", trial=trial, params=params, steps=steps,
                     prosthesis=prosthesis, trunk=trunk)
@@ -56,7 +56,7 @@ def settings_from(pairs: list[str]) -> dict:
     field's default's type (a tuple field takes comma-separated values)."""
     from dataclasses import fields
 
-    from pygait.control.walker import WalkSettings
+    from pygait.sim.walker import WalkSettings
 
     defaults = WalkSettings()
     names = {f.name for f in fields(WalkSettings)}
@@ -109,8 +109,8 @@ def row(label: str, summary: dict, steps: int = 0) -> str:
 def spread(summaries: list[dict], steps: int) -> list[str]:
     """Per step, ``mean +- SD`` (sample standard deviation, %) of the step-length and the
     COM-velocity errors over the walks that reached that step (``n`` of them), from
-    :func:`pygait.analysis.spread.spread`."""
-    from pygait.analysis.spread import spread as summarise
+    :func:`pygait.studies.spread.spread`."""
+    from pygait.studies.spread import spread as summarise
 
     per_step = summarise(summaries)["steps"]
     lines = []
@@ -128,7 +128,7 @@ def spread(summaries: list[dict], steps: int) -> list[str]:
 def tracking_and_rmse(summaries: list[dict], steps: int) -> list[str]:
     """The PD loops' largest errors per step (HAT / stance knee, ``mean +- SD`` deg) and,
     for walks compared with a trial, each joint role's full-step RMSE (``mean +- SD`` deg)."""
-    from pygait.analysis.spread import spread as summarise
+    from pygait.studies.spread import spread as summarise
 
     out = summarise(summaries)
     lines = []

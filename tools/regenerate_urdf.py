@@ -23,9 +23,9 @@ def default_data_dir() -> Path:
 
 def generated() -> dict[str, str]:
     """File name -> URDF text of every committed URDF whose inputs are available."""
-    from pygait.cli.model import subject_from_trial
     from pygait.data import Trial
     from pygait.model import default_subject
+    from pygait.subject.from_trial import subject_from_trial
     from pygait.urdf import plant_urdf
 
     out = {"pygait_default.urdf": plant_urdf(default_subject())}

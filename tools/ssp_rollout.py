@@ -26,13 +26,13 @@ def rollout(path: Path, trial: Path | None = None, start: int = 20, phase: int =
             ssp_hat: str | None = None) -> list[dict]:
     """Per sample ahead ``k`` (from 0): ``model`` and ``plant`` ``(com_velocity_x,
     heel_height)`` (m/s, m), the heel in the model's frame (above the model's ground)."""
-    from pygait.analysis.result import WalkResult
-    from pygait.analysis.walk import subject_of_walk
-    from pygait.control.walker import Walker, WalkSettings, _gather
     from pygait.internal.common import MPC_SAMPLE
     from pygait.internal.state_maps import plant_to_ssp
     from pygait.model import HumanModel
     from pygait.plant.parameters import PlantParameters
+    from pygait.sim.result import WalkResult
+    from pygait.sim.walker import Walker, WalkSettings, _gather
+    from pygait.studies.walk import subject_of_walk
 
     result = WalkResult.load(path)
     subject = subject_of_walk(result.summary, trial)

@@ -10,16 +10,16 @@ angles are plant joint angles (clinical signs, degrees); the moments are the pla
 joint moments (active + passive), compared with the inverse-dynamics moments. Each sample
 is weighted by how long it lasted (to the next sample), so the RMSE is over time: the MPC
 samples are equally long, but a double support ended by the velocity trigger ends with a
-fraction of one (:attr:`~pygait.control.walker.WalkSettings.dsp_end_trigger`).
+fraction of one (:attr:`~pygait.sim.walker.WalkSettings.dsp_end_trigger`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from pygait.analysis.result import WalkResult
-from pygait.data.coordinates import COORDINATES
+from pygait.core.coordinates import COORDINATES
 from pygait.data.trial import Trial
+from pygait.sim.result import WalkResult
 
 __all__ = ["compare_with_trial", "ROLE_JOINTS"]
 

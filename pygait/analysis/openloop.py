@@ -34,14 +34,18 @@ from typing import Literal
 
 import numpy as np
 
-from pygait.data import COORDINATES, DataError, Phase, Trial
-from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel
+from pygait.core.coordinates import COORDINATES
+from pygait.core.errors import DataError
+from pygait.core.sides import LETTER
+from pygait.data import Phase, Trial
+from pygait.model import ACTUATED_JOINTS, FOOT_POINTS, HumanModel
 from pygait.plant.dynamics import Plant
 from pygait.plant.integrator import Simulator, Trajectory
-from pygait.plant.parameters import PlantParameters
+from pygait.plant.parameters import ParameterSets, PlantParameters
+from pygait.sim.initial_state import floor_offset
 
 __all__ = ["ROLES", "JOINT_NAMES", "RMSE_KEYS", "OpenLoopResult", "select_window",
-           "floor_offset", "simulate_openloop", "role_joint_indices", "load_parameter_sets",
+           "simulate_openloop", "role_joint_indices",
            "run_openloop", "merged_rmse"]
 
 PhaseName = Literal["ssp", "dsp", "both"]
@@ -56,9 +60,6 @@ RMSE_KEYS = tuple(f"{role}_{joint}" for role in ROLES for joint in ("ankle", "kn
 EVAL_RATE = 120.0
 #: Recording interval of the plotted trajectory (s).
 RECORD_EVERY = 1.0 / 480.0
-_SIDE_SUFFIX = {"right": "r", "left": "l"}
-FOOT_POINTS = {"right": (0, 1), "left": (2, 3)}  # rows of CONTACT_POINTS
-assert CONTACT_POINTS == ("heel_r", "toe_r", "heel_l", "toe_l")
 
 
 # ---------------------------------------------------------------------- window
@@ -97,62 +98,8 @@ def role_joint_indices(phase: Phase, which: Literal["ssp", "dsp"]) -> dict[str, 
     out = {}
     for key in RMSE_KEYS:
         role, joint = key.split("_")
-        out[key] = COORDINATES.index(f"{JOINT_NAMES[joint]}_{_SIDE_SUFFIX[sides[role]]}")
+        out[key] = COORDINATES.index(f"{JOINT_NAMES[joint]}_{LETTER[sides[role]]}")
     return out
-
-
-# ---------------------------------------------------------------------- floor height
-def floor_offset(human: HumanModel, trial: Trial, q: np.ndarray, t: float,
-                 params: PlantParameters) -> float:
-    """Shift of ``pelvis_ty`` (m) that puts the measured floor at the plant's ``z = 0``.
-
-    Parameters
-    ----------
-    human
-        The plant model.
-    trial
-        The trial (its vertical GRF says which feet are in contact and how loaded).
-    q
-        Measured configuration at ``t``, Pinocchio order.
-    t
-        Time (s).
-    params
-        Plant parameters (the vertical contact stiffness sets the static penetration).
-
-    Returns
-    -------
-    float
-        ``d`` such that the contact springs of the loaded feet, with the pelvis lowered by
-        ``-d``, carry the measured vertical force at ``t`` (damping ignored: static).
-    """
-    z = human.contact_positions(q)[:, 2]
-    kz = params.contact_arrays()["kz"]
-    loaded = []
-    load = 0.0
-    for side in ("right", "left"):
-        g = trial.grf[side]
-        fz = float(np.interp(t, g.time, g.force[:, 2]))
-        if fz > trial.event_threshold:
-            loaded.extend(FOOT_POINTS[side])
-            load += fz
-    if not loaded:
-        raise DataError(f"{trial.name}: no foot is in contact at t = {t:g} s")
-    zi, ki = z[loaded], kz[loaded]
-
-    def carried(d: float) -> float:
-        return float(np.sum(ki * np.maximum(0.0, -(zi + d))))
-
-    # carried(d) is piecewise linear and decreasing in d; bisect between "just touching"
-    # (-min z: zero force) and a depth that surely carries the load
-    hi = -float(zi.min())
-    lo = hi - load / float(ki.min()) - 1e-3
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if carried(mid) > load:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
 
 
 # ---------------------------------------------------------------------- simulation
@@ -361,87 +308,6 @@ def _grf_summary(trial: Trial, arrays: dict, run: list[tuple[str, Phase]]) -> di
             }
         out[side] = per
     return out
-
-
-# ---------------------------------------------------------------------- parameter sets
-#: Packaged parameters identified for subject01 (``pygait identify``, one continuous run: a
-#: load-dependent joint impedance, joints first with Table 2.3's contact, then everything).
-SUBJECT01_PARAMS = "subject01_params.json"
-#: The earlier set identified with load-independent joints and free contact
-#: (``pygait identify --impedance fixed``); kept for comparison and the plant benchmarks.
-SUBJECT01_FIXED_PARAMS = "subject01_fixed_params.json"
-#: The per-phase fallback identified for subject01 (``pygait identify --per-phase``).
-SUBJECT01_PER_PHASE_PARAMS = "subject01_per_phase_params.json"
-#: One set identified for subject01 with each phase from its own measured start
-#: (``pygait identify --phase each``, the protocol of the dissertation's Table 2.4).
-SUBJECT01_EACH_PARAMS = "subject01_each_params.json"
-
-ParameterSets = PlantParameters | dict[str, PlantParameters]
-
-
-def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
-    """Parameters named by ``spec``: a JSON file, ``"subject01"`` (packaged, the default),
-    ``"subject01-fixed"`` (packaged, the earlier load-independent set),
-    ``"subject01-per-phase"`` (packaged, one set per phase), ``"subject01-each"``
-    (packaged, one set identified with each phase from its own start),
-    ``"table2.3"`` (Table 2.3 SSP column, stance and swing values averaged) or
-    ``"table2.3-load"`` (the same column as a load-dependent set: stance values loaded, swing
-    values unloaded; the identification's start values) or ``"table2.3-light-ankle"`` (the
-    SSP column with the DSP column's ankle damping,
-    :func:`~pygait.plant.parameters.table_2_3_light_ankle`) or ``"table2.3-ankle11"`` (the
-    SSP column with the closed-loop scan's ankle damping of 11 N m s/rad,
-    :func:`~pygait.plant.parameters.table_2_3_ankle11`).
-
-    A file holding ``{"per_phase": {"ssp": {...}, "dsp": {...}}}`` gives one set per phase
-    (the fallback of ``pygait identify --per-phase``); any other file one set.
-
-    Returns
-    -------
-    sets, source
-        The set (or ``{"ssp": set, "dsp": set}``) and a description of where it came from.
-    """
-    import json
-    from importlib import resources
-
-    from pygait.plant.parameters import (
-        ParameterError,
-        read_parameter_file,
-        table_2_3,
-        table_2_3_ankle11,
-        table_2_3_light_ankle,
-        table_2_3_load_dependent,
-    )
-
-    packaged = {None: SUBJECT01_PARAMS, "subject01": SUBJECT01_PARAMS,
-                "subject01-fixed": SUBJECT01_FIXED_PARAMS,
-                "subject01-per-phase": SUBJECT01_PER_PHASE_PARAMS,
-                "subject01-each": SUBJECT01_EACH_PARAMS}
-    if spec in packaged:
-        name = packaged[spec]
-        text = resources.files("pygait").joinpath("resources", name).read_text()
-        data, source = json.loads(text), f"packaged {name}"
-    elif spec in ("table2.3", "table-2.3"):
-        return table_2_3("ssp"), "Table 2.3 SSP column (stance/swing averaged)"
-    elif spec == "table2.3-light-ankle":
-        return (table_2_3_light_ankle(),
-                "Table 2.3 SSP column (stance/swing averaged), ankle damping from its DSP column")
-    elif spec == "table2.3-ankle11":
-        return (table_2_3_ankle11(),
-                "Table 2.3 SSP column (stance/swing averaged), ankle damping 11 N m s/rad "
-                "(closed-loop scan)")
-    elif spec == "table2.3-load":
-        return (table_2_3_load_dependent("ssp"),
-                "Table 2.3 SSP column, load-dependent (stance values loaded, swing unloaded)")
-    else:
-        data, source = read_parameter_file(spec), str(spec)
-    if not isinstance(data, dict):
-        raise ParameterError(f"parameters from {source} must be a JSON object")
-    if "per_phase" in data:
-        sets = data["per_phase"]
-        if not isinstance(sets, dict) or set(sets) != {"ssp", "dsp"}:
-            raise ParameterError(f"{source}: per_phase must hold exactly 'ssp' and 'dsp'")
-        return {k: PlantParameters.from_dict(v) for k, v in sets.items()}, source
-    return PlantParameters.from_dict(data), source
 
 
 def run_openloop(trial: Trial, human: HumanModel, sets: ParameterSets, ssp: Phase,

@@ -1,86 +1,27 @@
 """The ``pygait`` command (see DESIGN.md, "Command-line contract").
 
 Each subcommand lives in its own module with ``register(subparsers)``; this module owns the
-shared behaviour: one-line error messages, exit codes (0 ok, 2 bad input, 3 the simulation ran
-but failed its task), and JSON outputs written atomically (never partially).
+shared behaviour: one-line error messages and exit codes (0 ok, 2 bad input, 3 the
+simulation ran but failed its task).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import os
 import sys
-import tempfile
-from pathlib import Path
 
-import numpy as np
+from pygait.core.errors import INPUT_ERRORS
 
-__all__ = ["main", "InputError", "TaskFailed", "write_json"]
+__all__ = ["main", "TaskFailed"]
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_TASK_FAILED = 3
 
 
-class InputError(Exception):
-    """Bad command-line input (exit code 2)."""
-
-
 class TaskFailed(Exception):  # noqa: N818 (a status, not a programming error)
     """The computation ran but did not meet its task (exit code 3); JSON already written."""
-
-
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-def _check_finite(obj, where: str = "") -> None:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        raise ValueError(f"non-finite number in output at {where or 'top level'}")
-    if isinstance(obj, dict):
-        for key, value in obj.items():
-            _check_finite(value, f"{where}.{key}" if where else str(key))
-    elif isinstance(obj, (list, tuple)):
-        for i, value in enumerate(obj):
-            _check_finite(value, f"{where}[{i}]")
-
-
-def write_json(path: str | Path, payload: dict) -> None:
-    """Write ``payload`` to ``path`` atomically (temporary file + rename), refusing NaN."""
-    text = json.dumps(payload, indent=2, default=_json_default, allow_nan=False)
-    _check_finite(json.loads(text))
-    write_text_atomic(path, text + "\n")
-
-
-def write_text_atomic(path: str | Path, text: str) -> None:
-    """Write text so that ``path`` is either the old file or the complete new one."""
-    path = Path(path)
-    if path.parent and not path.parent.exists():
-        raise InputError(f"output folder does not exist: {path.parent}")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.chmod(tmp, _file_mode())  # mkstemp makes 0600; outputs are ordinary files
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _file_mode() -> int:
-    """0666 minus the process umask: the mode ``open()`` would give a new file."""
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
 
 
 class _Parser(argparse.ArgumentParser):
@@ -120,14 +61,6 @@ def _optional_commands():
                 raise
 
 
-def _known_input_errors() -> tuple[type[BaseException], ...]:
-    from pygait.anthropometry import SubjectError
-    from pygait.data.errors import DataError
-    from pygait.plant.parameters import ParameterError
-
-    return (InputError, SubjectError, DataError, ParameterError)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``pygait`` console script."""
     parser = _parser()
@@ -140,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     except TaskFailed as exc:
         print(f"pygait {args.command}: {exc}", file=sys.stderr)
         return EXIT_TASK_FAILED
-    except _known_input_errors() as exc:
+    except INPUT_ERRORS as exc:
         print(f"pygait {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

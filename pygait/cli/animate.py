@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from pygait.cli import InputError
+from pygait.core.errors import InputError
 
 EXAMPLES = """examples:
   pygait animate walk.npz --html walk.html
@@ -36,7 +36,8 @@ def register(sub) -> None:
 
 def load_result(path: Path):
     """Read a walk result; a missing or bad file is an :class:`InputError`."""
-    from pygait.analysis.result import ResultError, WalkResult
+    from pygait.core.errors import ResultError
+    from pygait.sim.result import WalkResult
 
     try:
         return WalkResult.load(path)

@@ -8,7 +8,8 @@ import time
 from functools import partial
 from pathlib import Path
 
-from pygait.cli import InputError, write_json
+from pygait.core.errors import InputError
+from pygait.core.files import write_json
 
 EXAMPLES = """examples:
   pygait identify --trial ../shared/data/gait10dof18musc-subject01 --out params.json --json id.json
@@ -72,17 +73,16 @@ def run(args) -> int:
         load_dependent_start,
         table_units,
     )
-    from pygait.analysis.openloop import (
-        load_parameter_sets,
-        merged_rmse,
-        run_openloop,
-        select_window,
-    )
-    from pygait.cli.model import subject_from_trial
+    from pygait.analysis.openloop import merged_rmse, run_openloop, select_window
     from pygait.cli.openloop import format_table
     from pygait.data import Trial
     from pygait.model import HumanModel
-    from pygait.plant.parameters import PlantParameters, table_2_3_load_dependent
+    from pygait.plant.parameters import (
+        PlantParameters,
+        load_parameter_sets,
+        table_2_3_load_dependent,
+    )
+    from pygait.subject.from_trial import subject_from_trial
 
     wall = time.perf_counter()
     if args.max_sims < 1:

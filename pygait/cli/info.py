@@ -7,7 +7,7 @@ import platform
 from importlib import metadata
 from pathlib import Path
 
-from pygait.cli import write_json
+from pygait.core.files import write_json
 
 EXAMPLES = """examples:
   pygait info

@@ -5,18 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pygait.anthropometry import Subject
-from pygait.cli import InputError, write_json, write_text_atomic
+from pygait.core.errors import InputError
+from pygait.core.files import write_json, write_text_atomic
+from pygait.subject.anthropometry import Subject
+from pygait.subject.from_trial import TRUNK_POSTURES, subject_from_trial
 
 EXAMPLES = """examples:
   pygait model --mass 72.6 --height 1.80 --out walker.urdf
   pygait model --trial ../shared/data/gait10dof18musc-subject01 --out subject01.urdf --json m.json
   pygait model --osim subject01.osim --out subject01.urdf
 """
-
-
-#: ``trunk`` choices of :func:`subject_from_trial`
-TRUNK_POSTURES = ("model", "trial")
 
 
 def register(sub) -> None:
@@ -52,7 +50,7 @@ def subject_from_args(args) -> Subject:
 
         return subject_from_trial(Trial.load(args.trial), trunk=getattr(args, "trunk", "model"))
     if args.osim is not None:
-        from pygait.data.osim_model import subject_from_osim
+        from pygait.subject.osim_model import subject_from_osim
 
         return subject_from_osim(args.osim, height=args.height)
     if args.mass is None and args.height is None:
@@ -60,29 +58,6 @@ def subject_from_args(args) -> Subject:
     if args.mass is None or args.height is None:
         raise InputError("give both --mass and --height (or --trial, or --osim)")
     return Subject.winter(args.mass, args.height)
-
-
-def subject_from_trial(trial, trunk: str = "model") -> Subject:
-    """The trial's scaled model if it has one, else Winter's tables at its mass and height.
-
-    Parameters
-    ----------
-    trial : pygait.data.Trial
-        The trial.
-    trunk : str
-        Where the scaled model's HAT is folded: ``"model"`` (the trunk joints at the
-        model's default angles, 0) or ``"trial"`` (at their mean over the trial's
-        kinematics, :func:`~pygait.data.osim_model.trunk_pose`: subject01's lumbar spine at
-        -20.8 deg). Winter's HAT has no trunk joint: ignored without a model.
-    """
-    if trunk not in TRUNK_POSTURES:
-        raise ValueError(f"trunk must be one of {TRUNK_POSTURES}, got {trunk!r}")
-    if trial.model is not None:
-        from pygait.data.osim_model import subject_from_osim, trunk_pose
-
-        pose = trunk_pose(trial.model, trial.kinematics_table) if trunk == "trial" else None
-        return subject_from_osim(trial.model, name=trial.name, height=trial.height, pose=pose)
-    return Subject.winter(trial.mass, trial.height, name=trial.name)
 
 
 def run(args) -> int:

@@ -6,7 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
-from pygait.cli import InputError, TaskFailed, write_json
+from pygait.cli import TaskFailed
+from pygait.core.errors import InputError
+from pygait.core.files import write_json
 
 EXAMPLES = """examples:
   pygait openloop --trial ../shared/data/gait10dof18musc-subject01 --json ol.json --plot ol.png
@@ -61,15 +63,11 @@ def format_table(rmse: dict) -> str:
 
 
 def run(args) -> int:
-    from pygait.analysis.openloop import (
-        load_parameter_sets,
-        merged_rmse,
-        run_openloop,
-        select_window,
-    )
-    from pygait.cli.model import subject_from_trial
+    from pygait.analysis.openloop import merged_rmse, run_openloop, select_window
     from pygait.data import Trial
     from pygait.model import HumanModel
+    from pygait.plant.parameters import load_parameter_sets
+    from pygait.subject.from_trial import subject_from_trial
 
     wall = time.perf_counter()
     if args.plot is not None and args.plot.suffix.lower() != ".png":

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pygait.cli import InputError
+from pygait.core.errors import InputError
 
 EXAMPLES = """examples:
   pygait plot walk.npz --out figs

@@ -7,9 +7,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pygait.cli import InputError, TaskFailed, write_json, write_text_atomic
+from pygait.cli import TaskFailed
 from pygait.cli.walk import controller_arguments, controller_options, trunk_argument
+from pygait.core.errors import InputError
+from pygait.core.files import write_json, write_text_atomic
 from pygait.plant.parameters import WALKING_DEFAULT
+from pygait.plant.prosthesis import DEFAULT_SPRING_SOURCE, DEFAULT_SPRING_STIFFNESS
 
 EXAMPLES = """examples:
   pygait study speeds --trial ../shared/data/gait10dof18musc-subject01 --out speeds/
@@ -73,9 +76,9 @@ def register(sub) -> None:
 def _variants(study: str, trial: Path | None, params: str, steps: int,
               sides: tuple[str, ...] | None = None, trunk: str = "model"):
     """``(specs, context)`` of a study."""
-    from pygait.analysis import prosthesis as pros
-    from pygait.analysis import speeds
-    from pygait.analysis.walk import WalkSpec, prepare
+    from pygait.studies import prosthesis as pros
+    from pygait.studies import speeds
+    from pygait.studies.walk import WalkSpec, prepare
 
     setup = prepare(trial, params, trunk=trunk)
     ssws = speeds.self_selected(setup.plan)
@@ -108,8 +111,8 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
                                   com_velocity=ssws.com_velocity, prosthesis=spec,
                                   trunk=trunk, meta={"variant": kind, "side": side}))
         context["prosthesis_sides"] = list(sides)
-        context["default_spring"] = {"stiffness_nm_per_rad": pros.DEFAULT_SPRING_STIFFNESS,
-                                     "source": pros.DEFAULT_SPRING_SOURCE}
+        context["default_spring"] = {"stiffness_nm_per_rad": DEFAULT_SPRING_STIFFNESS,
+                                     "source": DEFAULT_SPRING_SOURCE}
     return specs, context, setup.trial
 
 
@@ -138,7 +141,7 @@ def _error_row(spec, exc: BaseException, wall: float) -> dict[str, Any]:
 
 
 def run(args) -> int:
-    from pygait.analysis.walk import run_walk
+    from pygait.studies.walk import run_walk
 
     t0 = time.perf_counter()
     if args.steps < 1:
@@ -146,11 +149,11 @@ def run(args) -> int:
     repeats = getattr(args, "repeats", 1)
     if repeats < 1:
         raise InputError(f"--repeats must be >= 1, got {repeats}")
-    from pygait.control.walker import WalkSettings
+    from pygait.sim.walker import WalkSettings
 
     settings = WalkSettings(**controller_options(args))
     out = args.out
-    from pygait.analysis.prosthesis import SIDES
+    from pygait.studies.prosthesis import SIDES
 
     sides = SIDES if args.side == "both" else (args.side,)
     specs, context, trial = _variants(args.study, args.trial, args.params, args.steps, sides,
@@ -159,7 +162,7 @@ def run(args) -> int:
         (out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
-    from pygait.analysis.spread import REPEAT_SCALE, repeated, spread
+    from pygait.studies.spread import REPEAT_SCALE, repeated, spread
 
     walks = [(spec, copy) for spec in specs for copy in repeated(spec, repeats)]
     results: dict[str, Any] = {}
@@ -197,12 +200,12 @@ def run(args) -> int:
                               "runs": [r for rs in repeat_rows.values() for r in rs[1:]],
                               "spread": {key: spread(rs) for key, rs in repeat_rows.items()}}
     if args.study == "speeds":
-        from pygait.analysis.speeds import speed_trends
+        from pygait.studies.speeds import speed_trends
 
         payload["trends"] = speed_trends(results,
                                          order=[s.key for s in specs if s.key in results])
     else:
-        from pygait.analysis.prosthesis import prosthesis_checks, prosthesis_rows
+        from pygait.studies.prosthesis import prosthesis_checks, prosthesis_rows
 
         table = []
         for spec in specs:
@@ -231,7 +234,8 @@ def run(args) -> int:
 
 def _figures(study: str, results: dict, out: Path, trial) -> tuple[list[str], list[str]]:
     """Overlay figures of the walks that have a complete step; the others are named."""
-    from pygait.viz.figures import plot_variants, step_windows
+    from pygait.sim.result import step_windows
+    from pygait.viz.figures import plot_variants
 
     usable = {k: r for k, r in results.items() if step_windows(r)}
     left_out = [k for k in results if k not in usable]

@@ -6,8 +6,9 @@ import argparse
 import math
 from pathlib import Path
 
-from pygait.cli import InputError, TaskFailed
+from pygait.cli import TaskFailed
 from pygait.cli.walk import controller_arguments, controller_options, trunk_argument
+from pygait.core.errors import InputError
 from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
@@ -64,7 +65,7 @@ def register(sub) -> None:
 
 def parse_stiffnesses(text: str) -> list[float | None]:
     """Stiffness list of ``--prosthesis-stiffness`` (``None`` = no prosthesis)."""
-    from pygait.analysis.prosthesis import DEFAULT_SPRING_STIFFNESS
+    from pygait.plant.prosthesis import DEFAULT_SPRING_STIFFNESS
 
     out: list[float | None] = []
     for token in (t.strip() for t in text.split(",")):
@@ -101,9 +102,9 @@ def _out_dir(path: Path) -> Path:
 
 
 def run(args) -> int:
-    from pygait.analysis.speeds import parse_speeds
-    from pygait.analysis.sweep import plot_shortfall, run_sweep, sweep_specs, write_sweep
-    from pygait.analysis.walk import self_selected_references
+    from pygait.studies.speeds import parse_speeds
+    from pygait.studies.sweep import plot_shortfall, run_sweep, sweep_specs, write_sweep
+    from pygait.studies.walk import self_selected_references
 
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")

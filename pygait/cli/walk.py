@@ -9,7 +9,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from pygait.cli import InputError, TaskFailed, write_json
+from pygait.cli import TaskFailed
+from pygait.core.errors import InputError
+from pygait.core.files import write_json
 from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
@@ -65,43 +67,6 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def parse_prosthesis(spec: str) -> tuple[str, str, float] | None:
-    """``(kind, side, stiffness)`` of a ``--prosthesis`` value, or ``None`` for ``none``.
-
-    ``passive[:SIDE]`` has stiffness 0; ``spring``, ``spring:K``, ``spring:K:SIDE`` and
-    ``spring::SIDE`` take K in N m/rad, an omitted or empty K meaning
-    :data:`pygait.analysis.prosthesis.DEFAULT_SPRING_STIFFNESS`. SIDE defaults to right.
-    """
-    from pygait.analysis.prosthesis import DEFAULT_SPRING_STIFFNESS
-
-    parts = spec.split(":")
-    kind = parts[0]
-    if kind == "none" and len(parts) == 1:
-        return None
-    if kind == "passive" and len(parts) <= 2:
-        side = parts[1] if len(parts) == 2 else "right"
-        stiffness = 0.0
-    elif kind == "spring" and len(parts) <= 3:
-        text = parts[1].strip() if len(parts) >= 2 else ""
-        if text == "":
-            stiffness = DEFAULT_SPRING_STIFFNESS
-        else:
-            try:
-                stiffness = float(text)
-            except ValueError:
-                raise InputError(f"--prosthesis spring stiffness must be a number, got "
-                                 f"{text!r}") from None
-        if not (math.isfinite(stiffness) and stiffness >= 0):
-            raise InputError(f"--prosthesis spring stiffness must be >= 0, got {stiffness}")
-        side = parts[2] if len(parts) == 3 else "right"
-    else:
-        raise InputError(f"--prosthesis must be none, passive[:SIDE] or spring[:K[:SIDE]] "
-                         f"(spring::SIDE for the default K), got {spec!r}")
-    if side not in ("right", "left"):
-        raise InputError(f"--prosthesis side must be right or left, got {side!r}")
-    return kind, side, stiffness
-
-
 def _positive(value: float | None, name: str) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise InputError(f"{name} must be a positive number, got {value}")
@@ -134,8 +99,8 @@ class Progress:
 
 
 def run(args) -> int:
-    from pygait.analysis.walk import WalkSpec, run_walk
-    from pygait.control.walker import WalkSettings
+    from pygait.sim.walker import WalkSettings
+    from pygait.studies.walk import WalkSpec, run_walk
 
     _positive(args.step_length, "--step-length")
     _positive(args.com_velocity, "--com-velocity")
@@ -168,7 +133,7 @@ def run(args) -> int:
 def trunk_argument(p: argparse.ArgumentParser) -> None:
     """``--trunk``: where a trial's scaled model folds the HAT (``pygait walk``, ``study``,
     ``sweep``)."""
-    from pygait.cli.model import TRUNK_POSTURES
+    from pygait.subject.from_trial import TRUNK_POSTURES
 
     p.add_argument("--trunk", default="model", choices=TRUNK_POSTURES,
                    help="with --trial: fold the scaled model's HAT with the trunk joints at "
@@ -290,7 +255,7 @@ def _number_or_none(text: str, option: str, expected: str, none_value: float | N
 
 
 def controller_options(args) -> dict:
-    """The given controller options as :class:`~pygait.control.walker.WalkSettings`
+    """The given controller options as :class:`~pygait.sim.walker.WalkSettings`
     fields, checked (:class:`~pygait.cli.InputError` names a bad one)."""
     out = {}
     max_iter = getattr(args, "max_iter", None)

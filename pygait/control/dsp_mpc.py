@@ -41,7 +41,7 @@ __all__ = ["DSPController", "DEFAULT_DSP_LIMITS"]
 #: see :data:`~pygait.control.ssp_mpc.DEFAULT_SSP_LIMITS`. The trailing leg's are above
 #: that rule: the data's motion on this plant needs active moments of up to 195 N m at the
 #: trailing knee (subject01's inverse-dynamics moments minus the plant's passive ones,
-#: ``pygait.control.plans.nominal_from_trial``), and 250 N m at the trailing ankle walked
+#: ``pygait.sim.plans.nominal_from_trial``), and 250 N m at the trailing ankle walked
 #: both walkers more reliably than 200 or 300 (docs/mpc.md, "Where the heel lands").
 #: ``WalkSettings.dsp_max_moments`` overrides the moments.
 DEFAULT_DSP_LIMITS = (MomentLimits(250.0, 3000.0), MomentLimits(200.0, 3000.0),

@@ -306,12 +306,7 @@ class EndPointMPC:
             self._solvers[bucket] = self._build(bucket)
         return self._solvers[bucket]
 
-    # --------------------------------------------------------------- bounds
-    def _moment_bounds(self, horizon: int) -> tuple[np.ndarray, np.ndarray]:
-        """Moment bounds (Eq. 5.3) as linear rows ``B c`` (joint-major)."""
-        hi = np.repeat([lim.max_moment for lim in self.limits], horizon)
-        return -hi, hi
-
+    # --------------------------------------------------------------- warm start
     def reset(self) -> None:
         """Forget the warm start (a new phase)."""
         self._previous = None

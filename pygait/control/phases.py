@@ -6,7 +6,7 @@ runs its sample loop -- measure the plant, map the state to the phase's internal
 re-solve the phase's end-point MPC, apply its first sample with the PD loops for one sample
 -- until the phase ends, and leaves the plant state, the record of every sample and its
 step report in ``walk`` for the next phase. :class:`WalkRun` is that shared context; the
-phase machine that strings the phases together is :meth:`pygait.control.walker.Walker.walk`.
+phase machine that strings the phases together is :meth:`pygait.sim.walker.Walker.walk`.
 """
 
 from __future__ import annotations
@@ -19,30 +19,21 @@ import numpy as np
 
 from pygait.control.mpc import EndPointMPC, Plan
 from pygait.control.pd import PDGains
+from pygait.core.sides import LETTER, other_side
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp_contact import contact_parameters
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
-from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel
+from pygait.model import ACTUATED_JOINTS, HumanModel, foot_points
 from pygait.plant.integrator import Simulator
 
 if TYPE_CHECKING:
-    from pygait.control.walker import GaitPlan, Walker
+    from pygait.control.plan import GaitPlan
+    from pygait.sim.walker import Walker
 
-__all__ = ["WalkRun", "SingleSupport", "DoubleSupport", "foot_points", "other_side"]
+__all__ = ["WalkRun", "SingleSupport", "DoubleSupport"]
 
-LETTER = {"right": "r", "left": "l"}
 #: The velocity trigger watches the COM velocity this many times per MPC sample.
 TRIGGER_SUBSAMPLES = 10
-
-
-def foot_points(side: str) -> list[int]:
-    """Indices of ``side``'s heel and toe in :data:`~pygait.model.CONTACT_POINTS`."""
-    return [CONTACT_POINTS.index(f"{point}_{LETTER[side]}") for point in ("heel", "toe")]
-
-
-def other_side(side: str) -> str:
-    """``"left"`` for ``"right"`` and the other way round."""
-    return {"right": "left", "left": "right"}[side]
 
 
 class Fell(Exception):  # noqa: N818 - an outcome

@@ -12,7 +12,7 @@ ends its plan ``h`` above the ground still travels ``h v_x / |v_z|`` before the 
 touch-down (docs/mpc.md, "Where the heel lands"). With ``com_velocity_weight`` ``w > 0`` the
 residual has two more rows, ``w (v_COM(x_N) - R_v) / 1 cm/s`` in x and z: the COM velocity
 at the phase end against a target (the habit's, :attr:`GaitPlan.ssp_end_velocity_ratio
-<pygait.control.walker.GaitPlan.ssp_end_velocity_ratio>`), which then enters the NLP as two
+<pygait.sim.walker.GaitPlan.ssp_end_velocity_ratio>`), which then enters the NLP as two
 more parameters (docs/mpc.md, "The single support can end at the data's speed").
 ``d`` is the plant's ground in the model's frame (the walker passes how far the plant's
 stance foot has sunk into its penalty ground, :meth:`SSPController.heights`; 0: the

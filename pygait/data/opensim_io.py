@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DataError
+from pygait.core.errors import DataError
 
 __all__ = ["Table", "read_table", "write_table"]
 

@@ -2,7 +2,7 @@
 
 A trial is a folder with a ``trial.toml`` manifest (format: ``shared/DESIGN.md``, "Trial
 manifest"). :meth:`Trial.load` reads the manifest and the OpenSim files it names and exposes
-them in pygait's conventions: coordinates in :data:`~pygait.data.coordinates.COORDINATES`
+them in pygait's conventions: coordinates in :data:`~pygait.core.coordinates.COORDINATES`
 order, clinical signs, radians and metres, world frame x forward / y left / z up, and a
 treadmill trial moved into the belt's frame (over-ground walking).
 """
@@ -20,27 +20,20 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import butter, filtfilt
 
-from .coordinates import COORDINATES, ColumnMap, resolve_mapping
-from .errors import DataError
-from .opensim_io import Table, read_table
+from pygait.core.coordinates import COORDINATES, ColumnMap, resolve_mapping
+from pygait.core.errors import DataError
+from pygait.core.sides import SIDES, Side, other_side
+from pygait.data.opensim_io import Table, read_table
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["SIDES", "FootGRF", "GaitEvent", "Phase", "Trial"]
-
-Side = Literal["right", "left"]
-#: The two sides, in the order used throughout pygait.
-SIDES: tuple[Side, Side] = ("right", "left")
+__all__ = ["FootGRF", "GaitEvent", "Phase", "Trial"]
 
 _REQUIRED_KEYS = ("name", "mass", "height", "kinematics", "moments", "grf", "grf_columns")
 _GRF_SUFFIXES = ("vx", "vy", "vz", "px", "py", "pz")
-
-
-def _other(side: str) -> Side:
-    return "left" if side == "right" else "right"
 
 
 @dataclass(frozen=True)
@@ -432,13 +425,13 @@ class Trial:
             n = int(contact["right"]) + int(contact["left"])
             if n == 2:
                 # Both down: entered by a heel strike, so e0's side is the leading foot.
-                lead = e0.side if e0.kind == "on" else _other(e0.side)
+                lead = e0.side if e0.kind == "on" else other_side(e0.side)
                 out.append(Phase("dsp", e0.time, e1.time, leading_side=lead,
-                                 trailing_side=_other(lead)))
+                                 trailing_side=other_side(lead)))
             elif n == 1:
                 stance = "right" if contact["right"] else "left"
                 out.append(Phase("ssp", e0.time, e1.time, stance_side=stance,
-                                 swing_side=_other(stance)))
+                                 swing_side=other_side(stance)))
         return out
 
     def first_ssp_dsp(self, threshold: float | None = None) -> tuple[Phase, Phase]:

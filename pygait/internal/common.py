@@ -9,8 +9,8 @@ from dataclasses import dataclass, replace
 import casadi as cs
 import numpy as np
 
-from pygait.anthropometry import Subject
 from pygait.plant.parameters import PlantParameters
+from pygait.subject.anthropometry import Subject
 
 __all__ = ["MPC_SAMPLE", "PassiveJoints", "integrator_step", "rk4", "METHODS",
            "linearly_implicit_velocity"]

@@ -39,10 +39,9 @@ from functools import cached_property
 import casadi as cs
 import numpy as np
 
-from pygait.anthropometry import Subject
+from pygait.core.sides import LETTER, other_side
 from pygait.internal.backend import GRAVITY, AdamBackend, SymbolicBackend
 from pygait.internal.common import METHODS, MPC_SAMPLE, PassiveJoints, integrator_step, rk4
-from pygait.internal.ssp import SIDE_LETTER, _other
 from pygait.internal.urdf_models import (
     DSP_JOINTS,
     DSP_TOE_HEEL_JOINTS,
@@ -51,6 +50,7 @@ from pygait.internal.urdf_models import (
     sagittal,
 )
 from pygait.plant.parameters import PlantParameters, table_2_3
+from pygait.subject.anthropometry import Subject
 
 __all__ = ["DSPModel", "DSP_COORDINATES", "DSP_INPUTS"]
 
@@ -135,9 +135,9 @@ class DSPModel(TreeAccessors):
         #: the toe height instead)
         self.toe_contact = tuple(float(v) for v in toe_contact)
         self.leading_side = leading_side
-        self.trailing_side = _other(leading_side)
+        self.trailing_side = other_side(leading_side)
         self.omega = float(omega)
-        tr, ld = SIDE_LETTER[self.trailing_side], SIDE_LETTER[leading_side]
+        tr, ld = LETTER[self.trailing_side], LETTER[leading_side]
         #: plant joints of the four inputs / passive moments, in DSP_INPUTS order
         self.plant_joints = (f"ankle_angle_{tr}", f"knee_angle_{tr}", f"knee_angle_{ld}",
                              f"ankle_angle_{ld}")

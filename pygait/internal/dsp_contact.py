@@ -39,13 +39,13 @@ from functools import cached_property
 import casadi as cs
 import numpy as np
 
-from pygait.anthropometry import Subject
+from pygait.core.sides import LETTER, other_side
 from pygait.internal.backend import GRAVITY, AdamBackend
 from pygait.internal.common import PassiveJoints, linearly_implicit_velocity
 from pygait.internal.dsp import BackendFactory, TreeAccessors
-from pygait.internal.ssp import SIDE_LETTER, _other
 from pygait.internal.urdf_models import DSP_FREE_JOINTS, DSP_TOE_HEEL_JOINTS, dsp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
+from pygait.subject.anthropometry import Subject
 
 __all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS", "CONTACT_METHODS",
            "TRAILING_FEET"]
@@ -110,8 +110,8 @@ class DSPContactModel(TreeAccessors):
         self.n_param = N_CONTACT_PARAMS + (4 if free else 0)
         self.subject = subject
         self.leading_side = leading_side
-        self.trailing_side = _other(leading_side)
-        tr, ld = SIDE_LETTER[self.trailing_side], SIDE_LETTER[leading_side]
+        self.trailing_side = other_side(leading_side)
+        tr, ld = LETTER[self.trailing_side], LETTER[leading_side]
         #: plant joints of the four inputs / passive moments, in DSP_INPUTS order
         self.plant_joints = (f"ankle_angle_{tr}", f"knee_angle_{tr}", f"knee_angle_{ld}",
                              f"ankle_angle_{ld}")
@@ -341,7 +341,7 @@ def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str,
     """
     from pygait.model import CONTACT_POINTS
 
-    ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
+    ld, tr = LETTER[leading], LETTER[other_side(leading)]
     points = human.contact_positions(q)
     origin = points[CONTACT_POINTS.index(f"toe_{tr}")]
     p = [-origin[2]]

@@ -24,11 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pygait.data.coordinates import COORDINATES
+from pygait.core.coordinates import COORDINATES
+from pygait.core.sides import LETTER
 from pygait.data.trial import Phase, Trial
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp import DSPModel
-from pygait.internal.ssp import SIDE_LETTER, SSPModel
+from pygait.internal.ssp import SSPModel
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import HumanModel
 
@@ -113,7 +114,7 @@ def ssp_fidelity(trial: Trial, human: HumanModel, phase: Phase, model: SSPModel 
         u = _moments(trial, phase.start + k * dt, model.plant_joints)
         x = np.array(F(x, u if inputs == "measured" else 0 * u, dt)).ravel()
     predicted = float(model.outputs(x)[0])
-    st, sw = SIDE_LETTER[stance], SIDE_LETTER[phase.swing_side]
+    st, sw = LETTER[stance], LETTER[phase.swing_side]
 
     def heel_to_heel(t: float) -> float:
         q, _ = _plant_state(trial, human, t)

@@ -32,7 +32,7 @@ from functools import cached_property
 import casadi as cs
 import numpy as np
 
-from pygait.anthropometry import Subject
+from pygait.core.sides import LETTER, other_side
 from pygait.internal.backend import GRAVITY, AdamBackend, SymbolicBackend
 from pygait.internal.common import (
     METHODS,
@@ -44,19 +44,13 @@ from pygait.internal.common import (
 )
 from pygait.internal.urdf_models import SSP_JOINTS, SSP_PIVOT_JOINTS, sagittal, ssp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
+from pygait.subject.anthropometry import Subject
 
-__all__ = ["SSPModel", "SSP_COORDINATES", "SIDE_LETTER"]
+__all__ = ["SSPModel", "SSP_COORDINATES"]
 
 SSP_COORDINATES = ("stance_ankle", "swing_hip", "swing_knee", "swing_ankle")
-SIDE_LETTER = {"right": "r", "left": "l"}
 
 BackendFactory = Callable[[str, tuple[str, ...]], SymbolicBackend]
-
-
-def _other(side: str) -> str:
-    if side not in SIDE_LETTER:
-        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
-    return "left" if side == "right" else "right"
 
 
 class SSPModel:
@@ -119,9 +113,9 @@ class SSPModel:
         self.hip_reaction = float(hip_reaction)
         self.heel = (float(heel_stiffness), float(heel_damping), float(heel_width))
         self.stance_side = stance_side
-        self.swing_side = _other(stance_side)
+        self.swing_side = other_side(stance_side)
         self.stance_foot = stance_foot
-        st, sw = SIDE_LETTER[stance_side], SIDE_LETTER[self.swing_side]
+        st, sw = LETTER[stance_side], LETTER[self.swing_side]
         #: the plant joints the four coordinates stand for
         self.plant_joints = (f"ankle_angle_{st}", f"hip_flexion_{sw}", f"knee_angle_{sw}",
                              f"ankle_angle_{sw}")

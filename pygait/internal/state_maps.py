@@ -46,8 +46,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from pygait.core.sides import LETTER, other_side
 from pygait.internal.dsp import DSPModel
-from pygait.internal.ssp import SIDE_LETTER, _other
 from pygait.internal.urdf_models import sagittal
 from pygait.model import HumanModel
 
@@ -121,7 +121,7 @@ def plant_to_ssp(human: HumanModel, q: np.ndarray, v: np.ndarray,
         model's ``heel_rise`` first) and the model origin's world position as ``anchor``
         (the stance ankle, or the stance toe point for a pivot model).
     """
-    st, sw = SIDE_LETTER[stance], SIDE_LETTER[_other(stance)]
+    st, sw = LETTER[stance], LETTER[other_side(stance)]
     pivot = model is not None and getattr(model, "stance_foot", "") == "pivot"
     frames = [f"foot_{st}", f"thigh_{st}"] + ([f"toe_{st}"] if pivot else [])
     states = _frame_state(human, q, v, frames)
@@ -186,7 +186,7 @@ def _place(human: HumanModel, angles: dict[str, float], rates: dict[str, float],
 def ssp_to_plant(human: HumanModel, x: np.ndarray, stance: str = "left",
                  anchor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Plant state (Pinocchio order) that an SSP state stands for (see module docstring)."""
-    st, sw = SIDE_LETTER[stance], SIDE_LETTER[_other(stance)]
+    st, sw = LETTER[stance], LETTER[other_side(stance)]
     x = np.asarray(x, float)
     a, hip, knee, ankle = x[:4]
     da, dhip, dknee, dankle = x[4:]
@@ -224,7 +224,7 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
         ``x`` in :data:`~pygait.internal.dsp.DSP_COORDINATES` order (+ rates), the trailing
         ankle's world position as ``anchor`` and the leading ankle's relative position ``p``.
     """
-    ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
+    ld, tr = LETTER[leading], LETTER[other_side(leading)]
     i = human.index
     trailing_foot = "flat" if model is None else model.trailing_foot
     leading_foot = "flat" if model is None else model.leading_foot
@@ -288,7 +288,7 @@ def plant_to_dsp(human: HumanModel, q: np.ndarray, v: np.ndarray, leading: str =
 def dsp_to_plant(human: HumanModel, x: np.ndarray, leading: str = "right",
                  anchor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Plant state (Pinocchio order) that a DSP state stands for: HAT upright, feet flat."""
-    ld, tr = SIDE_LETTER[leading], SIDE_LETTER[_other(leading)]
+    ld, tr = LETTER[leading], LETTER[other_side(leading)]
     x = np.asarray(x, float)
 
     def angles(c: np.ndarray) -> dict[str, float]:

@@ -37,7 +37,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from pygait.anthropometry import Subject
+from pygait.subject.anthropometry import Subject
 
 __all__ = ["ssp_urdf", "dsp_urdf", "SSP_JOINTS", "SSP_PIVOT_JOINTS", "DSP_JOINTS",
            "DSP_TOE_JOINTS", "DSP_TOE_HEEL_JOINTS", "DSP_FREE_JOINTS",

@@ -51,18 +51,18 @@ from pathlib import Path
 
 import numpy as np
 
+from pygait.core.errors import ParameterError
+
 __all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
            "table_2_3_roles", "table_2_3_load_dependent", "table_2_3_light_ankle",
            "table_2_3_ankle11", "CLOSED_LOOP_ANKLE_DAMPING", "ParameterError",
-           "walking_default", "WALKING_DEFAULT"]
+           "walking_default", "WALKING_DEFAULT", "load_parameter_sets", "ParameterSets"]
 
 DEG = math.pi / 180.0
 JOINTS = ("hip", "knee", "ankle")
 SIDES = ("r", "l")
 
 
-class ParameterError(ValueError):
-    """Invalid plant parameters."""
 
 
 def _check(name: str, value: float, allow_zero: bool = True) -> float:
@@ -406,3 +406,83 @@ def _table_2_3(phase: str, stance: str | None) -> PlantParameters:
     contact = ContactParameters(vertical_stiffness=kz, vertical_damping=bz,
                                 horizontal_stiffness=kx, horizontal_damping=bx)
     return PlantParameters(joints=joints, heel=contact, toe=contact, side_overrides=overrides)
+
+
+#: Packaged parameters identified for subject01 (``pygait identify``, one continuous run: a
+#: load-dependent joint impedance, joints first with Table 2.3's contact, then everything).
+SUBJECT01_PARAMS = "subject01_params.json"
+#: The earlier set identified with load-independent joints and free contact
+#: (``pygait identify --impedance fixed``); kept for comparison and the plant benchmarks.
+SUBJECT01_FIXED_PARAMS = "subject01_fixed_params.json"
+#: The per-phase fallback identified for subject01 (``pygait identify --per-phase``).
+SUBJECT01_PER_PHASE_PARAMS = "subject01_per_phase_params.json"
+#: One set identified for subject01 with each phase from its own measured start
+#: (``pygait identify --phase each``, the protocol of the dissertation's Table 2.4).
+SUBJECT01_EACH_PARAMS = "subject01_each_params.json"
+
+ParameterSets = PlantParameters | dict[str, PlantParameters]
+
+
+def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
+    """Parameters named by ``spec``: a JSON file, ``"subject01"`` (packaged, the default),
+    ``"subject01-fixed"`` (packaged, the earlier load-independent set),
+    ``"subject01-per-phase"`` (packaged, one set per phase), ``"subject01-each"``
+    (packaged, one set identified with each phase from its own start),
+    ``"table2.3"`` (Table 2.3 SSP column, stance and swing values averaged) or
+    ``"table2.3-load"`` (the same column as a load-dependent set: stance values loaded, swing
+    values unloaded; the identification's start values) or ``"table2.3-light-ankle"`` (the
+    SSP column with the DSP column's ankle damping,
+    :func:`~pygait.plant.parameters.table_2_3_light_ankle`) or ``"table2.3-ankle11"`` (the
+    SSP column with the closed-loop scan's ankle damping of 11 N m s/rad,
+    :func:`~pygait.plant.parameters.table_2_3_ankle11`).
+
+    A file holding ``{"per_phase": {"ssp": {...}, "dsp": {...}}}`` gives one set per phase
+    (the fallback of ``pygait identify --per-phase``); any other file one set.
+
+    Returns
+    -------
+    sets, source
+        The set (or ``{"ssp": set, "dsp": set}``) and a description of where it came from.
+    """
+    import json
+    from importlib import resources
+
+    from pygait.core.errors import ParameterError
+    from pygait.plant.parameters import (
+        read_parameter_file,
+        table_2_3,
+        table_2_3_ankle11,
+        table_2_3_light_ankle,
+        table_2_3_load_dependent,
+    )
+
+    packaged = {None: SUBJECT01_PARAMS, "subject01": SUBJECT01_PARAMS,
+                "subject01-fixed": SUBJECT01_FIXED_PARAMS,
+                "subject01-per-phase": SUBJECT01_PER_PHASE_PARAMS,
+                "subject01-each": SUBJECT01_EACH_PARAMS}
+    if spec in packaged:
+        name = packaged[spec]
+        text = resources.files("pygait").joinpath("resources", name).read_text()
+        data, source = json.loads(text), f"packaged {name}"
+    elif spec in ("table2.3", "table-2.3"):
+        return table_2_3("ssp"), "Table 2.3 SSP column (stance/swing averaged)"
+    elif spec == "table2.3-light-ankle":
+        return (table_2_3_light_ankle(),
+                "Table 2.3 SSP column (stance/swing averaged), ankle damping from its DSP column")
+    elif spec == "table2.3-ankle11":
+        return (table_2_3_ankle11(),
+                "Table 2.3 SSP column (stance/swing averaged), ankle damping 11 N m s/rad "
+                "(closed-loop scan)")
+    elif spec == "table2.3-load":
+        return (table_2_3_load_dependent("ssp"),
+                "Table 2.3 SSP column, load-dependent (stance values loaded, swing unloaded)")
+    else:
+        data, source = read_parameter_file(spec), str(spec)
+    if not isinstance(data, dict):
+        raise ParameterError(f"parameters from {source} must be a JSON object")
+    if "per_phase" in data:
+        sets = data["per_phase"]
+        if not isinstance(sets, dict) or set(sets) != {"ssp", "dsp"}:
+            raise ParameterError(f"{source}: per_phase must hold exactly 'ssp' and 'dsp'")
+        return {k: PlantParameters.from_dict(v) for k, v in sets.items()}, source
+    return PlantParameters.from_dict(data), source

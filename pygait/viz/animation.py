@@ -1,6 +1,6 @@
 """Browser animation of a walk: meshcat through Pinocchio's ``MeshcatVisualizer``.
 
-:func:`animate_result` draws the walker of a :class:`~pygait.analysis.result.WalkResult`
+:func:`animate_result` draws the walker of a :class:`~pygait.sim.result.WalkResult`
 (its own URDF's visual geometry), the ground, the ground reaction force at each contact point
 (a red bar, :data:`GRF_SCALE` m per N), the whole-body centre of mass (a small yellow
 sphere, drawn through the body), a phase label above the walker (``SSP``/``DSP`` with the
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pygait.data.coordinates import COORDINATES
+from pygait.core.coordinates import COORDINATES
 
 __all__ = ["animate_result", "build_scene", "RecordingWindow", "static_html", "GRF_SCALE",
            "pinocchio_permutation"]

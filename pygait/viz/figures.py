@@ -1,6 +1,6 @@
 """Figures of a walk (matplotlib, Agg; files only): the dissertation's Ch. 6 comparisons.
 
-:func:`plot_result` writes, for one :class:`~pygait.analysis.result.WalkResult`:
+:func:`plot_result` writes, for one :class:`~pygait.sim.result.WalkResult`:
 
 ``angles``
     The six joint angles by *role* (rows: stance leg, swing leg; columns: hip, knee, ankle;
@@ -34,7 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pygait.data.coordinates import COORDINATES
+from pygait.core.coordinates import COORDINATES
+from pygait.core.sides import LETTER
+from pygait.model import FOOT_POINTS
+from pygait.sim.result import step_windows
 
 __all__ = ["plot_result", "plot_variants", "FORMATS", "role_series", "step_windows"]
 
@@ -44,8 +47,6 @@ FORMATS = ("png", "svg", "pdf")
 JOINTS = ("hip", "knee", "ankle")
 ROLES = ("stance", "swing")
 _COORD = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
-_SUFFIX = {"right": "r", "left": "l"}
-_FOOT = {"right": (0, 1), "left": (2, 3)}
 _DPI = 110
 _STICK_SPACING = 0.8  # m between the poses of the stick-figure strip
 
@@ -108,26 +109,11 @@ def role_series(result, values: np.ndarray, offset: int = 0
         out[role] = {}
         for joint in JOINTS:
             y = np.full(len(sides), np.nan)
-            for side, suffix in _SUFFIX.items():
+            for side, suffix in LETTER.items():
                 m = sides == side
                 y[m] = values[m, COORDINATES.index(f"{_COORD[joint]}_{suffix}") - offset]
             out[role][joint] = np.insert(y, change, np.nan)
     return np.insert(np.asarray(result.time, float), change, np.nan), out
-
-
-def step_windows(result) -> list[tuple[float, float, float, str, str]]:
-    """Complete steps: ``(start, dsp_start, end, stance_side, swing_side)``.
-
-    A complete step is an SSP followed directly by the DSP of the same step.
-    """
-    out = []
-    phases = result.phases
-    for a, b in zip(phases, phases[1:], strict=False):
-        if (a.get("kind") == "ssp" and b.get("kind") == "dsp" and a.get("step") == b.get("step")
-                and abs(a["end"] - b["start"]) < 1e-6):
-            out.append((float(a["start"]), float(b["start"]), float(b["end"]),
-                        a["stance_side"], a["swing_side"]))
-    return out
 
 
 def _experiment(result, trial):
@@ -240,7 +226,7 @@ def _grf_figure(result, trial, dt: float):
     t = np.asarray(result.time, float)
     grf = np.asarray(result.grf, float)
     for c, side in enumerate(("right", "left")):
-        heel, toe = _FOOT[side]
+        heel, toe = FOOT_POINTS[side]
         total = grf[:, heel, :] + grf[:, toe, :]
         for r, (comp, name) in enumerate(((1, "vertical"), (0, "horizontal"))):
             ax = axes[r, c]
@@ -285,7 +271,7 @@ def _skeleton(urdf: str):
         pin.updateFramePlacements(model, data)
         out = {}
         hips = []
-        for side, s in _SUFFIX.items():
+        for side, s in LETTER.items():
             pts = [data.oMi[jid[f"{_COORD[j]}_{s}"]].translation for j in JOINTS]
             heel, toe = (data.oMf[fid[f"{p}_{s}"]].translation for p in ("heel", "toe"))
             out[side] = np.array([*pts, heel, toe, pts[2]])[:, [0, 2]]
@@ -402,7 +388,7 @@ def _mean_step(result, values: np.ndarray, offset: int, n: int = 101):
         split.append(100.0 * (tm - t0) / (t1 - t0))
         for role, side in (("stance", stance), ("swing", swing)):
             for joint in JOINTS:
-                j = COORDINATES.index(f"{_COORD[joint]}_{_SUFFIX[side]}") - offset
+                j = COORDINATES.index(f"{_COORD[joint]}_{LETTER[side]}") - offset
                 acc[role][joint].append(np.interp(tt, t, values[:, j]))
     mean = {role: {j: np.mean(v, axis=0) for j, v in per.items()} for role, per in acc.items()}
     return mean, float(np.mean(split))

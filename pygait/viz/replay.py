@@ -1,4 +1,4 @@
-"""A measured trial replayed as a :class:`~pygait.analysis.result.WalkResult`.
+"""A measured trial replayed as a :class:`~pygait.sim.result.WalkResult`.
 
 The replay is the experimental walk in the result format: the trial's filtered kinematics
 sampled at the MPC rate (120 Hz), its inverse-dynamics joint moments as ``tau``, its measured
@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from pygait.analysis.result import WalkResult
-from pygait.data.coordinates import COORDINATES
+from pygait.core.coordinates import COORDINATES
+from pygait.model import FOOT_POINTS
+from pygait.sim.result import WalkResult
 
 __all__ = ["result_from_trial", "RATE_HZ", "phase_dicts", "time_offset", "align_to_trial"]
 
 #: Sample rate of a replay (the MPC rate).
 RATE_HZ = 120.0
 
-_FOOT = {"right": (0, 1), "left": (2, 3)}  # heel, toe indices in CONTACT_POINTS
 
 
 def phase_dicts(phases, start: float | None = None, end: float | None = None) -> list[dict]:
@@ -79,7 +79,7 @@ def _floor_height(trial, human, time: np.ndarray, q_pin: np.ndarray, data) -> fl
     lows = []
     for t, qp in zip(time, q_pin, strict=True):
         z = human.contact_positions(qp, data)[:, 2]
-        loaded = [i for side, pts in _FOOT.items() if trial.in_contact(side, float(t))
+        loaded = [i for side, pts in FOOT_POINTS.items() if trial.in_contact(side, float(t))
                   for i in pts]
         if loaded:
             lows.append(float(np.min(z[loaded])))
@@ -89,7 +89,7 @@ def _floor_height(trial, human, time: np.ndarray, q_pin: np.ndarray, data) -> fl
 def result_from_trial(trial, human=None, start: float | None = None,
                       end: float | None = None, *, floor_offset: float | None = None
                       ) -> WalkResult:
-    """The measured walk of ``trial`` as a :class:`~pygait.analysis.result.WalkResult`.
+    """The measured walk of ``trial`` as a :class:`~pygait.sim.result.WalkResult`.
 
     Parameters
     ----------
@@ -97,7 +97,7 @@ def result_from_trial(trial, human=None, start: float | None = None,
         The measured trial.
     human : pygait.model.HumanModel, optional
         The plant model; by default the trial's subject
-        (:func:`pygait.cli.model.subject_from_trial`).
+        (:func:`pygait.subject.from_trial.subject_from_trial`).
     start, end : float, optional
         Time window (s, trial time). Defaults: the start of the trial's first complete phase
         and the end of its last one (the whole trial if it has no phases).
@@ -132,8 +132,8 @@ def result_from_trial(trial, human=None, start: float | None = None,
     from pygait.urdf import plant_urdf
 
     if human is None:
-        from pygait.cli.model import subject_from_trial
         from pygait.model import HumanModel
+        from pygait.subject.from_trial import subject_from_trial
 
         human = HumanModel(subject_from_trial(trial))
     phases_all = trial.phases()
@@ -159,7 +159,7 @@ def result_from_trial(trial, human=None, start: float | None = None,
     points = np.array([human.contact_positions(qp, data) for qp in q_pin])
 
     grf = np.zeros((n, 4, 2))
-    for side, (heel, toe) in _FOOT.items():
+    for side, (heel, toe) in FOOT_POINTS.items():
         g = trial.grf[side]
         fx = np.interp(time, g.time, g.force[:, 0])
         fz = np.interp(time, g.time, g.force[:, 2])
@@ -212,7 +212,7 @@ def time_offset(result, trial) -> float:
     float
         Offset, s.
     """
-    from pygait.data.errors import DataError
+    from pygait.core.errors import DataError
 
     try:
         t_trial = float(trial.first_ssp_dsp()[0].start)

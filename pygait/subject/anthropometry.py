@@ -24,16 +24,15 @@ the proximal end, radius of gyration about the COM, all per segment length) and 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from pygait.core.errors import SubjectError
 
 __all__ = ["Segment", "Subject", "WINTER", "JOINT_NAMES", "SubjectError", "DEFAULT_ROM_DEG"]
 
 
-class SubjectError(ValueError):
-    """An impossible or inconsistent subject description."""
 
 
 #: Winter (2009) Table 4.1: mass fraction of body mass, COM from the proximal joint per
@@ -138,9 +137,9 @@ def _planar_inertia(mass: float, radius: float) -> np.ndarray:
 class Subject:
     """A walker: total mass, height and the seven segments' parameters.
 
-    Build one with :meth:`Subject.winter` (from mass and height) or :meth:`Subject.from_osim`
-    (from a scaled OpenSim model). All positions in metres, in the frames described in the
-    module docstring.
+    Build one with :meth:`Subject.winter` (from mass and height) or
+    :func:`~pygait.subject.osim_model.subject_from_osim` (from a scaled OpenSim model).
+    All positions in metres, in the frames described in the module docstring.
     """
 
     mass: float
@@ -220,25 +219,6 @@ class Subject:
             toe=toe,
             name=name,
         )
-
-    @classmethod
-    def from_osim(cls, path: str | Path, name: str | None = None) -> Subject:
-        """Subject from a scaled OpenSim model (.osim), 2D or 3D.
-
-        Every body above the hips (pelvis, torso, head, arms) folds into the HAT, a patella
-        into its shank, talus, calcaneus and toes into the foot, with composite masses,
-        COMs and inertias (parallel-axis theorem) at the model's default pose.
-        """
-        from pygait.data.osim_model import subject_from_osim
-
-        return subject_from_osim(path, name=name)
-
-    # ------------------------------------------------------------------ helpers
-    def with_rom(self, **rom_deg: tuple[float, float]) -> Subject:
-        """A copy with some ranges of motion (deg) replaced, e.g. ``knee=(0, 150)``."""
-        rom = dict(self.rom_deg)
-        rom.update(rom_deg)
-        return replace(self, rom_deg=rom)
 
     @property
     def leg_length(self) -> float:

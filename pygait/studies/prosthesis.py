@@ -1,30 +1,9 @@
-"""A unilateral transtibial amputee with a passive prosthetic ankle (dissertation Sec. 7.2).
+"""The transtibial-amputee study (dissertation Sec. 7.2): the walks without a prosthesis and
+with a passive or spring prosthetic ankle on each side, their rows and the study's checks.
 
-The prosthetic ankle has no active moment (the MPC bound on it is zero in every role,
-:class:`pygait.control.walker.Walker` ``prosthesis_side``); its passive law is either nothing
-(``passive``: a revolute joint without a spring) or a linear torsional spring about the
-neutral ankle (``spring:K``, K in N m/rad), set in the plant's and the internal models'
-parameters (``pygait walk --prosthesis``) by :func:`prosthetic_parameters`. The joint keeps
-the subject's passive ankle damping in both: bearing and foot-shell losses, and without any
-damping the free foot's range-of-motion stop makes the MPC's predictor unstable at the
-1/120 s sample.
-
-**Default spring stiffness.**
-The dissertation takes its spring from the prototype of B. J. Bergelin and P. A. Voglewede,
-*Design of an active ankle-foot prosthesis utilizing a four-bar mechanism*, J. Mech. Des.
-134(6), 2012 (its reference [55]), but prints no value, and that paper's value is not
-available to us. We therefore choose a stiffness with a stated, reproducible source: the
-**quasi-stiffness of the intact ankle in controlled dorsiflexion**, the stiffness a single
-passive spring in a prosthetic ankle is designed to reproduce (the slope of the best-fit
-line of ankle moment vs. ankle angle from the end of the first plantarflexion after heel
-strike to peak dorsiflexion, as defined by K. Shamaei, G. S. Sawicki and A. M. Dollar,
-*Estimation of quasi-stiffness and propulsive work of the human ankle in the stance phase
-of walking*, PLoS ONE 8(3): e59935, 2013), measured on the reference subject
-gait10dof18musc-subject01 (72.6 kg, the same mass as the default walker) by
-:func:`ankle_quasi_stiffness`: 618 N m/rad on the right stance, 461 N m/rad on the left,
-mean 540 N m/rad (7.4 N m/(rad kg)). The spring's rest angle is the plant's neutral ankle
-(``q_eq = 0``), so at the subject's ~12 deg peak dorsiflexion it returns ~113 N m
-plantarflexion, close to the ~110-130 N m the intact ankle produces there.
+The prosthesis itself (its passive law and the zero active-moment bound) is
+:mod:`pygait.plant.prosthesis`; :func:`ankle_quasi_stiffness` measures the default spring
+stiffness on a trial.
 """
 
 from __future__ import annotations
@@ -33,19 +12,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["prosthetic_parameters", "DEFAULT_SPRING_STIFFNESS", "DEFAULT_SPRING_SOURCE",
-           "DEFAULT_SIDE", "VARIANTS", "ankle_quasi_stiffness", "prosthesis_spec",
+__all__ = ["DEFAULT_SIDE", "VARIANTS", "ankle_quasi_stiffness", "prosthesis_spec",
            "prosthesis_rows", "prosthesis_checks", "INTACT_TOLERANCE_PCT", "study_variants",
            "SIDES"]
 
-#: Default torsional spring of ``--prosthesis spring`` (N m/rad); see the module docstring.
-DEFAULT_SPRING_STIFFNESS = 540.0
-#: Where :data:`DEFAULT_SPRING_STIFFNESS` comes from.
-DEFAULT_SPRING_SOURCE = (
-    "quasi-stiffness of subject01's intact ankle in controlled dorsiflexion (mean of both "
-    "stances, 618 and 461 N m/rad; definition of Shamaei, Sawicki & Dollar, PLoS ONE "
-    "8(3):e59935, 2013); the dissertation's source, Bergelin & Voglewede 2012, gives no "
-    "value in the dissertation's text")
 #: The prosthetic side of the studies.
 DEFAULT_SIDE = "right"
 #: The variants on :data:`DEFAULT_SIDE`: label -> ``--prosthesis`` value (``pygait study
@@ -74,23 +44,6 @@ def study_variants(sides: tuple[str, ...] = SIDES) -> dict[str, tuple[str, str, 
 INTACT_TOLERANCE_PCT = 5.0
 
 
-def prosthetic_parameters(params, side: str, stiffness: float):
-    """``params`` with ``side``'s ankle a prosthesis: spring ``stiffness`` (N m/rad, 0 for
-    ``passive``), the ankle damping kept (module docstring).
-
-    ``params`` is a :class:`~pygait.plant.parameters.PlantParameters` or a per-phase
-    callable ``(phase, stance_side) -> PlantParameters`` (``--params table2.3-phases``); the
-    result is of the same kind.
-    """
-    if callable(params):
-        base = params
-
-        def per_phase(phase: str, stance: str):
-            return base(phase, stance).with_joint("ankle", side[0], stiffness=stiffness)
-        return per_phase
-    return params.with_joint("ankle", side[0], stiffness=stiffness)
-
-
 def ankle_quasi_stiffness(trial, side: str) -> list[float]:
     """Controlled-dorsiflexion quasi-stiffness (N m/rad) of each measured stance of ``side``.
 
@@ -112,7 +65,7 @@ def ankle_quasi_stiffness(trial, side: str) -> list[float]:
     list of float
         One value per complete stance, in time order.
     """
-    from pygait.data.coordinates import COORDINATES
+    from pygait.core.coordinates import COORDINATES
 
     j = COORDINATES.index(f"ankle_angle_{side[0]}")
     events = trial.events

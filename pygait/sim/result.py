@@ -44,9 +44,10 @@ from typing import Any
 
 import numpy as np
 
-from pygait.data.coordinates import COORDINATES
+from pygait.core.coordinates import COORDINATES
+from pygait.core.errors import ResultError
 
-__all__ = ["WalkResult", "ResultError", "ARRAY_FIELDS"]
+__all__ = ["WalkResult", "ARRAY_FIELDS", "step_windows"]
 
 #: The array fields, in file order.
 ARRAY_FIELDS = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "anchors",
@@ -59,8 +60,6 @@ _FORMAT = "pygait-walk-result"
 _VERSION = 3  # 2: anchors; 3: predicted_end
 
 
-class ResultError(ValueError):
-    """A result file that is missing, unreadable or not a pygait walk result."""
 
 
 @dataclass
@@ -108,11 +107,6 @@ class WalkResult:
         except ValueError:
             raise KeyError(f"unknown coordinate {name!r}; expected one of "
                            f"{', '.join(COORDINATES)}") from None
-
-    def phase_mask(self, kind: str) -> np.ndarray:
-        """Boolean mask of the samples in phases of ``kind`` (``"ssp"`` / ``"dsp"``)."""
-        kinds = np.array([p["kind"] for p in self.phases] or ["none"])
-        return kinds[self.phase_index] == kind
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -185,16 +179,17 @@ class WalkResult:
         write_table(table, path)
         return Path(path)
 
-    # ------------------------------------------------------------------ views
-    def plot(self, out_dir: str | Path, trial=None, formats: tuple[str, ...] = ("png",)
-             ) -> list[Path]:
-        """Figures of the walk (see :mod:`pygait.viz.figures`); returns the files."""
-        from pygait.viz.figures import plot_result
 
-        return plot_result(self, out_dir, trial=trial, formats=formats)
+def step_windows(result) -> list[tuple[float, float, float, str, str]]:
+    """Complete steps: ``(start, dsp_start, end, stance_side, swing_side)``.
 
-    def animate(self, html: str | Path | None = None, trial=None):
-        """Play the walk in meshcat (see :mod:`pygait.viz.animation`)."""
-        from pygait.viz.animation import animate_result
-
-        return animate_result(self, html=html, trial=trial)
+    A complete step is an SSP followed directly by the DSP of the same step.
+    """
+    out = []
+    phases = result.phases
+    for a, b in zip(phases, phases[1:], strict=False):
+        if (a.get("kind") == "ssp" and b.get("kind") == "dsp" and a.get("step") == b.get("step")
+                and abs(a["end"] - b["start"]) < 1e-6):
+            out.append((float(a["start"]), float(b["start"]), float(b["end"]),
+                        a["stance_side"], a["swing_side"]))
+    return out

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pygait.analysis.walk import WalkSpec
+from pygait.studies.walk import WalkSpec
 
 __all__ = ["REPEAT_SCALE", "perturbations", "repeated", "spread"]
 

@@ -1,4 +1,4 @@
-"""A :class:`~pygait.anthropometry.Subject` from a scaled OpenSim model (``.osim``).
+"""A :class:`~pygait.subject.anthropometry.Subject` from a scaled OpenSim model (``.osim``).
 
 The model file is read with :mod:`xml.etree.ElementTree` (no OpenSim dependency). Both the
 OpenSim 4.x layout (a ``JointSet`` whose joints own ``PhysicalOffsetFrame`` s under
@@ -35,7 +35,7 @@ Choices worth knowing:
   which is the "forefoot" contact point of the dissertation's Fig. 2.3 (no toe-tip offset).
   Skin markers are *not* used for contact: they sit on the dorsal and posterior skin, not
   on the sole, so they would lift the contact points by one to two centimetres.
-* Ranges of motion are :data:`~pygait.anthropometry.DEFAULT_ROM_DEG`, not the model's
+* Ranges of motion are :data:`~pygait.subject.anthropometry.DEFAULT_ROM_DEG`, not the model's
   coordinate ``<range>`` s: those are clamp limits for inverse kinematics (often +-120 deg
   or +-90 deg), not passive ranges of motion.
 * ``height``: OpenSim models do not store it. Pass it (e.g. from the trial manifest);
@@ -69,7 +69,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pygait.anthropometry import DEFAULT_ROM_DEG, Segment, Subject, SubjectError
+from pygait.core.errors import SubjectError
+from pygait.subject.anthropometry import DEFAULT_ROM_DEG, Segment, Subject
 
 __all__ = [
     "OsimModel",

@@ -1,7 +1,7 @@
 """Running many walks: design sweeps on Dask.
 
-Each walk is a :class:`~pygait.analysis.walk.WalkSpec` (plain values, see
-:mod:`pygait.analysis.walk`); :func:`run_point` walks one in a worker and returns a plain
+Each walk is a :class:`~pygait.studies.walk.WalkSpec` (plain values, see
+:mod:`pygait.studies.walk`); :func:`run_point` walks one in a worker and returns a plain
 ``dict`` row, never raising (an exception becomes a row with status ``"error"`` and its
 message).
 
@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from pygait.analysis.walk import WalkSpec, run_walk
 from pygait.plant.parameters import WALKING_DEFAULT
+from pygait.studies.walk import WalkSpec, run_walk
 
 __all__ = ["result_row", "error_row", "run_fingerprint", "run_point", "sweep_specs",
            "run_sweep", "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key",
@@ -51,7 +51,7 @@ _STEP_COLUMNS = ("stance_side", "prosthesis_role", "step_length", "step_length_e
 
 
 def _prosthesis_fields(spec: WalkSpec) -> tuple[str, str | None, float | None]:
-    from pygait.cli.walk import parse_prosthesis
+    from pygait.plant.prosthesis import parse_prosthesis
 
     parsed = parse_prosthesis(spec.prosthesis)
     if parsed is None:
@@ -62,13 +62,13 @@ def _prosthesis_fields(spec: WalkSpec) -> tuple[str, str | None, float | None]:
 def run_fingerprint(spec: WalkSpec) -> str:
     """What a row's result depends on besides the machine: the walk's specification (its
     key and labels aside), the controller settings it walks with (all of them, the defaults
-    included: :func:`~pygait.analysis.walk.walk_settings`) and the pygait version. A
+    included: :func:`~pygait.studies.walk.walk_settings`) and the pygait version. A
     resumed sweep re-uses a row only if its fingerprint is this one, so a row from other
     code or settings is run again."""
     import hashlib
 
     from pygait import __version__
-    from pygait.analysis.walk import walk_settings
+    from pygait.studies.walk import walk_settings
 
     what = {k: v for k, v in spec.to_dict().items() if k not in ("key", "meta", "settings")}
     try:
@@ -225,7 +225,7 @@ def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
         Prosthetic ankle spring stiffness (N m/rad; 0 is the pure passive ankle); ``None``:
         no prosthesis (the intact walker, a baseline).
     speeds : sequence of SpeedReference
-        The references of each speed (:func:`pygait.analysis.speeds.parse_speeds`).
+        The references of each speed (:func:`pygait.studies.speeds.parse_speeds`).
     trial, steps, side, params, settings, trunk
         As :class:`WalkSpec`; ``side`` is the prosthetic side; ``settings`` (controller
         settings, plain values) are every run's.
@@ -283,7 +283,7 @@ def _client(scheduler: str | None, workers: int | None):
 
 def graph_group(spec: WalkSpec) -> tuple:
     """What a walk's MPC graphs depend on: walks with the same group can reuse one
-    worker's built NLPs (:func:`pygait.control.walker._share_graphs`); the references and
+    worker's built NLPs (:func:`pygait.sim.walker._share_graphs`); the references and
     the number of steps do not enter them."""
     return (spec.trial, spec.params, spec.prosthesis)
 
@@ -363,7 +363,7 @@ def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
         ``rows`` (in ``specs`` order), ``ran`` and ``skipped`` (keys), ``workers`` (number
         of Dask workers, 0 when nothing ran), ``scheduler`` and ``wall_time_s``.
     """
-    from pygait.cli import write_json
+    from pygait.core.files import write_json
 
     t0 = time.perf_counter()
     runs = Path(out_dir) / "runs"
@@ -446,7 +446,7 @@ def _flat(row: dict[str, Any], n_steps: int) -> dict[str, Any]:
 def write_sweep(outcome: dict[str, Any], out_dir: str | os.PathLike,
                 grid: dict[str, Any] | None = None) -> list[Path]:
     """Write ``sweep.json`` (rows and run facts) and ``sweep.csv`` (one flat line per run)."""
-    from pygait.cli import write_json, write_text_atomic
+    from pygait.core.files import write_json, write_text_atomic
 
     out = Path(out_dir)
     rows = outcome["rows"]

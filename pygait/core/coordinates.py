@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .errors import DataError
+from pygait.core.errors import DataError
 
 __all__ = [
     "COORDINATES",

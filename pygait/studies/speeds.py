@@ -29,7 +29,7 @@ The speed presets are the dissertation's speeds as fractions of its SSWS:
 ``slow = 1.2 / 1.3854 = 0.8662 v_ss``, ``fast = 1.6 / 1.3854 = 1.1549 v_ss``.
 
 The self-selected references of a subject come from its gait plan
-(:func:`pygait.control.plans.plan_from_trial` or :func:`~pygait.control.plans.default_plan`):
+(:func:`pygait.sim.plans.plan_from_trial` or :func:`~pygait.sim.plans.default_plan`):
 the mean of the plan's per-step step lengths and COM velocities (:func:`self_selected`).
 
 **Literature trends (Sec. 7.1.2).**
@@ -115,9 +115,9 @@ def self_selected(plan) -> SpeedReference:
 
     Parameters
     ----------
-    plan : pygait.control.walker.GaitPlan
-        From :func:`~pygait.control.plans.plan_from_trial` (a trial's measured steps) or
-        :func:`~pygait.control.plans.default_plan`.
+    plan : pygait.sim.walker.GaitPlan
+        From :func:`~pygait.sim.plans.plan_from_trial` (a trial's measured steps) or
+        :func:`~pygait.sim.plans.default_plan`.
 
     Returns
     -------
@@ -219,8 +219,8 @@ def mean_step(result, n: int = 101) -> dict[str, Any] | None:
         passive), clinical signs (flexion/dorsiflexion positive). ``None`` without a complete
         step.
     """
-    from pygait.data.coordinates import COORDINATES
-    from pygait.viz.figures import step_windows
+    from pygait.core.coordinates import COORDINATES
+    from pygait.sim.result import step_windows
 
     steps = step_windows(result)
     if not steps:

@@ -18,15 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pygait.control.walker import GaitPlan
-from pygait.data.coordinates import COORDINATES
-from pygait.data.references import com_velocity_at, com_velocity_xz_at, step_lengths
+from pygait.control.plan import GaitPlan
+from pygait.core.coordinates import COORDINATES
 from pygait.data.trial import Trial
 from pygait.model import HumanModel
 from pygait.plant.parameters import PlantParameters
+from pygait.sim.references import com_velocity_at, com_velocity_xz_at, step_lengths
 
-__all__ = ["plan_from_trial", "default_plan", "initial_state_from_trial",
-           "initial_state_on_ground", "DEFAULT_GAIT"]
+__all__ = ["plan_from_trial", "default_plan", "DEFAULT_GAIT"]
 
 DEFAULT_GAIT = "default_gait.json"
 #: Points of the habitual stance-knee pattern over a single support.
@@ -110,42 +109,6 @@ def nominal_from_trial(trial: Trial, human: HumanModel, params: PlantParameters)
             rows.append(active[cols])
         out[phase.kind] = np.array(rows)
     return out
-
-
-def initial_state_from_trial(trial: Trial, human: HumanModel, params: PlantParameters
-                             ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Measured plant state (Pinocchio order) at the first single support's start.
-
-    The pelvis height is shifted so that the contact model carries the measured load
-    (:func:`pygait.analysis.openloop.floor_offset`). Returns ``(q, v, t_start)``.
-    """
-    from pygait.analysis.openloop import floor_offset
-
-    ssp = next(p for p in trial.phases() if p.kind == "ssp")
-    q, v = (human.from_coordinates(x) for x in trial.state_at(ssp.start))
-    q[human.index("pelvis_ty")] += floor_offset(human, trial, q, ssp.start, params)
-    return q, v, ssp.start
-
-
-def initial_state_on_ground(human: HumanModel, coordinates: dict, rates: dict,
-                            params: PlantParameters, stance: str) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
-    """A plant state with the given angles/rates, its stance foot loaded on the ground.
-
-    The pelvis height puts the stance foot's lowest point at the static penetration of its
-    contact springs under body weight.
-    """
-    q = human.from_coordinates({name: coordinates.get(name, 0.0) for name in COORDINATES})
-    v = human.from_coordinates({name: rates.get(name, 0.0) for name in COORDINATES})
-    points = human.contact_positions(q)
-    letter = stance[0]
-    stance_points = [i for i, name in enumerate(("heel_r", "toe_r", "heel_l", "toe_l"))
-                     if name.endswith(letter)]
-    kz = params.contact_arrays()["kz"][stance_points]
-    weight = human.total_mass * 9.81
-    depth = weight / float(np.sum(kz))
-    q[human.index("pelvis_ty")] -= float(points[stance_points, 2].min()) + depth
-    return q, v
 
 
 def default_plan(mass: float | None = None) -> tuple[GaitPlan, dict, dict]:

@@ -5,7 +5,7 @@ passive parameters, references, prosthesis, number of steps) in plain values, so
 sent to another process. :func:`prepare` turns its subject, parameters and prosthesis into
 a :class:`WalkSetup` (the subject, the parameter set with the prosthesis applied, the gait
 plan and the initial state); :func:`run_walk` walks it (``pygait walk`` is :func:`run_walk`
-of the command line's specification). :mod:`pygait.analysis.sweep` runs many of them.
+of the command line's specification). :mod:`pygait.studies.sweep` runs many of them.
 """
 
 from __future__ import annotations
@@ -43,12 +43,12 @@ class WalkSpec:
         As ``pygait walk --prosthesis``.
     trunk : str
         Where a trial's scaled model folds the HAT, as ``pygait walk --trunk``
-        (:func:`~pygait.cli.model.subject_from_trial`).
+        (:func:`~pygait.subject.from_trial.subject_from_trial`).
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
         Controller settings that differ from the defaults:
-        :class:`~pygait.control.walker.WalkSettings` fields, as plain values
+        :class:`~pygait.sim.walker.WalkSettings` fields, as plain values
         (:func:`walk_settings`).
     """
 
@@ -74,7 +74,7 @@ class WalkSpec:
 
 
 def walk_settings(overrides: dict[str, Any] | None = None):
-    """:class:`~pygait.control.walker.WalkSettings` with ``overrides`` (plain values, as a
+    """:class:`~pygait.sim.walker.WalkSettings` with ``overrides`` (plain values, as a
     :class:`WalkSpec` carries them: lists where the field is a tuple, as JSON gives them
     back).
 
@@ -85,7 +85,7 @@ def walk_settings(overrides: dict[str, Any] | None = None):
     """
     from dataclasses import fields
 
-    from pygait.control.walker import WalkSettings
+    from pygait.sim.walker import WalkSettings
 
     defaults = WalkSettings()
     plain = {f.name for f in fields(WalkSettings)
@@ -119,19 +119,18 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
     """Subject, parameters (with the prosthesis), plan and initial state, as ``pygait walk``.
 
     ``trunk``: where a trial's scaled model folds the HAT
-    (:func:`~pygait.cli.model.subject_from_trial`; ``"model"`` or ``"trial"``).
+    (:func:`~pygait.subject.from_trial.subject_from_trial`; ``"model"`` or ``"trial"``).
 
     Raises
     ------
     InputError, DataError, ParameterError
         Bad parameters, prosthesis, trunk or trial (``pygait`` exit code 2).
     """
-    from pygait.analysis.openloop import load_parameter_sets
-    from pygait.analysis.prosthesis import prosthetic_parameters
-    from pygait.cli import InputError
-    from pygait.cli.model import TRUNK_POSTURES
-    from pygait.cli.walk import parse_prosthesis
+    from pygait.core.errors import InputError
     from pygait.model import HumanModel
+    from pygait.plant.parameters import load_parameter_sets
+    from pygait.plant.prosthesis import parse_prosthesis, prosthetic_parameters
+    from pygait.subject.from_trial import TRUNK_POSTURES
 
     if trunk not in TRUNK_POSTURES:
         raise InputError(f"--trunk must be one of {', '.join(TRUNK_POSTURES)}, got {trunk!r}")
@@ -155,9 +154,10 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
         if phase_params is not None:
             phase_params = prosthetic_parameters(phase_params, side, stiffness)
     if trial is not None:
-        from pygait.cli.model import subject_from_trial
-        from pygait.control.plans import initial_state_from_trial, plan_from_trial
         from pygait.data import Trial
+        from pygait.sim.initial_state import initial_state_from_trial
+        from pygait.sim.plans import plan_from_trial
+        from pygait.subject.from_trial import subject_from_trial
 
         trial_obj = Trial.load(trial)
         subject = subject_from_trial(trial_obj, trunk=trunk)
@@ -165,8 +165,9 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
         plan = plan_from_trial(trial_obj, human, sets)
         q0, v0, _ = initial_state_from_trial(trial_obj, human, sets)
     else:
-        from pygait.control.plans import default_plan, initial_state_on_ground
         from pygait.model import default_subject
+        from pygait.sim.initial_state import initial_state_on_ground
+        from pygait.sim.plans import default_plan
 
         trial_obj = None
         subject = default_subject()
@@ -177,13 +178,13 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
 
 
 def self_selected_references(trial: str | os.PathLike | None = None, trunk: str = "model"):
-    """The subject's self-selected references (:func:`pygait.analysis.speeds.self_selected`)
+    """The subject's self-selected references (:func:`pygait.studies.speeds.self_selected`)
     from a trial's plan (its subject's HAT folded as ``trunk`` says, :func:`prepare`), or
     from the default plan without one."""
-    from pygait.analysis.speeds import self_selected
+    from pygait.studies.speeds import self_selected
 
     if trial is None:
-        from pygait.control.plans import default_plan
+        from pygait.sim.plans import default_plan
 
         return self_selected(default_plan()[0])
     return self_selected(prepare(trial, trunk=trunk).plan)
@@ -195,7 +196,7 @@ def subject_of_walk(summary: dict | None, trial: str | os.PathLike | None = None
     Parameters
     ----------
     summary : dict or None
-        The walk's summary (:attr:`~pygait.analysis.result.WalkResult.summary`); its
+        The walk's summary (:attr:`~pygait.sim.result.WalkResult.summary`); its
         ``trunk`` says how the HAT was folded (walks saved before the twenty-first session
         recorded none and used ``"model"``).
     trial : path-like or None
@@ -203,16 +204,16 @@ def subject_of_walk(summary: dict | None, trial: str | os.PathLike | None = None
 
     Returns
     -------
-    pygait.anthropometry.Subject
-        The trial's subject (:func:`~pygait.cli.model.subject_from_trial`) folded as
+    pygait.subject.anthropometry.Subject
+        The trial's subject (:func:`~pygait.subject.from_trial.subject_from_trial`) folded as
         recorded, or the embedded default subject without a trial.
     """
     if trial is None:
         from pygait.model import default_subject
 
         return default_subject()
-    from pygait.cli.model import subject_from_trial
     from pygait.data import Trial
+    from pygait.subject.from_trial import subject_from_trial
 
     trunk = (summary or {}).get("trunk") or "model"
     return subject_from_trial(Trial.load(trial), trunk=trunk)
@@ -227,13 +228,13 @@ def run_walk(spec: WalkSpec, settings=None,
     ----------
     spec : WalkSpec
         The walk.
-    settings : pygait.control.walker.WalkSettings, optional
+    settings : pygait.sim.walker.WalkSettings, optional
         Controller settings (default: :func:`walk_settings` of ``spec.settings``).
     progress : callable, optional
-        ``progress(fraction, message)`` as :meth:`pygait.control.walker.Walker.walk`.
+        ``progress(fraction, message)`` as :meth:`pygait.sim.walker.Walker.walk`.
     reference_scale : tuple of float
         Every step's step-length and COM-velocity references multiplied by these factors
-        (:meth:`~pygait.control.walker.GaitPlan.scaled`; a sensitivity study).
+        (:meth:`~pygait.sim.walker.GaitPlan.scaled`; a sensitivity study).
 
     Returns
     -------
@@ -241,7 +242,7 @@ def run_walk(spec: WalkSpec, settings=None,
         Its summary is the ``pygait walk --json`` object (with ``params_source``,
         ``prosthesis``, ``subject`` and, with a trial, the RMSE tables and ``trial``).
     """
-    from pygait.control.walker import Walker
+    from pygait.sim.walker import Walker
 
     if spec.steps < 1:
         raise ValueError(f"steps must be >= 1, got {spec.steps}")

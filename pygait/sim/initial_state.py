@@ -1,0 +1,105 @@
+"""A walk's initial plant state: measured at a trial's first single support, or an
+embedded gait's posture placed on the ground.
+
+Both put the plant's ground where the contact model carries the body: :func:`floor_offset`
+shifts a measured pose so that its loaded feet's springs carry the measured vertical force.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pygait.core.coordinates import COORDINATES
+from pygait.core.errors import DataError
+from pygait.data.trial import Trial
+from pygait.model import FOOT_POINTS, HumanModel, foot_points
+from pygait.plant.parameters import PlantParameters
+
+__all__ = ["floor_offset", "initial_state_from_trial", "initial_state_on_ground"]
+
+
+def floor_offset(human: HumanModel, trial: Trial, q: np.ndarray, t: float,
+                 params: PlantParameters) -> float:
+    """Shift of ``pelvis_ty`` (m) that puts the measured floor at the plant's ``z = 0``.
+
+    Parameters
+    ----------
+    human
+        The plant model.
+    trial
+        The trial (its vertical GRF says which feet are in contact and how loaded).
+    q
+        Measured configuration at ``t``, Pinocchio order.
+    t
+        Time (s).
+    params
+        Plant parameters (the vertical contact stiffness sets the static penetration).
+
+    Returns
+    -------
+    float
+        ``d`` such that the contact springs of the loaded feet, with the pelvis lowered by
+        ``-d``, carry the measured vertical force at ``t`` (damping ignored: static).
+    """
+    z = human.contact_positions(q)[:, 2]
+    kz = params.contact_arrays()["kz"]
+    loaded = []
+    load = 0.0
+    for side in ("right", "left"):
+        g = trial.grf[side]
+        fz = float(np.interp(t, g.time, g.force[:, 2]))
+        if fz > trial.event_threshold:
+            loaded.extend(FOOT_POINTS[side])
+            load += fz
+    if not loaded:
+        raise DataError(f"{trial.name}: no foot is in contact at t = {t:g} s")
+    zi, ki = z[loaded], kz[loaded]
+
+    def carried(d: float) -> float:
+        return float(np.sum(ki * np.maximum(0.0, -(zi + d))))
+
+    # carried(d) is piecewise linear and decreasing in d; bisect between "just touching"
+    # (-min z: zero force) and a depth that surely carries the load
+    hi = -float(zi.min())
+    lo = hi - load / float(ki.min()) - 1e-3
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if carried(mid) > load:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def initial_state_from_trial(trial: Trial, human: HumanModel, params: PlantParameters
+                             ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Measured plant state (Pinocchio order) at the first single support's start.
+
+    The pelvis height is shifted so that the contact model carries the measured load
+    (:func:`pygait.sim.initial_state.floor_offset`). Returns ``(q, v, t_start)``.
+    """
+    from pygait.sim.initial_state import floor_offset
+
+    ssp = next(p for p in trial.phases() if p.kind == "ssp")
+    q, v = (human.from_coordinates(x) for x in trial.state_at(ssp.start))
+    q[human.index("pelvis_ty")] += floor_offset(human, trial, q, ssp.start, params)
+    return q, v, ssp.start
+
+
+def initial_state_on_ground(human: HumanModel, coordinates: dict, rates: dict,
+                            params: PlantParameters, stance: str) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """A plant state with the given angles/rates, its stance foot loaded on the ground.
+
+    The pelvis height puts the stance foot's lowest point at the static penetration of its
+    contact springs under body weight.
+    """
+    q = human.from_coordinates({name: coordinates.get(name, 0.0) for name in COORDINATES})
+    v = human.from_coordinates({name: rates.get(name, 0.0) for name in COORDINATES})
+    points = human.contact_positions(q)
+    stance_points = foot_points(stance)
+    kz = params.contact_arrays()["kz"][stance_points]
+    weight = human.total_mass * 9.81
+    depth = weight / float(np.sum(kz))
+    q[human.index("pelvis_ty")] -= float(points[stance_points, 2].min()) + depth
+    return q, v
