@@ -26,7 +26,7 @@ from pygait.subject.anthropometry import Subject
 from pygait.urdf import plant_urdf
 
 __all__ = ["HumanModel", "CONTACT_POINTS", "FOOT_POINTS", "foot_points", "ACTUATED_JOINTS",
-           "default_subject"]
+           "joint_values", "actuated_values", "default_subject"]
 
 #: The six actuated joints (the base is unactuated).
 ACTUATED_JOINTS = COORDINATES[3:]
@@ -36,6 +36,20 @@ CONTACT_POINTS = ("heel_r", "toe_r", "heel_l", "toe_l")
 FOOT_POINTS: dict[str, tuple[int, int]] = {
     side: tuple(CONTACT_POINTS.index(f"{point}_{LETTER[side]}") for point in ("heel", "toe"))
     for side in SIDES}
+
+
+def joint_values(tau: np.ndarray, joints: Sequence[str]) -> np.ndarray:
+    """The entries of the named joints out of six actuated values (ACTUATED_JOINTS order)."""
+    return np.array([tau[ACTUATED_JOINTS.index(name)] for name in joints])
+
+
+def actuated_values(joints: Sequence[str], values: Sequence[float]) -> np.ndarray:
+    """Six actuated values (ACTUATED_JOINTS order) with ``values`` at the named joints and
+    zero elsewhere."""
+    tau = np.zeros(len(ACTUATED_JOINTS))
+    for name, value in zip(joints, values, strict=True):
+        tau[ACTUATED_JOINTS.index(name)] = value
+    return tau
 
 
 def foot_points(side: str) -> list[int]:

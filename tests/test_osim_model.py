@@ -502,7 +502,7 @@ def test_walks_can_fold_the_trunk_at_the_trials_posture(shared_data: Path) -> No
     assert shift == pytest.approx(0.0929, abs=5e-4)
     np.testing.assert_array_equal(default.subject.hat.com,
                                   subject_from_trial(Trial.load(trial)).hat.com)
-    assert walking.plan.step(0)["com_velocity"] != default.plan.step(0)["com_velocity"]
+    assert walking.plan.step(0).com_velocity != default.plan.step(0).com_velocity
     with pytest.raises(InputError, match="--trunk must be one of model, trial"):
         prepare(trial, trunk="upright")
     with pytest.raises(InputError, match="--trunk trial needs --trial"):

@@ -189,8 +189,8 @@ def test_run_point_never_raises(tmp_path):
     ["--prosthesis-stiffness", "0", "--speed", "warp"],
     ["--prosthesis-stiffness", "0", "--speed", "ssws", "--workers", "0"],
     ["--prosthesis-stiffness", "0", "--speed", "ssws", "--trial", "/nonexistent/trial"],
-    ["--prosthesis-stiffness", "0", "--speed", "ssws", "--ssp-max-moments", "1,2,3"],
-    ["--prosthesis-stiffness", "0", "--speed", "ssws", "--ssp-touchdown-tolerance", "0"],
+    ["--prosthesis-stiffness", "0", "--speed", "ssws", "--max-iter", "0"],
+    ["--prosthesis-stiffness", "0", "--speed", "ssws", "--config", "/nonexistent.toml"],
 ])
 def test_sweep_bad_input_exits_2(argv, tmp_path, capsys):
     assert main(["sweep", *argv, "--out", str(tmp_path / "o"), "--quiet"]) == 2
@@ -201,15 +201,17 @@ def test_sweep_bad_input_exits_2(argv, tmp_path, capsys):
 
 def test_sweep_on_local_cluster_and_resume(tmp_path, capfd):
     out = tmp_path / "sweep"
-    # a controller option at its default value: it reaches every row, and walks the same
+    # a setting at its default value: the full settings reach every row, and walk the same
+    from pygait.control.settings import WalkSettings
+
     argv = ["sweep", "--prosthesis-stiffness", "0,540", "--speed", "slow,ssws", "--steps", "1",
-            "--workers", "2", "--out", str(out), "--ssp-hat", "point"]
+            "--workers", "2", "--out", str(out), "--max-iter", "8"]
     code = main(argv)
     summary = json.loads((out / "sweep.json").read_text())
     rows = summary["rows"]
     assert len(rows) == 4
-    assert all(r["settings"] == {"ssp_hat": "point"} for r in rows)
-    assert summary["grid"]["settings"] == {"ssp_hat": "point"}
+    assert all(r["settings"] == WalkSettings().to_dict() for r in rows)
+    assert summary["grid"]["settings"] == WalkSettings().to_dict()
     assert {(r["stiffness_nm_per_rad"], r["speed"]) for r in rows} == {
         (0.0, "slow"), (0.0, "ssws"), (540.0, "slow"), (540.0, "ssws")}
     assert all(r["status"] in STATUSES for r in rows)
@@ -262,13 +264,13 @@ def test_run_fingerprint_follows_what_the_result_depends_on():
                   WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
                            com_velocity=1.1),
                   WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
-                           settings={"ssp_hat": "held"}),
+                           settings={"dsp": {"lead_knee_max_deg": 30.0}}),
                   WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
                            trunk="trial")):
         assert run_fingerprint(other) != run_fingerprint(base)
     # a setting given at its default value walks the same: the same fingerprint
     assert run_fingerprint(WalkSpec("a", params="table2.3", steps=2, prosthesis="passive",
-                                    settings={"ssp_hat": "point"})) == run_fingerprint(base)
+                                    settings={"solver": {"max_iter": 8}})) == run_fingerprint(base)
 
 
 def test_walk_settings_from_plain_values():
@@ -276,21 +278,20 @@ def test_walk_settings_from_plain_values():
     is not a setting is refused; run_point records a bad one as an error row."""
     import json
 
-    from pygait.sim.walker import WalkSettings
+    from pygait.control.settings import WalkSettings
+    from pygait.core.errors import InputError
     from pygait.studies.sweep import run_point
     from pygait.studies.walk import WalkSpec, walk_settings
 
-    spec = WalkSpec("a", settings={"ssp_max_moments": (200.0, 150.0, 200.0, 80.0),
-                                   "ssp_hat": "held"})
+    spec = WalkSpec("a", settings={"ssp": {"max_moments": (200.0, 150.0, 200.0, 80.0)},
+                                   "dsp": {"lead_knee_max_deg": 30.0}})
     back = WalkSpec.from_dict(json.loads(json.dumps(spec.to_dict())))
     settings = walk_settings(back.settings)
-    assert settings == WalkSettings(ssp_max_moments=(200.0, 150.0, 200.0, 80.0),
-                                    ssp_hat="held")
+    assert settings.ssp.max_moments == (200.0, 150.0, 200.0, 80.0)
+    assert settings.dsp.lead_knee_max_deg == 30.0 and settings.pd == WalkSettings().pd
     assert walk_settings() == WalkSettings()
-    with pytest.raises(ValueError, match="no_such"):
+    with pytest.raises(InputError, match="no_such"):
         walk_settings({"no_such": 1})
-    with pytest.raises(ValueError, match="gains"):
-        walk_settings({"gains": {}})  # not a plain value
     row = run_point(WalkSpec("bad", settings={"no_such": 1}))
     assert row["status"] == "error" and "no_such" in row["message"]
     assert row["settings"] == {"no_such": 1}
@@ -302,10 +303,9 @@ def test_study_bad_input_exits_2(tmp_path, capsys):
                  str(tmp_path / "o")]) == 2
     assert main(["study", "speeds", "--steps", "0", "--out", str(tmp_path / "o")]) == 2
     assert main(["study", "speeds", "--repeats", "0", "--out", str(tmp_path / "o")]) == 2
-    assert main(["study", "speeds", "--dsp-lead-knee-max", "-1", "--out",
-                 str(tmp_path / "o")]) == 2
+    assert main(["study", "speeds", "--max-iter", "-1", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "--repeats must be >= 1" in err and "--dsp-lead-knee-max" in err
+    assert "--repeats must be >= 1" in err and "solver.max_iter" in err
     assert "Traceback" not in err
 
 

@@ -10,7 +10,7 @@ angles are plant joint angles (clinical signs, degrees); the moments are the pla
 joint moments (active + passive), compared with the inverse-dynamics moments. Each sample
 is weighted by how long it lasted (to the next sample), so the RMSE is over time: the MPC
 samples are equally long, but a double support ended by the velocity trigger ends with a
-fraction of one (:attr:`~pygait.sim.walker.WalkSettings.dsp_end_trigger`).
+fraction of one (:class:`~pygait.control.phases.DoubleSupport`).
 """
 
 from __future__ import annotations
@@ -18,20 +18,11 @@ from __future__ import annotations
 import numpy as np
 
 from pygait.core.coordinates import COORDINATES
+from pygait.core.sides import ROLE_JOINTS, role_coordinate
 from pygait.data.trial import Trial
 from pygait.sim.result import WalkResult
 
-__all__ = ["compare_with_trial", "ROLE_JOINTS"]
-
-ROLE_JOINTS = ("stance_ankle", "stance_knee", "stance_hip", "swing_ankle", "swing_knee",
-               "swing_hip")
-_JOINT = {"ankle": "ankle_angle", "knee": "knee_angle", "hip": "hip_flexion"}
-
-
-def _column(role_joint: str, stance: str) -> str:
-    role, joint = role_joint.split("_")
-    side = stance if role == "stance" else ("left" if stance == "right" else "right")
-    return f"{_JOINT[joint]}_{side[0]}"
+__all__ = ["compare_with_trial"]
 
 
 def compare_with_trial(result: WalkResult, trial: Trial) -> dict:
@@ -68,7 +59,7 @@ def compare_with_trial(result: WalkResult, trial: Trial) -> dict:
         q_meas = np.array([trial.state_at(x)[0] for x in t_trial])
         tau_meas = np.array([trial.moments_at(x) for x in t_trial])
         for rj in ROLE_JOINTS:
-            col = _column(rj, stance)
+            col = role_coordinate(rj, stance)
             j = COORDINATES.index(col)
             angle_err[rj][phase["kind"]].append(np.degrees(result.q[idx, j] - q_meas[:, j]))
             k = actuated.index(col)

@@ -61,12 +61,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from pygait.analysis.openloop import (
-    RMSE_KEYS,
-    OpenLoopResult,
-    role_joint_indices,
-    simulate_openloop,
-)
+from pygait.analysis.openloop import OpenLoopResult, role_joint_indices, simulate_openloop
 from pygait.data import Phase, Trial
 from pygait.model import HumanModel
 from pygait.plant.parameters import (
@@ -469,7 +464,7 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
                                 history=problem.history)
 
 
-__all__ += ["table_units", "RMSE_KEYS"]
+__all__ += ["table_units"]
 
 
 def identify_staged(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,

@@ -36,7 +36,7 @@ import numpy as np
 
 from pygait.core.coordinates import COORDINATES
 from pygait.core.errors import DataError
-from pygait.core.sides import LETTER
+from pygait.core.sides import JOINTS, LETTER, ROLE_JOINTS
 from pygait.data import Phase, Trial
 from pygait.model import ACTUATED_JOINTS, FOOT_POINTS, HumanModel
 from pygait.plant.dynamics import Plant
@@ -44,17 +44,11 @@ from pygait.plant.integrator import Simulator, Trajectory
 from pygait.plant.parameters import ParameterSets, PlantParameters
 from pygait.sim.initial_state import floor_offset
 
-__all__ = ["ROLES", "JOINT_NAMES", "RMSE_KEYS", "OpenLoopResult", "select_window",
-           "simulate_openloop", "role_joint_indices",
+__all__ = ["OpenLoopResult", "select_window", "simulate_openloop", "role_joint_indices",
            "run_openloop", "merged_rmse"]
 
 PhaseName = Literal["ssp", "dsp", "both"]
 
-ROLES = ("stance", "swing")
-#: Table 2.4 joint names -> coordinate prefix.
-JOINT_NAMES = {"ankle": "ankle_angle", "knee": "knee_angle", "hip": "hip_flexion"}
-#: The six RMSE keys, Table 2.4 order.
-RMSE_KEYS = tuple(f"{role}_{joint}" for role in ROLES for joint in ("ankle", "knee", "hip"))
 
 #: Error evaluation rate (Hz): twice the kinematics' 60 Hz, so short phases get enough samples.
 EVAL_RATE = 120.0
@@ -96,9 +90,9 @@ def role_joint_indices(phase: Phase, which: Literal["ssp", "dsp"]) -> dict[str, 
         # DSP: the trailing leg is the previous SSP's stance leg (Table 2.4's "stance")
         sides = {"stance": phase.trailing_side, "swing": phase.leading_side}
     out = {}
-    for key in RMSE_KEYS:
+    for key in ROLE_JOINTS:
         role, joint = key.split("_")
-        out[key] = COORDINATES.index(f"{JOINT_NAMES[joint]}_{LETTER[sides[role]]}")
+        out[key] = COORDINATES.index(f"{JOINTS[joint]}_{LETTER[sides[role]]}")
     return out
 
 
@@ -262,7 +256,7 @@ def simulate_openloop(trial: Trial, human: HumanModel, params: PlantParameters,
     simulated[:, COORDINATES.index("pelvis_ty")] -= offset
 
     roles = {}
-    rmse: dict[str, dict[str, float]] = {key: {} for key in RMSE_KEYS}
+    rmse: dict[str, dict[str, float]] = {key: {} for key in ROLE_JOINTS}
     for name, ph in run:
         idx = role_joint_indices(ph, name)
         if name == "ssp":
@@ -327,7 +321,7 @@ def run_openloop(trial: Trial, human: HumanModel, sets: ParameterSets, ssp: Phas
 
 def merged_rmse(results: list[OpenLoopResult]) -> dict:
     """``rmse_deg`` of several runs merged into one Table 2.4 dict."""
-    out: dict[str, dict[str, float]] = {key: {} for key in RMSE_KEYS}
+    out: dict[str, dict[str, float]] = {key: {} for key in ROLE_JOINTS}
     for r in results:
         for key, per in r.rmse_deg.items():
             out[key].update(per)

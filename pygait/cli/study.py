@@ -8,10 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from pygait.cli import TaskFailed
-from pygait.cli.walk import controller_arguments, controller_options, trunk_argument
+from pygait.cli.walk import Progress, walk_arguments, walk_settings_of
 from pygait.core.errors import InputError
 from pygait.core.files import write_json, write_text_atomic
-from pygait.plant.parameters import WALKING_DEFAULT
 from pygait.plant.prosthesis import DEFAULT_SPRING_SOURCE, DEFAULT_SPRING_STIFFNESS
 
 EXAMPLES = """examples:
@@ -57,14 +56,11 @@ def register(sub) -> None:
     p.add_argument("study", choices=STUDIES, help="which study")
     p.add_argument("--trial", type=Path, help="trial folder or trial.toml (default: the "
                                               "embedded default walker)")
-    p.add_argument("--params", default=WALKING_DEFAULT,
-                   help=f"passive parameters, as pygait walk (default {WALKING_DEFAULT})")
     p.add_argument("--steps", type=int, default=2, help="steps per walk (default 2, a stride)")
     p.add_argument("--side", default="both", choices=("both", "right", "left"),
                    help="prosthesis study: the prosthetic side (default both, one after "
                         "the other)")
-    trunk_argument(p)
-    controller_arguments(p)
+    walk_arguments(p)
     p.add_argument("--repeats", type=int, default=1,
                    help="walks per variant, the references nudged by 0.01 %% in the "
                         "repeats (default 1); the spread table summarises them")
@@ -149,9 +145,7 @@ def run(args) -> int:
     repeats = getattr(args, "repeats", 1)
     if repeats < 1:
         raise InputError(f"--repeats must be >= 1, got {repeats}")
-    from pygait.sim.walker import WalkSettings
-
-    settings = WalkSettings(**controller_options(args))
+    settings = walk_settings_of(args)
     out = args.out
     from pygait.studies.prosthesis import SIDES
 
@@ -171,8 +165,6 @@ def run(args) -> int:
     for i, (spec, copy) in enumerate(walks, 1):
         progress = None
         if not args.quiet:
-            from pygait.cli.walk import Progress
-
             progress = Progress(False, f"[{i}/{len(walks)}] {copy.key}")
         w0 = time.perf_counter()
         try:
@@ -193,7 +185,7 @@ def run(args) -> int:
             rows.append(row)
         repeat_rows[spec.key].append(row)
     payload: dict[str, Any] = {"study": args.study, **context, "steps": args.steps,
-                               "params": args.params, **settings.controller_summary(),
+                               "params": args.params, "settings": settings.to_dict(),
                                "runs": rows}
     if repeats > 1:
         payload["repeats"] = {"walks": repeats, "scale": REPEAT_SCALE,

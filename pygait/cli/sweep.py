@@ -7,9 +7,8 @@ import math
 from pathlib import Path
 
 from pygait.cli import TaskFailed
-from pygait.cli.walk import controller_arguments, controller_options, trunk_argument
+from pygait.cli.walk import walk_arguments, walk_settings_of
 from pygait.core.errors import InputError
-from pygait.plant.parameters import WALKING_DEFAULT
 
 EXAMPLES = """examples:
   pygait sweep --prosthesis-stiffness 0,270,540,810 --speed slow,ssws,fast --out sweep/
@@ -48,8 +47,6 @@ def register(sub) -> None:
                         "slow,ssws,fast)")
     p.add_argument("--trial", type=Path, help="trial folder or trial.toml (default: the "
                                               "embedded default walker)")
-    p.add_argument("--params", default=WALKING_DEFAULT,
-                   help=f"passive parameters, as pygait walk (default {WALKING_DEFAULT})")
     p.add_argument("--side", default="right", choices=("right", "left"),
                    help="prosthetic side (default right)")
     p.add_argument("--steps", type=int, default=2, help="steps per walk (default 2, a stride)")
@@ -58,8 +55,7 @@ def register(sub) -> None:
                                                "one per core)")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no per-run lines")
-    trunk_argument(p)
-    controller_arguments(p)  # every run's controller, as pygait walk's
+    walk_arguments(p)  # every run's, as pygait walk's
     p.set_defaults(run=run)
 
 
@@ -113,7 +109,7 @@ def run(args) -> int:
     if args.scheduler and args.workers is not None:
         raise InputError("--workers sizes a LocalCluster; it cannot be combined with "
                          "--scheduler")
-    settings = controller_options(args)
+    settings = walk_settings_of(args).to_dict()
     stiffnesses = parse_stiffnesses(args.prosthesis_stiffness)
     ssws = self_selected_references(args.trial, trunk=args.trunk)
     try:

@@ -1,45 +1,125 @@
-"""Auxiliary PD loops (Sec. 5.5, Table 5.1): HAT upright, stance knee at its reference.
+"""The PD loops (Sec. 5.5, Table 5.1) and the plant's torque input over one MPC sample.
 
-The MPC's internal models assume a HAT that does not rotate (a point mass at the hip) and,
-in single support, a straight stance leg; these loops make the plant honour that:
+The MPC's internal models assume a HAT that does not rotate and, in single support, a
+stance leg held as the model predicts it; these loops make the plant honour that:
 
-* single support: the stance hip holds the HAT pitch (``pelvis_tilt``) at its reference,
-  ``tau_stance_hip = kp (tilt - ref) + kd dtilt - tau_swing_hip``: a positive hip moment
-  pitches the pelvis backwards (``tilt = thigh pitch - hip flexion``), and the swing hip's
-  reaction on the pelvis, which the MPC sets, is cancelled so that the HAT sees only the
-  PD moment; the stance knee is a joint PD to its reference angle;
-* double support: both hips share the HAT PD moment equally (equal moments leave the DSP
-  model's relative hip coordinate unforced, as the model assumes).
+* :class:`HatLoop`: the HAT pitch (``pelvis_tilt``) at its reference. In single support the
+  stance hip carries it, ``tau = kp (tilt - ref) + kd dtilt - tau_swing_hip``: a positive hip
+  moment pitches the pelvis backwards (``tilt = thigh pitch - hip flexion``), and the swing
+  hip's reaction on the pelvis, which the MPC sets, is cancelled so that the HAT sees only
+  the PD moment. In double support both hips share the PD moment equally (equal moments
+  leave the DSP model's relative hip coordinate unforced, as the model assumes).
+* :class:`StanceKneeLoop`: in single support the stance knee at its reference, a joint PD
+  whose gains enter the plant integrator's implicit stage
+  (:meth:`~pygait.plant.integrator.Simulator.advance`).
 
-The dissertation's Table 5.1 gains (1-2 N m/rad) cannot hold a 50 kg HAT; the gains here
-were tuned on subject01 until the HAT stayed within 3 deg of its reference and the stance
-knee within 3 deg of its reference (docs/mpc.md reports the measured deviations).
+The dissertation's Table 5.1 gains (1-2 N m/rad) cannot hold a 50 kg HAT; docs/mpc.md gives
+the gains used and the deviations they leave.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["PDGains"]
+import numpy as np
+
+from pygait.core.sides import LETTER, other_side
+from pygait.model import ACTUATED_JOINTS, HumanModel
+
+__all__ = ["HatLoop", "StanceKneeLoop", "SingleSupportTorque", "DoubleSupportTorque",
+           "HIP_LIMIT"]
+
+#: Bound of the moments the PD loops put on the hips and the stance knee (N m).
+HIP_LIMIT = 250.0
+
+
+def _clip(value: float, limit: float) -> float:
+    return min(limit, max(-limit, value))
 
 
 @dataclass(frozen=True)
-class PDGains:
-    """Gains of the auxiliary loops (N m/rad, N m s/rad).
+class HatLoop:
+    """The HAT pitch loop: ``kp (tilt - reference) + kd dtilt`` (N m, on the pelvis through
+    the hips; gains N m/rad, N m s/rad; reference rad)."""
 
-    Attributes
+    kp: float
+    kd: float
+    reference: float
+
+    def moment(self, tilt: float, rate: float) -> float:
+        return self.kp * (tilt - self.reference) + self.kd * rate
+
+
+@dataclass(frozen=True)
+class StanceKneeLoop:
+    """The stance-knee loop: ``kp (target - q) - kd dq`` (N m; gains N m/rad, N m s/rad)."""
+
+    kp: float
+    kd: float
+
+    def moment(self, target: float, angle: float, rate: float) -> float:
+        return self.kp * (target - angle) - self.kd * rate
+
+
+class SingleSupportTorque:
+    """The plant's moments during one single-support sample: the MPC's moments held, the
+    HAT loop on the stance hip and the knee loop on the stance knee live.
+
+    Parameters
     ----------
-    hat_kp, hat_kd : float
-        HAT pitch loop (through the stance hip in SSP, both hips in DSP).
-    knee_kp, knee_kd : float
-        Stance knee loop (SSP).
+    human
+        The plant model (coordinate indices).
+    stance
+        The stance side.
+    mpc
+        The six actuated moments the MPC applies (ACTUATED_JOINTS order; zero where the
+        loops act).
+    hat, knee
+        The loops.
+    knee_target
+        The stance knee's reference over the sample (rad).
     """
 
-    hat_kp: float = 1500.0
-    hat_kd: float = 150.0
-    knee_kp: float = 5000.0
-    knee_kd: float = 80.0
+    def __init__(self, human: HumanModel, stance: str, mpc: np.ndarray, hat: HatLoop,
+                 knee: StanceKneeLoop, knee_target: float) -> None:
+        st, sw = LETTER[stance], LETTER[other_side(stance)]
+        self.base = mpc
+        self.hat = hat
+        self.knee = knee
+        self.knee_target = knee_target
+        self.i_tilt = human.index("pelvis_tilt")
+        self.i_knee = human.index(f"knee_angle_{st}")
+        self.a_st_hip = ACTUATED_JOINTS.index(f"hip_flexion_{st}")
+        self.a_sw_hip = ACTUATED_JOINTS.index(f"hip_flexion_{sw}")
+        self.a_knee = ACTUATED_JOINTS.index(f"knee_angle_{st}")
+        kp, kd = np.zeros(6), np.zeros(6)
+        kp[self.a_knee], kd[self.a_knee] = knee.kp, knee.kd
+        #: the knee loop's gains, for the integrator's implicit stage
+        self.feedback_gains = (kp, kd)
 
-    def to_dict(self) -> dict:
-        return {"hat_kp": self.hat_kp, "hat_kd": self.hat_kd, "knee_kp": self.knee_kp,
-                "knee_kd": self.knee_kd}
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        tau = self.base.copy()
+        hat = self.hat.moment(q[self.i_tilt], v[self.i_tilt])
+        tau[self.a_st_hip] = _clip(hat - tau[self.a_sw_hip], HIP_LIMIT)
+        i = self.i_knee
+        tau[self.a_knee] = _clip(self.knee.moment(self.knee_target, q[i], v[i]), HIP_LIMIT)
+        return tau
+
+
+class DoubleSupportTorque:
+    """The plant's moments during one double-support sample: the MPC's moments held, the
+    HAT loop shared by both hips live."""
+
+    def __init__(self, human: HumanModel, mpc: np.ndarray, hat: HatLoop) -> None:
+        self.base = mpc
+        self.hat = hat
+        self.i_tilt = human.index("pelvis_tilt")
+        self.hips = [ACTUATED_JOINTS.index(f"hip_flexion_{s}") for s in ("r", "l")]
+        #: no joint feedback: the HAT loop acts on the pelvis, not a joint angle
+        self.feedback_gains = (np.zeros(6), np.zeros(6))
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        tau = self.base.copy()
+        half = _clip(0.5 * self.hat.moment(q[self.i_tilt], v[self.i_tilt]), HIP_LIMIT)
+        tau[self.hips] = half
+        return tau

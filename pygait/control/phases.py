@@ -1,476 +1,302 @@
-"""The phases of a walk (Fig. 5.1), one object each: :class:`SingleSupport` and
-:class:`DoubleSupport`.
+"""The phases of a walk (Fig. 5.1): each composes its internal model, its end-point MPC and
+its PD loops behind one interface, :class:`Phase`.
 
-Each phase has one small interface, ``run(walk)``: from the plant state ``walk`` carries, it
-runs its sample loop -- measure the plant, map the state to the phase's internal model,
-re-solve the phase's end-point MPC, apply its first sample with the PD loops for one sample
--- until the phase ends, and leaves the plant state, the record of every sample and its
-step report in ``walk`` for the next phase. :class:`WalkRun` is that shared context; the
-phase machine that strings the phases together is :meth:`pygait.sim.walker.Walker.walk`.
+Every MPC sample (1/120 s) a phase measures the plant, maps its state to the internal model
+(:mod:`pygait.internal.state_maps`), re-solves its end-point MPC from it, and applies the
+plan's first sample with the PD loops for one sample. The phase machine
+(:class:`~pygait.control.machine.PhaseMachine`) runs the phases one after the other:
+``begin``, then ``sample`` until it says the phase is over, then ``end``.
+
+* :class:`SingleSupport` (Eq. 5.5): the MPC drives the swing heel to the reference step
+  length at touch-down; the HAT loop on the stance hip, the knee loop on the stance knee.
+* :class:`DoubleSupport` (Eq. 5.6): the MPC drives the COM velocity to its reference at the
+  phase's end, which it also chooses; the HAT loop on both hips.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import TYPE_CHECKING
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
 
 import numpy as np
 
-from pygait.control.mpc import EndPointMPC, Plan
-from pygait.control.pd import PDGains
+from pygait.control.dsp_mpc import DSPController
+from pygait.control.pd import (
+    DoubleSupportTorque,
+    HatLoop,
+    SingleSupportTorque,
+    StanceKneeLoop,
+)
+from pygait.control.plan import GaitPlan, StepReference
+from pygait.control.reports import PhaseDuration, ReferenceCheck, StepReport
+from pygait.control.run import WalkRun
+from pygait.control.settings import DoubleSupportSettings, PDSettings
+from pygait.control.ssp_mpc import SSPController
 from pygait.core.sides import LETTER, other_side
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp_contact import contact_parameters
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
-from pygait.model import ACTUATED_JOINTS, HumanModel, foot_points
-from pygait.plant.integrator import Simulator
+from pygait.model import actuated_values, foot_points
+from pygait.plant.dynamics import Plant
 
-if TYPE_CHECKING:
-    from pygait.control.plan import GaitPlan
-    from pygait.sim.walker import Walker
+__all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport"]
 
-__all__ = ["WalkRun", "SingleSupport", "DoubleSupport"]
-
-#: The velocity trigger watches the COM velocity this many times per MPC sample.
-TRIGGER_SUBSAMPLES = 10
+#: A free double-support end moves only when another end's predicted COM velocity is closer
+#: to the reference by more than this (m/s), so that the end does not chatter.
+END_TOLERANCE = 0.002
 
 
-class Fell(Exception):  # noqa: N818 - an outcome
-    """The plant fell (or its state became non-finite): the walk ends with status
-    ``"fell"``."""
+@dataclass(frozen=True)
+class PhaseEnd:
+    """How a phase ended: ``ok``, or not with a ``message`` (the walk is then
+    ``"infeasible"``)."""
+
+    ok: bool = True
+    message: str = ""
 
 
-class WalkRun:
-    """What a walk carries from phase to phase.
+class Phase(ABC):
+    """A phase of the walk: its plant, its internal model, its MPC and its PD loops.
 
-    The plant's simulator and current state, the record of every MPC sample (time, state,
-    moments, ground forces, contact points), the phases and step reports so far, and the
-    MPC's statistics. The phases advance the plant only through :meth:`advance` and
-    :meth:`advance_to`, which check for a fall, and record each sample with :meth:`record`.
-
-    Parameters
-    ----------
-    walker
-        The walker whose plant, controllers and settings the phases use.
-    sim
-        The plant's simulator (its ``plant`` is switched by each phase).
-    state
-        The plant state at the start of the walk.
-    plan
-        The gait plan.
-    progress
-        ``progress(fraction, message)`` after every sample, or ``None``.
-    planned
-        The walk's planned duration (s), for the progress fraction.
-    initial_guess
-        Optional first-solve coefficients per phase kind (``{"ssp": c, "dsp": c}``).
+    One object serves every step in which its leg roles occur; :meth:`begin` resets it.
     """
 
-    RECORDED = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "anchors",
-                "phase_index")
+    #: ``"ssp"`` or ``"dsp"`` (the phase records' kind).
+    kind = ""
 
-    def __init__(self, walker: Walker, sim: Simulator, state, plan: GaitPlan,
-                 progress: Callable[[float, str], None] | None, planned: float,
-                 initial_guess: dict | None = None) -> None:
-        self.walker = walker
-        self.human: HumanModel = walker.human
-        self.sim = sim
-        self.state = state
-        self.plan = plan
-        self.progress = progress
-        self.planned = planned
-        self.guesses = dict(initial_guess or {})
-        self.rec: dict[str, list] = {k: [] for k in self.RECORDED}
-        self.phases: list[dict] = []
-        self.step_reports: list[dict] = []
-        self.reference: dict = {}  # the current step's references
-        self.solve_ms: list[float] = []  # per MPC sample (a free end solves several NLPs)
-        self.solve_ok: list[bool] = []
-        self.predicted_end: list[float] = []  # per sample: the kept plan's end-point output
-        self.nlp_solves = 0
+    @abstractmethod
+    def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:
+        """Start the phase from ``run``'s plant state for ``step``."""
 
-    # ------------------------------------------------------------------ the plant
-    def record(self, tau: np.ndarray) -> None:
-        """Record the current state with the moments ``tau`` about to be applied."""
-        st, rec = self.state, self.rec
-        ev = self.sim.plant.evaluate(st.q, st.v, tau, st.anchors)
-        rec["time"].append(st.t)
-        rec["q"].append(self.human.to_coordinates(st.q))
-        rec["v"].append(self.human.to_coordinates(st.v))
-        rec["tau"].append(tau.copy())
-        rec["tau_passive"].append(ev.tau_passive.copy())
-        rec["grf"].append(np.stack([ev.fx, ev.fz], axis=1))
-        rec["points"].append(ev.points.copy())
-        rec["anchors"].append(st.anchors.copy())
-        rec["phase_index"].append(max(len(self.phases) - 1, 0))
+    @abstractmethod
+    def sample(self, run: WalkRun) -> bool:
+        """One MPC sample (measure, solve, apply, advance the plant); ``True`` when the phase
+        is over (then without advancing the plant)."""
 
-    def advance(self, torque: Callable, duration: float = MPC_SAMPLE) -> None:
-        """Integrate the plant over ``duration`` under ``torque``; a fall raises
-        :class:`Fell`."""
-        try:
-            new = self.sim.advance(self.state, duration, torque)
-        except FloatingPointError as exc:
-            raise Fell(f"plant state became non-finite ({exc})") from None
-        self.walker._check_fall(new)
-        self.state = new
-
-    def advance_to(self, torque: Callable, reference: float) -> bool:
-        """One sample, ended early at the first of its :data:`TRIGGER_SUBSAMPLES` at which
-        the COM velocity reaches ``reference`` (the velocity trigger); ``True`` if it did."""
-        for _ in range(TRIGGER_SUBSAMPLES):
-            self.advance(torque, MPC_SAMPLE / TRIGGER_SUBSAMPLES)
-            if self.com_velocity() >= reference:
-                return True
-        return False
-
-    def vertical_load(self, points: list[int]) -> float:
-        """The plant's vertical ground force (N) on the contact points ``points``
-        (:data:`~pygait.model.CONTACT_POINTS` indices) in the current state."""
-        st = self.state
-        _, fz = self.sim.plant.contact_forces(st.q, st.v, st.anchors)
-        return float(np.sum(fz[points]))
-
-    def com_velocity(self) -> float:
-        """The plant's horizontal whole-body COM velocity (m/s)."""
-        return float(self.human.com(self.state.q, self.state.v)[1][0])
-
-    def last_moments(self, joints: tuple[str, ...]) -> np.ndarray:
-        """The moments last applied at the named plant joints (zero before the first
-        sample): where the moment-rate bound (Eq. 5.4) starts."""
-        if not self.rec["tau"]:
-            return np.zeros(len(joints))
-        return _gather(joints, self.rec["tau"][-1])
-
-    # ------------------------------------------------------------------ bookkeeping
-    def report(self, done: bool = False) -> None:
-        """Progress after a sample. Phases may outlast their plan (a late touch-down, a
-        free double-support end): 100 % only when the walk is over."""
-        if self.progress is not None:
-            fraction = 1.0 if done else min(0.99, self.state.t / self.planned)
-            self.progress(fraction, f"t = {self.state.t:.3f} s")
-
-    def count(self, plan: Plan, nlp_solves: int, output: str) -> None:
-        """Add one MPC sample's solve to the statistics."""
-        self.nlp_solves += nlp_solves
-        self.solve_ms.append(plan.solve_ms)
-        self.solve_ok.append(plan.ok)
-        self.predicted_end.append(_finite_or_nan(plan.predicted.get(output)))
-
-    def begin(self, phase: dict) -> None:
-        """Open a phase record (``kind``, ``step``, sides); it starts now."""
-        self.phases.append({**phase, "start": self.state.t})
-
-    def end_phase(self) -> float:
-        """Close the current phase now; returns its duration (s)."""
-        self.phases[-1]["end"] = self.state.t
-        return self.phases[-1]["end"] - self.phases[-1]["start"]
+    @abstractmethod
+    def end(self, run: WalkRun) -> PhaseEnd:
+        """Close the phase and complete the step's report."""
 
 
-class SingleSupport:
-    """One single support (Eq. 5.5): the SSP MPC drives the swing heel to the reference
-    step length at touch-down; the PD loops hold the HAT (stance hip) and the stance knee.
+class SingleSupport(Phase):
+    """A single support with ``mpc.model.stance_side`` as stance leg.
 
     It ends when a swing-foot point touches the plant's ground: the heel from half its
-    planned duration on, the toe from 80 % (earlier it is a scuff). Without a touch-down
-    within ``WalkSettings.overrun`` x the planned duration the step is reported as not
-    touched down.
+    planned duration on, the toe from 80 % (earlier it is a scuff); without a touch-down
+    within ``overrun`` x the planned duration the step has not landed. The achieved step
+    length is the heel-to-heel distance at the touch-down (DESIGN.md).
 
     Parameters
     ----------
-    walker
-        The walker (plant, controllers, settings).
-    step
-        The step (0-based): its references and stance side come from the plan.
+    plant
+        The plant during this phase (its passive parameters may be the phase's).
+    mpc
+        The end-point MPC, on its internal model.
+    pd
+        The PD loops' gains.
+    overrun
+        The longest single support, as a multiple of the planned duration.
     """
 
     kind = "ssp"
 
-    def __init__(self, walker: Walker, step: int) -> None:
-        self.walker = walker
+    def __init__(self, plant: Plant, mpc: SSPController, pd: PDSettings,
+                 overrun: float) -> None:
+        self.plant = plant
+        self.mpc = mpc
+        self.model = mpc.model
+        self.pd = pd
+        self.overrun = overrun
+        self.stance = self.model.stance_side
+        self.swing = other_side(self.stance)
+
+    def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:
+        if step.stance_side != self.stance:
+            raise ValueError(f"step {step.step + 1} stands on the {step.stance_side} leg, "
+                             f"this phase on the {self.stance}")
+        run.use_plant(self.plant)
+        self.mpc.reset()
         self.step = step
-
-    def run(self, walk: WalkRun) -> bool:
-        """Run the phase from ``walk``'s state; ``True`` if the swing foot touched down.
-
-        Appends the phase and the step's report (its step length) to ``walk``.
-        """
-        walker, human, s, plan = self.walker, walk.human, self.walker.settings, walk.plan
-        ref = walk.reference = plan.step(self.step)
-        stance, swing = ref["stance_side"], other_side(ref["stance_side"])
-        walk.sim.plant = walker._plant_for("ssp", stance)
-        ctrl = walker.ssp_controller(stance, plan.hat_reference)
-        ctrl.reset()
-        ctrl.end_limits = (walker._end_limits(ctrl, walker.dsp_controller(swing))
-                           if s.moment_continuity else None)
-        u_prev = walk.last_moments(ctrl.model.plant_joints)
-        if "ssp" in walk.guesses:
-            ctrl.warm_start(walk.guesses["ssp"])
-        walk.begin({"kind": "ssp", "step": self.step, "stance_side": stance,
-                    "swing_side": swing})
-        n_planned = max(1, int(round(ref["ssp_duration"] / MPC_SAMPLE)))
-        n_max = int(math.ceil(s.overrun * n_planned))
-        swing_points, stance_points = foot_points(swing), foot_points(stance)
-        # the knee reference starts at the knee the double support left and moves to its
+        self.u_prev = run.last_moments(self.model.plant_joints)
+        run.begin_phase({"kind": "ssp", "step": step.step, "stance_side": self.stance,
+                         "swing_side": self.swing})
+        self.start = run.state.t
+        self.n_planned = max(1, int(round(step.ssp_duration / MPC_SAMPLE)))
+        self.n_max = int(math.ceil(self.overrun * self.n_planned))
+        self.j = 0
+        self.touched = False
+        self.hat = HatLoop(self.pd.hat_kp, self.pd.hat_kd, plan.hat_reference)
+        self.knee = StanceKneeLoop(self.pd.knee_kp, self.pd.knee_kd)
+        self.plan = plan
+        # the knee's reference starts at the knee the double support left and moves to its
         # target with the ramp's time constant
-        knee_offset = float(walk.state.q[human.index(f"knee_angle_{LETTER[stance]}")]) \
-            - plan.knee_target(0.0)
+        knee = run.state.q[run.human.index(f"knee_angle_{LETTER[self.stance]}")]
+        self.knee_offset = float(knee) - plan.knee_target(0.0)
 
-        def knee_reference(j, elapsed):
-            return float(plan.knee_target(j / n_planned)) + \
-                knee_offset * math.exp(-elapsed / s.knee_ramp)
+    def knee_reference(self, j: int, elapsed: float) -> float:
+        """The stance-knee loop's reference in sample ``j``, ``elapsed`` s into the phase."""
+        return float(self.plan.knee_target(j / self.n_planned)) + \
+            self.knee_offset * math.exp(-elapsed / self.pd.knee_ramp)
 
-        # with a COM-velocity term: the habitual velocity at the phase end, scaled with the
-        # step's COM velocity reference
-        target = tuple(r * ref["com_velocity"] for r in plan.ssp_end_velocity_ratio)
+    def sample(self, run: WalkRun) -> bool:
+        if self.j >= self.n_max:
+            return True
+        human, state = run.human, run.state
+        x = plant_to_ssp(human, state.q, state.v, self.stance, self.model,
+                         velocity="com").x
+        # the plant's ground in the model's frame: as high as the stance foot has sunk
+        # into the penalty ground
+        ground = max(0.0, -float(np.min(
+            human.contact_positions(state.q)[foot_points(self.stance), 2])))
+        j = self.j
+        # the plan ends at the planned duration, never before the next sample: the phase
+        # itself ends at the plant's touch-down
+        samples = max(self.n_planned, j + 1) - j
+        solves = self.mpc.stats.solves
+        plan = self.mpc.solve_sample(x, samples, self.step.step_length, self.u_prev,
+                                     self.mpc.heights(x, ground),
+                                     prior=self.plan.prior("ssp", j, samples))
+        run.count(plan, self.mpc.stats.solves - solves, "step_length")
+        self.u_prev = plan.moments[0]
+        torque = SingleSupportTorque(human, self.stance,
+                                     actuated_values(self.model.plant_joints, self.u_prev),
+                                     self.hat, self.knee,
+                                     self.knee_reference(j, state.t - self.start))
+        run.record(torque(state.t, state.q, state.v))
+        run.advance(torque)
+        run.report()
+        self.j += 1
+        heel_down, toe_down = np.isfinite(run.state.anchors[foot_points(self.swing)])
+        # a heel strike ends the phase; a toe strike only late (else a scuff)
+        if (heel_down and self.j >= self.n_planned // 2) or \
+                (toe_down and self.j >= int(0.8 * self.n_planned)):
+            self.touched = True
+            return True
+        return False
 
-        def context(x, ground):
-            out = ctrl.heights(x, ground)
-            if s.ssp_com_velocity_weight:
-                out["com_velocity_target"] = target
-            return out
-
-        touched = False
-        n_end = n_planned
-        for j in range(n_max):
-            state = walk.state
-            x = plant_to_ssp(human, state.q, state.v, stance, ctrl.model,
-                             velocity=s.ssp_velocity_map).x
-            ground = 0.0
-            if s.ssp_ground == "plant":
-                # the plant's ground in the model's frame: as high as the stance foot has
-                # sunk into the penalty ground
-                ground = max(0.0, -float(np.min(
-                    human.contact_positions(state.q)[stance_points, 2])))
-            # the plan ends at n_end, never before the next sample: the phase itself ends
-            # at the plant's touch-down
-            plan_, n_end, solved = _solve_sample(
-                ctrl, x, j, max(n_end, j + 1), s.ssp_end == "free", (n_planned // 2, n_max),
-                ref["step_length"], u_prev, "step_length", s.ssp_end_tolerance,
-                lambda left, j=j: plan.prior("ssp", j, left), context=context(x, ground))
-            walk.count(plan_, solved, "step_length")
-            u_prev = plan_.moments[0]
-            mpc = _scatter(ctrl.model.plant_joints, u_prev)
-            elapsed = state.t - walk.phases[-1]["start"]
-            knee_ref = knee_reference(j, elapsed)
-            knee_rate = ((knee_reference(j + 1, elapsed + MPC_SAMPLE) - knee_ref)
-                         / MPC_SAMPLE if s.stance_knee_rate else 0.0)
-            torque = _PhaseTorque(human, s.gains, "ssp", stance, mpc, plan.hat_reference,
-                                  knee_ref, hip_limit=250.0, knee_rate=knee_rate, t0=state.t)
-            walk.record(torque(state.t, state.q, state.v))
-            walk.advance(torque)
-            walk.report()
-            heel_down, toe_down = np.isfinite(walk.state.anchors[swing_points])
-            # a heel strike ends the phase; a toe strike only late (else a scuff)
-            if (heel_down and j + 1 >= n_planned // 2) or \
-                    (toe_down and j + 1 >= int(0.8 * n_planned)):
-                touched = True
-                break
-        duration = walk.end_phase()
-        state = walk.state
-        heel_sw, heel_st = swing_points[0], stance_points[0]
-        points = human.contact_positions(state.q)
+    def end(self, run: WalkRun) -> PhaseEnd:
+        duration = run.end_phase()
+        state = run.state
+        heel_sw, heel_st = foot_points(self.swing)[0], foot_points(self.stance)[0]
+        points = run.human.contact_positions(state.q)
         heel_x = state.anchors[heel_sw] if np.isfinite(state.anchors[heel_sw]) \
             else points[heel_sw, 0]
-        achieved_sl = float(heel_x - points[heel_st, 0])
-        walk.step_reports.append({
-            "side": stance, "step_length": _check(ref["step_length"], achieved_sl),
-            "ssp_duration": {"planned": ref["ssp_duration"], "achieved": duration}})
-        return touched
+        report = StepReport(self.stance,
+                            ReferenceCheck(self.step.step_length,
+                                           float(heel_x - points[heel_st, 0])),
+                            PhaseDuration(self.step.ssp_duration, duration),
+                            touched_down=self.touched)
+        run.step_reports.append(report)
+        if self.touched:
+            return PhaseEnd()
+        # no double support follows: the report's COM velocity is where the walk stopped
+        report.com_velocity = ReferenceCheck(self.step.com_velocity, run.com_velocity(),
+                                             at="single_support_end")
+        return PhaseEnd(False, f"step {self.step.step + 1}: the swing foot did not touch "
+                               f"down within {self.overrun:g} x the planned single support")
 
 
-class DoubleSupport:
-    """One double support (Eq. 5.6): the DSP MPC drives the COM velocity to its reference
-    at toe-off; the PD loop holds the HAT with both hips.
+class DoubleSupport(Phase):
+    """A double support with ``mpc.model.leading_side`` as leading leg.
 
-    With ``WalkSettings.dsp_end = "free"`` its MPC also chooses the phase's end, within
-    ``dsp_end_range`` x the planned duration; with ``dsp_end_trigger = "velocity"`` the
-    phase ends inside its planned last sample, at the first tenth of it at which the COM
-    velocity has reached the reference (docs/mpc.md).
+    Its MPC also chooses the phase's end, within ``settings.end_range`` x the planned
+    duration: every sample it solves for the current end and for one sample later and
+    earlier, and keeps the plan whose predicted COM velocity is closest to the reference
+    (:meth:`~pygait.control.mpc.EndPointMPC.solve_end_time`). Within the last planned
+    sample the phase ends at the first tenth of it at which the measured COM velocity
+    reaches the reference (at its start if it already has); still below it and rising at
+    the planned end, it gets one sample more, up to the end of the range.
 
     Parameters
     ----------
-    walker
-        The walker (plant, controllers, settings).
-    step
-        The step (0-based) whose single support this double support follows.
+    plant
+        The plant during this phase.
+    mpc
+        The end-point MPC, on its internal model.
+    pd
+        The PD loops' gains.
+    settings
+        The double support's settings (its end range).
     """
 
     kind = "dsp"
 
-    def __init__(self, walker: Walker, step: int) -> None:
-        self.walker = walker
+    def __init__(self, plant: Plant, mpc: DSPController, pd: PDSettings,
+                 settings: DoubleSupportSettings) -> None:
+        self.plant = plant
+        self.mpc = mpc
+        self.model = mpc.model
+        self.pd = pd
+        self.end_range = settings.end_range
+        self.leading = self.model.leading_side
+        self.trailing = other_side(self.leading)
+
+    def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:
+        if step.swing_side != self.leading:
+            raise ValueError(f"step {step.step + 1} lands on the {step.swing_side} leg, "
+                             f"this phase on the {self.leading}")
+        run.use_plant(self.plant)
+        self.mpc.reset()
         self.step = step
-
-    def run(self, walk: WalkRun) -> None:
-        """Run the phase from ``walk``'s state; completes the step's report (its COM
-        velocity at the end, the phase's duration)."""
-        walker, human, s, plan = self.walker, walk.human, self.walker.settings, walk.plan
-        ref = walk.reference = plan.step(self.step)
-        stance, swing = ref["stance_side"], other_side(ref["stance_side"])
-        walk.sim.plant = walker._plant_for("dsp", stance)
-        dctrl = walker.dsp_controller(swing)
-        dctrl.reset()
-        dctrl.end_limits = (
-            walker._end_limits(dctrl, walker.ssp_controller(swing, plan.hat_reference))
-            if s.moment_continuity else None)
-        if "dsp" in walk.guesses:
-            dctrl.warm_start(walk.guesses["dsp"])
-        walk.begin({"kind": "dsp", "step": self.step, "leading_side": swing,
-                    "trailing_side": stance})
-        n_dsp = max(1, int(round(ref["dsp_duration"] / MPC_SAMPLE)))
+        self.plan = plan
+        run.begin_phase({"kind": "dsp", "step": step.step, "leading_side": self.leading,
+                         "trailing_side": self.trailing})
+        self.n_planned = max(1, int(round(step.dsp_duration / MPC_SAMPLE)))
+        self.n_end = self.n_planned
         # a free end moves by at most one sample per sample, within the range
-        n_lo = max(1, int(round(s.dsp_end_range[0] * n_dsp)))
-        n_hi = max(n_dsp, int(round(s.dsp_end_range[1] * n_dsp)))
-        u_prev = walk.last_moments(dctrl.model.plant_joints)
-        trigger = s.dsp_end_trigger == "velocity"
-        target = ref["com_velocity"]
-        # with a trailing-ankle term: the habit's angle at this double support's end
-        context = ({"trailing_ankle_target": plan.trailing_ankle_target(self.step)}
-                   if s.dsp_trailing_ankle_weight else None)
-        trailing_points = foot_points(stance)
-        ended_by = "planned"
-        j = 0
-        while j < n_dsp:
-            # reached a sample before the planned end (a phase lasts one sample at least)
-            if trigger and j > 0 and j + 1 >= n_dsp and walk.com_velocity() >= target:
-                ended_by = "velocity"
-                break
-            if s.dsp_toe_off and j > 0 and walk.vertical_load(trailing_points) <= 0.0:
-                ended_by = "toe_off"
-                break
-            state = walk.state
-            ist = plant_to_dsp(human, state.q, state.v, swing, dctrl.model,
-                               velocity=s.dsp_velocity_map)
-            extra = (contact_parameters(human, state.q, state.anchors, swing,
-                                        dctrl.model.trailing_foot)
-                     if dctrl.free_foot else ist.p)
-            plan_, n_dsp, solved = _solve_sample(
-                dctrl, ist.x, j, n_dsp, s.dsp_end == "free", (n_lo, n_hi), target, u_prev,
-                "com_velocity", s.dsp_end_tolerance,
-                lambda left, j=j: plan.prior("dsp", j, left), extra=extra, context=context)
-            walk.count(plan_, solved, "com_velocity")
-            j += 1
-            u_prev = plan_.moments[0]
-            mpc = _scatter(dctrl.model.plant_joints, u_prev)
-            torque = _PhaseTorque(human, s.gains, "dsp", stance, mpc, plan.hat_reference,
-                                  plan.knee_reference, hip_limit=250.0)
-            walk.record(torque(state.t, state.q, state.v))
-            armed = trigger and j >= n_dsp  # the planned end's sample, or one more
-            before = walk.com_velocity() if armed else 0.0
-            if armed:
-                reached = walk.advance_to(torque, target)
-            else:
-                walk.advance(torque)
-                reached = False
-            walk.report()
-            if reached:
-                ended_by = "velocity"
-                break
-            if armed and j == n_dsp < n_hi and walk.com_velocity() > before:
-                n_dsp += 1  # short of it and still speeding up: one more sample
-        duration = walk.end_phase()
-        report = walk.step_reports[-1]
-        report["touched_down"] = True
-        report["com_velocity"] = _check(target, walk.com_velocity(), at="double_support_end")
-        report["dsp_duration"] = {"planned": ref["dsp_duration"], "achieved": duration,
-                                  "ended_by": ended_by}
+        self.n_lo = max(1, int(round(self.end_range[0] * self.n_planned)))
+        self.n_hi = max(self.n_planned, int(round(self.end_range[1] * self.n_planned)))
+        self.u_prev = run.last_moments(self.model.plant_joints)
+        self.hat = HatLoop(self.pd.hat_kp, self.pd.hat_kd, plan.hat_reference)
+        self.ended_by = "planned"
+        self.j = 0
 
-
-class _PhaseTorque:
-    """Plant torque input of one MPC sample: the MPC moments held, the PD loops live."""
-
-    def __init__(self, human: HumanModel, gains: PDGains, phase: str, stance: str,
-                 mpc: np.ndarray, hat_ref: float, knee_ref: float, hip_limit: float,
-                 knee_rate: float = 0.0, t0: float = 0.0) -> None:
-        self.base = mpc
-        self.gains = gains
-        self.phase = phase
-        self.i_tilt = human.index("pelvis_tilt")
-        self.hat_ref = hat_ref
-        self.knee_ref = knee_ref
-        self.knee_rate = knee_rate  # the reference moves at this rate from t0 (rad/s)
-        self.t0 = t0
-        self.hip_limit = hip_limit
-        st, sw = LETTER[stance], LETTER[other_side(stance)]
-        self.a_st_hip = ACTUATED_JOINTS.index(f"hip_flexion_{st}")
-        self.a_sw_hip = ACTUATED_JOINTS.index(f"hip_flexion_{sw}")
-        self.a_st_knee = ACTUATED_JOINTS.index(f"knee_angle_{st}")
-        self.i_st_knee = human.index(f"knee_angle_{st}")
-        kp, kd = np.zeros(6), np.zeros(6)
-        if phase == "ssp":  # the stance-knee loop is a joint PD: implicit in the integrator
-            kp[self.a_st_knee], kd[self.a_st_knee] = gains.knee_kp, gains.knee_kd
-        self.feedback_gains = (kp, kd)
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        g = self.gains
-        tau = self.base.copy()
-        hat = g.hat_kp * (q[self.i_tilt] - self.hat_ref) + g.hat_kd * v[self.i_tilt]
-        lim = self.hip_limit
-        if self.phase == "ssp":
-            tau[self.a_st_hip] = min(lim, max(-lim, hat - tau[self.a_sw_hip]))
-            i = self.i_st_knee
-            target = self.knee_ref + self.knee_rate * (t - self.t0)
-            knee = g.knee_kp * (target - q[i]) + g.knee_kd * (self.knee_rate - v[i])
-            tau[self.a_st_knee] = min(lim, max(-lim, knee))
+    def sample(self, run: WalkRun) -> bool:
+        j, target = self.j, self.step.com_velocity
+        if j >= self.n_end:
+            return True
+        # reached a sample before the planned end (a phase lasts one sample at least)
+        if j > 0 and j + 1 >= self.n_end and run.com_velocity() >= target:
+            self.ended_by = "velocity"
+            return True
+        human, state = run.human, run.state
+        x = plant_to_dsp(human, state.q, state.v, self.leading, self.model,
+                         velocity="com").x
+        params = contact_parameters(human, state.q, state.anchors, self.leading)
+        ends = [self.n_end] + [n for n in (self.n_end + 1, self.n_end - 1)
+                               if max(self.n_lo, j + 1) <= n <= self.n_hi]
+        solves = self.mpc.stats.solves
+        plan, left, ms = self.mpc.solve_end_time(
+            x, [n - j for n in ends], target, self.u_prev, "com_velocity", END_TOLERANCE,
+            params=params, prior=lambda samples: self.plan.prior("dsp", j, samples))
+        plan.solve_ms = ms
+        self.n_end = j + left
+        run.count(plan, self.mpc.stats.solves - solves, "com_velocity")
+        self.j = j = j + 1
+        self.u_prev = plan.moments[0]
+        torque = DoubleSupportTorque(human, actuated_values(self.model.plant_joints, self.u_prev),
+                                     self.hat)
+        run.record(torque(state.t, state.q, state.v))
+        armed = j >= self.n_end  # the planned end's sample, or one more
+        before = run.com_velocity() if armed else 0.0
+        if armed:
+            reached = run.advance_to(torque, target)
         else:
-            half = min(lim, max(-lim, 0.5 * hat))
-            tau[self.a_st_hip] = half
-            tau[self.a_sw_hip] = half
-        return tau
+            run.advance(torque)
+            reached = False
+        run.report()
+        if reached:
+            self.ended_by = "velocity"
+            return True
+        if armed and j == self.n_end < self.n_hi and run.com_velocity() > before:
+            self.n_end += 1  # short of it and still speeding up: one more sample
+        return False
 
-
-def _solve_sample(ctrl: EndPointMPC, x: np.ndarray, j: int, n_end: int, free: bool,
-                  end_range: tuple[int, int], reference: float, u_prev: np.ndarray,
-                  output: str, tolerance: float, prior: Callable, extra=None, context=None
-                  ) -> tuple[Plan, int, int]:
-    """One MPC sample ``j`` of a phase whose plan ends at sample ``n_end``.
-
-    A planned end is the one candidate; a free end also tries one sample later and earlier,
-    within ``end_range`` (and never before the next sample), and keeps the plan closest to
-    ``reference`` (:meth:`~pygait.control.mpc.EndPointMPC.solve_end_time`).
-
-    Returns
-    -------
-    plan, n_end, nlp_solves
-        The kept plan (its ``solve_ms`` is the sample's MPC time, all its NLPs), the phase
-        end it chose, and how many NLPs the sample solved.
-    """
-    ends = [n_end]
-    if free:
-        lo, hi = end_range
-        ends += [n for n in (n_end + 1, n_end - 1) if max(lo, j + 1) <= n <= hi]
-    solved = ctrl.stats.solves
-    plan, left, ms = ctrl.solve_end_time(x, [n - j for n in ends], reference, u_prev, output,
-                                         tolerance, extra=extra, context=context,
-                                         prior=prior)
-    plan.solve_ms = ms
-    return plan, j + left, ctrl.stats.solves - solved
-
-
-def _finite_or_nan(value) -> float:
-    """A plan's predicted output as a float; NaN where it has none or it is not finite."""
-    if value is None:
-        return math.nan
-    value = float(value)
-    return value if math.isfinite(value) else math.nan
-
-
-def _scatter(joints: tuple[str, ...], values: np.ndarray) -> np.ndarray:
-    """Six plant moments (ACTUATED_JOINTS order) with ``values`` at the named joints."""
-    tau = np.zeros(6)
-    for name, value in zip(joints, values, strict=True):
-        tau[ACTUATED_JOINTS.index(name)] = value
-    return tau
-
-
-def _gather(joints: tuple[str, ...], tau: np.ndarray) -> np.ndarray:
-    """The moments of the named plant joints out of six (ACTUATED_JOINTS order)."""
-    return np.array([tau[ACTUATED_JOINTS.index(name)] for name in joints])
-
-
-def _check(reference: float, achieved: float, **labels: str) -> dict:
-    """A step report entry: reference, achieved, error in %, and any ``labels``."""
-    error = 100.0 * (achieved - reference) / reference if reference else float("nan")
-    return {"reference": float(reference), "achieved": float(achieved),
-            "error_pct": float(error), **labels}
+    def end(self, run: WalkRun) -> PhaseEnd:
+        duration = run.end_phase()
+        report = run.step_reports[-1]
+        report.com_velocity = ReferenceCheck(self.step.com_velocity, run.com_velocity(),
+                                             at="double_support_end")
+        report.dsp_duration = PhaseDuration(self.step.dsp_duration, duration, self.ended_by)
+        return PhaseEnd()

@@ -1,21 +1,67 @@
-"""What the walker is asked to do: references, phase durations and posture references per
-step (:class:`GaitPlan`)."""
+"""What the walker is asked to do: each step's references and planned phase durations
+(:class:`StepReference`), and the posture references of the PD loops (:class:`GaitPlan`)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pygait.core.sides import other_side
+from pygait.core.errors import InputError
+from pygait.core.sides import check_side, other_side
 
-__all__ = ["GaitPlan"]
+__all__ = ["GaitPlan", "StepReference"]
 
 
 def _per_step(values: tuple[float, ...], k: int) -> float:
     """Step ``k``'s value of a per-step plan entry (the last value repeats)."""
     return float(values[min(k, len(values) - 1)])
+
+
+@dataclass(frozen=True)
+class StepReference:
+    """One step: a single support and the double support that follows it.
+
+    Attributes
+    ----------
+    step : int
+        The step's index (0-based).
+    stance_side : str
+        The stance leg of the single support, the trailing leg of the double support.
+    step_length : float
+        Reference step length at the single support's touch-down (m, heel to heel).
+    com_velocity : float
+        Reference horizontal COM velocity at the double support's end (m/s).
+    ssp_duration, dsp_duration : float
+        Planned phase durations (s).
+    """
+
+    step: int
+    stance_side: str
+    step_length: float
+    com_velocity: float
+    ssp_duration: float
+    dsp_duration: float
+
+    @property
+    def swing_side(self) -> str:
+        """The swing leg of the single support, the leading leg of the double support."""
+        return other_side(self.stance_side)
+
+    def to_dict(self) -> dict:
+        """The plain form a result records."""
+        return {"step_length": self.step_length, "com_velocity": self.com_velocity,
+                "ssp_duration": self.ssp_duration, "dsp_duration": self.dsp_duration,
+                "stance_side": self.stance_side}
+
+
+def _values(name: str, value: float | Sequence[float]) -> tuple[float, ...]:
+    values = (value,) if isinstance(value, (int, float)) else tuple(value)
+    if not values or not all(math.isfinite(v) and v > 0 for v in values):
+        raise InputError(f"{name} must be one or more finite values > 0, got {value!r}")
+    return tuple(float(v) for v in values)
 
 
 @dataclass(frozen=True)
@@ -27,7 +73,8 @@ class GaitPlan:
     step_length : tuple of float
         Reference step length of each step's single support (m); the last value repeats.
     com_velocity : tuple of float
-        Reference horizontal COM velocity at the end of each step's double support (m/s).
+        Reference horizontal COM velocity at the end of each step's double support (m/s);
+        the last value repeats.
     ssp_duration, dsp_duration : tuple of float
         Planned phase durations per step (s); the last value repeats.
     first_stance : str
@@ -35,29 +82,18 @@ class GaitPlan:
     hat_reference : float
         HAT pitch held by the PD loop (``pelvis_tilt``, rad).
     knee_reference : float
-        Stance knee angle held in single support (rad), with
-        ``WalkSettings.stance_knee="constant"``.
+        The stance knee's mean angle over a single support (rad).
     knee_pattern : tuple of float
-        The habitual stance-knee angle over a single support (rad, evenly spaced from its
-        start to its end; the trial's first single support): the stance-knee reference with
-        ``WalkSettings.stance_knee="pattern"``, stretched to each step's planned duration.
-    ssp_end_velocity_ratio : tuple of float
-        The habitual whole-body COM velocity at the end of a single support, forward and
-        vertical, as fractions of the step's COM velocity reference (subject01: 0.866 and
-        -0.094); the target of the SSP MPC's COM-velocity term
-        (:attr:`WalkSettings.ssp_com_velocity_weight`). Empty: none.
-    dsp_end_trailing_ankle : tuple of float
-        The habitual trailing-ankle angle at the end of each step's double support (rad,
-        clinical sign: dorsiflexion positive; the last value repeats; subject01: -2.8,
-        -4.3 and -3.3 deg): the target of the DSP MPC's trailing-ankle term
-        (:attr:`WalkSettings.dsp_trailing_ankle_weight`). Empty: none.
+        The stance knee's angle over a single support (rad, evenly spaced from its start to
+        its end), the stance-knee loop's target stretched to each step's planned duration;
+        empty: :attr:`knee_reference` throughout.
     source : str
         Where the plan came from (``"trial NAME"``, ``"default"``).
     nominal : dict
-        Optional habitual active-moment patterns per phase kind, ``(samples, 4)`` arrays at
-        the MPC rate from the phase start, in the controllers' joint order (SSP: stance
-        ankle, swing hip, swing knee, swing ankle; DSP: trailing ankle, trailing knee,
-        leading knee, leading ankle): the MPC regularisation's ``u0`` and first guess.
+        Active-moment patterns per phase kind, ``(samples, 4)`` arrays at the MPC rate from
+        the phase start, in the controllers' joint order (SSP: stance ankle, swing hip,
+        swing knee, swing ankle; DSP: trailing ankle, trailing knee, leading knee, leading
+        ankle): the MPC regularisation's target and first guess. Empty: zero moments.
     """
 
     step_length: tuple[float, ...]
@@ -68,10 +104,25 @@ class GaitPlan:
     hat_reference: float = 0.0
     knee_reference: float = math.radians(5.0)
     knee_pattern: tuple[float, ...] = field(default=(), repr=False)
-    ssp_end_velocity_ratio: tuple[float, ...] = ()
-    dsp_end_trailing_ankle: tuple[float, ...] = ()
     source: str = ""
     nominal: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("step_length", "com_velocity", "ssp_duration", "dsp_duration"):
+            object.__setattr__(self, name, _values(name, getattr(self, name)))
+        check_side(self.first_stance)
+
+    def step(self, k: int) -> StepReference:
+        """References and durations of step ``k`` (0-based)."""
+        stance = self.first_stance if k % 2 == 0 else other_side(self.first_stance)
+        return StepReference(k, stance, _per_step(self.step_length, k),
+                             _per_step(self.com_velocity, k), _per_step(self.ssp_duration, k),
+                             _per_step(self.dsp_duration, k))
+
+    def duration(self, steps: int) -> float:
+        """The planned duration of the first ``steps`` steps (s)."""
+        return sum(self.step(k).ssp_duration + self.step(k).dsp_duration
+                   for k in range(steps))
 
     def prior(self, kind: str, start: int, samples: int) -> np.ndarray | None:
         """Nominal moments of phase ``kind`` for samples ``start .. start + samples``."""
@@ -83,40 +134,20 @@ class GaitPlan:
 
     def knee_target(self, fraction: float | np.ndarray) -> float | np.ndarray:
         """Stance-knee reference (rad) at ``fraction`` (0-1, clamped) of a single support:
-        the habitual pattern, interpolated, or without one the constant
-        :attr:`knee_reference`."""
+        the pattern, interpolated, or without one :attr:`knee_reference`."""
         if not self.knee_pattern:
             return self.knee_reference
         values = np.asarray(self.knee_pattern, dtype=float)
         grid = np.linspace(0.0, 1.0, len(values))
         return np.interp(np.clip(fraction, 0.0, 1.0), grid, values)
 
-    def step(self, k: int) -> dict:
-        """References and durations of step ``k`` (0-based)."""
-        def pick(values):
-            return _per_step(values, k)
-        stance = self.first_stance if k % 2 == 0 else other_side(self.first_stance)
-        return {"step_length": pick(self.step_length), "com_velocity": pick(self.com_velocity),
-                "ssp_duration": pick(self.ssp_duration), "dsp_duration": pick(self.dsp_duration),
-                "stance_side": stance}
-
-    def trailing_ankle_target(self, k: int) -> float | None:
-        """:attr:`dsp_end_trailing_ankle` of step ``k`` (0-based; rad), ``None`` without."""
-        values = self.dsp_end_trailing_ankle
-        return _per_step(values, k) if values else None
-
-    def scaled(self, step_length: float = 1.0, com_velocity: float = 1.0) -> GaitPlan:
-        """The plan with every step's references multiplied by these factors (how sensitive
-        a walk is to its references: ``tools/reference_sensitivity.py``)."""
-        return replace(self, step_length=tuple(step_length * v for v in self.step_length),
-                       com_velocity=tuple(com_velocity * v for v in self.com_velocity))
-
-    def with_references(self, step_length: float | None = None,
-                        com_velocity: float | None = None) -> GaitPlan:
-        """The plan with constant references replaced (``None`` keeps them)."""
+    def with_references(self, step_length: float | Sequence[float] | None = None,
+                        com_velocity: float | Sequence[float] | None = None) -> GaitPlan:
+        """The plan with its references replaced, by one value or one per step (the last
+        repeats); ``None`` keeps them."""
         out = self
         if step_length is not None:
-            out = replace(out, step_length=(float(step_length),))
+            out = replace(out, step_length=_values("step_length", step_length))
         if com_velocity is not None:
-            out = replace(out, com_velocity=(float(com_velocity),))
+            out = replace(out, com_velocity=_values("com_velocity", com_velocity))
         return out

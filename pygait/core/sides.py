@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Literal
 
 __all__ = ["SIDES", "Side", "LETTER", "letter", "other_side", "ROLES", "JOINTS",
-           "ROLE_JOINTS", "joint_coordinate", "check_side"]
+           "ROLE_JOINTS", "joint_coordinate", "role_coordinate", "check_side"]
 
 Side = Literal["right", "left"]
 #: The two sides.
@@ -50,3 +50,13 @@ def joint_coordinate(joint: str, side: str) -> str:
     """The coordinate of ``joint`` (``ankle``, ``knee``, ``hip``) on ``side``:
     ``joint_coordinate("knee", "left") == "knee_angle_l"``."""
     return f"{JOINTS[joint]}_{letter(side)}"
+
+
+def role_coordinate(role_joint: str, stance: str) -> str:
+    """The coordinate of a ``<role>_<joint>`` key with ``stance`` as the stance (or
+    trailing) leg: ``role_coordinate("swing_knee", "left") == "knee_angle_r"``."""
+    role, joint = role_joint.split("_")
+    if role not in ROLES or joint not in JOINTS:
+        raise ValueError(f"unknown joint role {role_joint!r}; expected one of "
+                         f"{', '.join(ROLE_JOINTS)}")
+    return joint_coordinate(joint, stance if role == "stance" else other_side(stance))

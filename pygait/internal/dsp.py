@@ -209,7 +209,7 @@ class DSPModel(TreeAccessors):
         force = k * w * cs.log1p(cs.exp(-toe / w)) - b * dz / (1 + cs.exp(toe / w))
         return J.T * force
 
-    def _angles(self, q: cs.SX, v: cs.SX) -> tuple[cs.SX, cs.SX]:
+    def joint_angles(self, q: cs.SX, v: cs.SX) -> tuple[cs.SX, cs.SX]:
         """Plant joint angles and rates of the four inputs (DSP_INPUTS order)."""
         c, o = cs.DM(self.c), self._o
         return (cs.vertcat(q[o], q[o + 1], q[o + 3], c.T @ q),
@@ -218,7 +218,7 @@ class DSPModel(TreeAccessors):
     @cached_property
     def _kkt(self) -> tuple[cs.SX, cs.SX]:
         S = self._sym
-        angle, rate = self._angles(S["q"], S["v"])
+        angle, rate = self.joint_angles(S["q"], S["v"])
         tau = cs.DM(self.S) @ (S["u"] + self.passive.torque(angle, rate)) + self._toe_force()
         w = self.omega
         A = cs.blockcat([[S["M"], S["J"].T], [S["J"], cs.SX.zeros(2, 2)]])
@@ -289,7 +289,7 @@ class DSPModel(TreeAccessors):
         S = self._sym
         h = cs.SX.sym("h")
         x = cs.vertcat(S["q"], S["v"])
-        angle, rate = self._angles(S["q"], S["v"])
+        angle, rate = self.joint_angles(S["q"], S["v"])
         Sel = cs.DM(self.S)
         tau = Sel @ (S["u"] + self.passive.torque(angle, rate, linear_damping=False)) + \
             self._toe_force()
@@ -333,7 +333,7 @@ class DSPModel(TreeAccessors):
         x = cs.vertcat(S["q"], S["v"])
         kinetic = 0.5 * S["v"].T @ S["M"] @ S["v"]
         z_tree = self.backend.com_position()(S["q"])[2]
-        angle, _ = self._angles(S["q"], S["v"])
+        angle, _ = self.joint_angles(S["q"], S["v"])
         potential = -GRAVITY[2] * self.backend.total_mass * z_tree + self.passive.energy(angle)
         return cs.Function("dsp_energy", [x], [kinetic, potential], ["x"],
                            ["kinetic", "potential"])

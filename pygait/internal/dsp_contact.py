@@ -176,7 +176,7 @@ class DSPContactModel(TreeAccessors):
         return {"q": q, "v": v, "u": u, "p": p, "M": self.backend.mass_matrix()(q),
                 "h": self.backend.bias()(q, v)}
 
-    def _angles(self, q, v):
+    def joint_angles(self, q, v):
         """Plant joint angles and rates of the four inputs (DSP_INPUTS order)."""
         k = [self._o, self._o + 1, self._o + 3, self._o + 4]
         return cs.vertcat(*(q[i] for i in k)), cs.vertcat(*(v[i] for i in k))
@@ -288,7 +288,7 @@ class DSPContactModel(TreeAccessors):
         S = self._sym
         h = cs.SX.sym("h")
         x = cs.vertcat(S["q"], S["v"])
-        angle, rate = self._angles(S["q"], S["v"])
+        angle, rate = self.joint_angles(S["q"], S["v"])
         Sel = cs.DM(self.S)
         tau_c, D_c, K_c, total, trail = self._contact_terms
         passive, damping = self._passive_law(

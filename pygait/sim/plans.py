@@ -23,7 +23,7 @@ from pygait.core.coordinates import COORDINATES
 from pygait.data.trial import Trial
 from pygait.model import HumanModel
 from pygait.plant.parameters import PlantParameters
-from pygait.sim.references import com_velocity_at, com_velocity_xz_at, step_lengths
+from pygait.sim.references import com_velocity_at, step_lengths
 
 __all__ = ["plan_from_trial", "default_plan", "DEFAULT_GAIT"]
 
@@ -67,19 +67,11 @@ def plan_from_trial(trial: Trial, human: HumanModel, params: PlantParameters | N
     knee = float(np.mean(trial.coordinates[mask, knee_col]))
     pattern = tuple(float(trial.state_at(t)[0][knee_col])
                     for t in np.linspace(s0.start, s0.end, KNEE_PATTERN_POINTS))
-    # the habitual COM velocity at the end of the first single support, per the first
-    # step's COM velocity reference
-    ssp_end = tuple(v / velocities[0] for v in com_velocity_xz_at(trial, human, s0.end))
-    # the habitual trailing-ankle angle at the end of each double support (push-off)
-    trailing_ankle = tuple(
-        float(trial.state_at(p.end)[0][COORDINATES.index(f"ankle_angle_{p.trailing_side[0]}")])
-        for p in dsp)
     return GaitPlan(step_length=tuple(lengths), com_velocity=tuple(velocities),
                     ssp_duration=tuple(p.duration for p in ssp),
                     dsp_duration=tuple(p.duration for p in dsp),
                     first_stance=s0.stance_side, hat_reference=tilt,
                     knee_reference=max(knee, 0.0), knee_pattern=pattern,
-                    ssp_end_velocity_ratio=ssp_end, dsp_end_trailing_ankle=trailing_ankle,
                     source=f"trial {trial.name}",
                     nominal=nominal)
 
@@ -129,8 +121,5 @@ def default_plan(mass: float | None = None) -> tuple[GaitPlan, dict, dict]:
                     knee_reference=math.radians(data["knee_reference_deg"]),
                     knee_pattern=tuple(math.radians(k)
                                        for k in data.get("knee_pattern_deg", ())),
-                    ssp_end_velocity_ratio=tuple(data.get("ssp_end_velocity_ratio", ())),
-                    dsp_end_trailing_ankle=tuple(
-                        math.radians(a) for a in data.get("dsp_end_trailing_ankle_deg", ())),
                     source=f"default ({data['source']})", nominal=nominal)
     return plan, data["coordinates"], data["rates"]

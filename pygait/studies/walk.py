@@ -37,8 +37,9 @@ class WalkSpec:
         Passive parameters, as ``pygait walk --params``.
     steps : int
         Number of steps.
-    step_length, com_velocity : float or None
-        Constant references (``None``: the plan's own).
+    step_length, com_velocity : float, list of float or None
+        References, one for every step or one per step (the last repeats; ``None``: the
+        plan's own).
     prosthesis : str
         As ``pygait walk --prosthesis``.
     trunk : str
@@ -47,17 +48,16 @@ class WalkSpec:
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
-        Controller settings that differ from the defaults:
-        :class:`~pygait.sim.walker.WalkSettings` fields, as plain values
-        (:func:`walk_settings`).
+        Settings that differ from the defaults, in the nested plain form of
+        :meth:`~pygait.control.settings.WalkSettings.to_dict` (:func:`walk_settings`).
     """
 
     key: str
     trial: str | None = None
     params: str = WALKING_DEFAULT
     steps: int = 2
-    step_length: float | None = None
-    com_velocity: float | None = None
+    step_length: float | list[float] | None = None
+    com_velocity: float | list[float] | None = None
     prosthesis: str = "none"
     trunk: str = "model"
     meta: dict = field(default_factory=dict)
@@ -74,29 +74,18 @@ class WalkSpec:
 
 
 def walk_settings(overrides: dict[str, Any] | None = None):
-    """:class:`~pygait.sim.walker.WalkSettings` with ``overrides`` (plain values, as a
-    :class:`WalkSpec` carries them: lists where the field is a tuple, as JSON gives them
-    back).
+    """:class:`~pygait.control.settings.WalkSettings` from the nested plain values a
+    :class:`WalkSpec` carries (:meth:`~pygait.control.settings.WalkSettings.from_dict`; what
+    they leave out is the default).
 
     Raises
     ------
-    ValueError
-        A name that is not a plain-valued WalkSettings field.
+    InputError
+        An unknown setting or an invalid value.
     """
-    from dataclasses import fields
+    from pygait.control.settings import WalkSettings
 
-    from pygait.sim.walker import WalkSettings
-
-    defaults = WalkSettings()
-    plain = {f.name for f in fields(WalkSettings)
-             if isinstance(getattr(defaults, f.name), (bool, int, float, str, tuple))}
-    values = {}
-    for name, value in (overrides or {}).items():
-        if name not in plain:
-            raise ValueError(f"{name!r} is not a controller setting that a walk "
-                             f"specification can carry")
-        values[name] = tuple(value) if isinstance(value, list) else value
-    return WalkSettings(**values)
+    return WalkSettings.from_dict(overrides or {})
 
 
 @dataclass
@@ -190,51 +179,18 @@ def self_selected_references(trial: str | os.PathLike | None = None, trunk: str 
     return self_selected(prepare(trial, trunk=trunk).plan)
 
 
-def subject_of_walk(summary: dict | None, trial: str | os.PathLike | None = None):
-    """The subject a saved walk walked with, rebuilt for tools that re-run its models.
-
-    Parameters
-    ----------
-    summary : dict or None
-        The walk's summary (:attr:`~pygait.sim.result.WalkResult.summary`); its
-        ``trunk`` says how the HAT was folded (walks saved before the twenty-first session
-        recorded none and used ``"model"``).
-    trial : path-like or None
-        The trial the walk used (``None``: the embedded default walker).
-
-    Returns
-    -------
-    pygait.subject.anthropometry.Subject
-        The trial's subject (:func:`~pygait.subject.from_trial.subject_from_trial`) folded as
-        recorded, or the embedded default subject without a trial.
-    """
-    if trial is None:
-        from pygait.model import default_subject
-
-        return default_subject()
-    from pygait.data import Trial
-    from pygait.subject.from_trial import subject_from_trial
-
-    trunk = (summary or {}).get("trunk") or "model"
-    return subject_from_trial(Trial.load(trial), trunk=trunk)
-
-
 def run_walk(spec: WalkSpec, settings=None,
-             progress: Callable[[float, str], None] | None = None,
-             reference_scale: tuple[float, float] = (1.0, 1.0)):
+             progress: Callable[[float, str], None] | None = None):
     """Walk one specification (as ``pygait walk``); returns the :class:`WalkResult`.
 
     Parameters
     ----------
     spec : WalkSpec
         The walk.
-    settings : pygait.sim.walker.WalkSettings, optional
-        Controller settings (default: :func:`walk_settings` of ``spec.settings``).
+    settings : pygait.control.settings.WalkSettings, optional
+        The walk's settings (default: :func:`walk_settings` of ``spec.settings``).
     progress : callable, optional
         ``progress(fraction, message)`` as :meth:`pygait.sim.walker.Walker.walk`.
-    reference_scale : tuple of float
-        Every step's step-length and COM-velocity references multiplied by these factors
-        (:meth:`~pygait.sim.walker.GaitPlan.scaled`; a sensitivity study).
 
     Returns
     -------
@@ -242,15 +198,15 @@ def run_walk(spec: WalkSpec, settings=None,
         Its summary is the ``pygait walk --json`` object (with ``params_source``,
         ``prosthesis``, ``subject`` and, with a trial, the RMSE tables and ``trial``).
     """
+    from pygait.core.errors import InputError
     from pygait.sim.walker import Walker
 
     if spec.steps < 1:
-        raise ValueError(f"steps must be >= 1, got {spec.steps}")
+        raise InputError(f"steps must be >= 1, got {spec.steps}")
     if settings is None:
         settings = walk_settings(spec.settings)
     setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk)
-    plan = setup.plan.with_references(spec.step_length, spec.com_velocity).scaled(
-        *reference_scale)
+    plan = setup.plan.with_references(spec.step_length, spec.com_velocity)
     walker = Walker(setup.subject, setup.params, settings,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
                     phase_params=setup.phase_params)

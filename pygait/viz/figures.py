@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from pygait.core.coordinates import COORDINATES
-from pygait.core.sides import LETTER
+from pygait.core.sides import JOINTS as COORDINATE_PREFIX
+from pygait.core.sides import LETTER, ROLES
 from pygait.model import FOOT_POINTS
 from pygait.sim.result import step_windows
 
@@ -44,9 +45,8 @@ __all__ = ["plot_result", "plot_variants", "FORMATS", "role_series", "step_windo
 #: Output formats accepted.
 FORMATS = ("png", "svg", "pdf")
 
+#: The joints of the figures' columns, proximal first.
 JOINTS = ("hip", "knee", "ankle")
-ROLES = ("stance", "swing")
-_COORD = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
 _DPI = 110
 _STICK_SPACING = 0.8  # m between the poses of the stick-figure strip
 
@@ -111,7 +111,7 @@ def role_series(result, values: np.ndarray, offset: int = 0
             y = np.full(len(sides), np.nan)
             for side, suffix in LETTER.items():
                 m = sides == side
-                y[m] = values[m, COORDINATES.index(f"{_COORD[joint]}_{suffix}") - offset]
+                y[m] = values[m, COORDINATES.index(f"{COORDINATE_PREFIX[joint]}_{suffix}") - offset]
             out[role][joint] = np.insert(y, change, np.nan)
     return np.insert(np.asarray(result.time, float), change, np.nan), out
 
@@ -272,7 +272,7 @@ def _skeleton(urdf: str):
         out = {}
         hips = []
         for side, s in LETTER.items():
-            pts = [data.oMi[jid[f"{_COORD[j]}_{s}"]].translation for j in JOINTS]
+            pts = [data.oMi[jid[f"{COORDINATE_PREFIX[j]}_{s}"]].translation for j in JOINTS]
             heel, toe = (data.oMf[fid[f"{p}_{s}"]].translation for p in ("heel", "toe"))
             out[side] = np.array([*pts, heel, toe, pts[2]])[:, [0, 2]]
             hips.append(pts[0])
@@ -388,7 +388,7 @@ def _mean_step(result, values: np.ndarray, offset: int, n: int = 101):
         split.append(100.0 * (tm - t0) / (t1 - t0))
         for role, side in (("stance", stance), ("swing", swing)):
             for joint in JOINTS:
-                j = COORDINATES.index(f"{_COORD[joint]}_{LETTER[side]}") - offset
+                j = COORDINATES.index(f"{COORDINATE_PREFIX[joint]}_{LETTER[side]}") - offset
                 acc[role][joint].append(np.interp(tt, t, values[:, j]))
     mean = {role: {j: np.mean(v, axis=0) for j, v in per.items()} for role, per in acc.items()}
     return mean, float(np.mean(split))

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pygait.analysis.openloop import JOINT_NAMES, OpenLoopResult
+from pygait.analysis.openloop import OpenLoopResult
 from pygait.core.coordinates import COORDINATES
-from pygait.core.sides import LETTER
+from pygait.core.sides import JOINTS, LETTER
 from pygait.model import FOOT_POINTS
 
 __all__ = ["plot_openloop"]
@@ -50,7 +50,7 @@ def plot_openloop(results: OpenLoopResult | list[OpenLoopResult], path: str | Pa
         m = run.phase_of[name]
         for c, joint in enumerate(("ankle", "knee", "hip")):
             ax = axes[r, c]
-            j = COORDINATES.index(f"{JOINT_NAMES[joint]}_{LETTER[side]}")
+            j = COORDINATES.index(f"{JOINTS[joint]}_{LETTER[side]}")
             ax.plot(run.t[m], np.degrees(run.measured[m, j]), "k--", label="measured")
             ax.plot(run.t[m], np.degrees(run.simulated[m, j]), "C0-", label="simulated")
             rmse = run.rmse_deg[f"{role}_{joint}"][name]

@@ -1,0 +1,149 @@
+"""What a walk carries from phase to phase (:class:`WalkRun`): the plant's simulator and
+state, the record of every MPC sample, the phases and step reports so far, and the MPC's
+statistics."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from pygait.control.mpc import Plan
+from pygait.control.reports import StepReport
+from pygait.internal.common import MPC_SAMPLE
+from pygait.model import HumanModel, joint_values
+from pygait.plant.dynamics import Plant
+from pygait.plant.integrator import PlantState, Simulator
+
+__all__ = ["WalkRun", "Fell", "TRIGGER_SUBSAMPLES"]
+
+#: The velocity trigger watches the COM velocity this many times per MPC sample.
+TRIGGER_SUBSAMPLES = 10
+
+
+class Fell(Exception):  # noqa: N818 - an outcome
+    """The plant fell (or its state became non-finite): the walk ends with status
+    ``"fell"``."""
+
+
+class WalkRun:
+    """The state of a walk in progress, handed from phase to phase.
+
+    The phases advance the plant only through :meth:`advance` and :meth:`advance_to`, which
+    check for a fall, and record each sample with :meth:`record`.
+
+    Parameters
+    ----------
+    human
+        The plant model.
+    sim
+        The plant's simulator (each phase sets its plant, :meth:`use_plant`).
+    state
+        The plant state at the start of the walk.
+    fall_check
+        ``fall_check(state)`` raises :class:`Fell` when the walker has fallen.
+    progress
+        ``progress(fraction, message)`` after every sample, or ``None``.
+    planned
+        The walk's planned duration (s), for the progress fraction.
+    """
+
+    RECORDED = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "anchors",
+                "phase_index")
+
+    def __init__(self, human: HumanModel, sim: Simulator, state: PlantState,
+                 fall_check: Callable[[PlantState], None],
+                 progress: Callable[[float, str], None] | None, planned: float) -> None:
+        self.human = human
+        self.sim = sim
+        self.state = state
+        self.fall_check = fall_check
+        self.progress = progress
+        self.planned = planned
+        self.rec: dict[str, list] = {k: [] for k in self.RECORDED}
+        self.phases: list[dict] = []
+        self.step_reports: list[StepReport] = []
+        self.solve_ms: list[float] = []  # per MPC sample (a free end solves several NLPs)
+        self.solve_ok: list[bool] = []
+        self.predicted_end: list[float] = []  # per sample: the kept plan's end-point output
+        self.nlp_solves = 0
+
+    # ------------------------------------------------------------------ the plant
+    def use_plant(self, plant: Plant) -> None:
+        """Integrate with ``plant`` from now on (a phase's passive parameters)."""
+        self.sim.plant = plant
+
+    def record(self, tau: np.ndarray) -> None:
+        """Record the current state with the moments ``tau`` about to be applied."""
+        st, rec = self.state, self.rec
+        ev = self.sim.plant.evaluate(st.q, st.v, tau, st.anchors)
+        rec["time"].append(st.t)
+        rec["q"].append(self.human.to_coordinates(st.q))
+        rec["v"].append(self.human.to_coordinates(st.v))
+        rec["tau"].append(tau.copy())
+        rec["tau_passive"].append(ev.tau_passive.copy())
+        rec["grf"].append(np.stack([ev.fx, ev.fz], axis=1))
+        rec["points"].append(ev.points.copy())
+        rec["anchors"].append(st.anchors.copy())
+        rec["phase_index"].append(max(len(self.phases) - 1, 0))
+
+    def advance(self, torque: Callable, duration: float = MPC_SAMPLE) -> None:
+        """Integrate the plant over ``duration`` under ``torque``; a fall raises
+        :class:`Fell`."""
+        try:
+            new = self.sim.advance(self.state, duration, torque)
+        except FloatingPointError as exc:
+            raise Fell(f"plant state became non-finite ({exc})") from None
+        self.fall_check(new)
+        self.state = new
+
+    def advance_to(self, torque: Callable, reference: float) -> bool:
+        """One sample, ended early at the first of its :data:`TRIGGER_SUBSAMPLES` at which
+        the COM velocity reaches ``reference`` (the velocity trigger); ``True`` if it did."""
+        for _ in range(TRIGGER_SUBSAMPLES):
+            self.advance(torque, MPC_SAMPLE / TRIGGER_SUBSAMPLES)
+            if self.com_velocity() >= reference:
+                return True
+        return False
+
+    def com_velocity(self) -> float:
+        """The plant's horizontal whole-body COM velocity (m/s)."""
+        return float(self.human.com(self.state.q, self.state.v)[1][0])
+
+    def last_moments(self, joints: tuple[str, ...]) -> np.ndarray:
+        """The moments last applied at the named plant joints (zero before the first
+        sample): where the moment-rate bound (Eq. 5.4) starts."""
+        if not self.rec["tau"]:
+            return np.zeros(len(joints))
+        return joint_values(self.rec["tau"][-1], joints)
+
+    # ------------------------------------------------------------------ bookkeeping
+    def report(self, done: bool = False) -> None:
+        """Progress after a sample. Phases may outlast their plan (a late touch-down, a
+        free double-support end): 100 % only when the walk is over."""
+        if self.progress is not None:
+            fraction = 1.0 if done else min(0.99, self.state.t / self.planned)
+            self.progress(fraction, f"t = {self.state.t:.3f} s")
+
+    def count(self, plan: Plan, nlp_solves: int, output: str) -> None:
+        """Add one MPC sample's solve to the statistics."""
+        self.nlp_solves += nlp_solves
+        self.solve_ms.append(plan.solve_ms)
+        self.solve_ok.append(plan.ok)
+        value = plan.predicted.get(output)
+        value = math.nan if value is None else float(value)
+        self.predicted_end.append(value if math.isfinite(value) else math.nan)
+
+    def begin_phase(self, phase: dict) -> None:
+        """Open a phase record (``kind``, ``step``, sides); it starts now."""
+        self.phases.append({**phase, "start": self.state.t})
+
+    def end_phase(self) -> float:
+        """Close the current phase now; returns its duration (s)."""
+        self.phases[-1]["end"] = self.state.t
+        return self.phases[-1]["end"] - self.phases[-1]["start"]
+
+    def phase_open(self) -> bool:
+        """Whether the last phase record is not closed yet."""
+        return bool(self.phases) and "end" not in self.phases[-1]
