@@ -272,9 +272,7 @@ def format_study(payload: dict[str, Any]) -> str:
              f"{ss['com_velocity']:.4f} m/s, step length {ss['step_length']:.4f} m. "
              f"{payload['steps']} step(s) per walk, parameters {payload['params']}"
              + (", the HAT folded at the trial's trunk posture (--trunk trial)"
-                if payload.get("trunk") == "trial" else "")
-             + (f", double-support leading knee at most {payload['dsp_lead_knee_max_deg']:g} "
-                "deg" if payload.get("dsp_lead_knee_max_deg") is not None else "") + ".", ""]
+                if payload.get("trunk") == "trial" else "") + ".", ""]
     if study == "speeds":
         rel = payload["relation"]
         lines += [f"Step length - speed relation: L / L_ss = {rel['alpha']:.4f} + "

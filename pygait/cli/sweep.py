@@ -28,8 +28,8 @@ default one per core; or the workers of an existing cluster with --scheduler, wh
 pygait installed and the trial at the same path). Each finished run is written to
 OUT/runs/<key>.json; running the same command again skips the runs already there (delete a
 file to run it again). Results: OUT/sweep.json, OUT/sweep.csv, OUT/sweep_shortfall.png.
-The controller options are pygait walk's (e.g. --ssp-hat held) and apply to every run;
-they are part of each run's fingerprint, so a changed option walks the runs again.
+The settings (--config, --max-iter) are pygait walk's and apply to every run; they are
+part of each run's fingerprint, so changed settings walk the runs again.
 Exit codes: 0 every run ok, 2 bad input, 3 some run was not ok (its row says why).
 """
 

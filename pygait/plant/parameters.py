@@ -307,14 +307,14 @@ def table_2_3_light_ankle() -> PlantParameters:
     The ankle damping measured in human stance is 0.016-0.080 N m s/rad/kg, 1.2-5.8 N m
     s/rad for subject01 ("Estimation of the Two Degrees-of-Freedom Time-Varying Impedance
     of the Human Ankle", J. Med. Devices 12(1):011010, 2018); the SSP column's averaged
-    value is 11-56 times that. A walking experiment (docs/mpc.md, "Lighter ankle
-    damping"), not an identified set.
+    value is 11-56 times that. A walking experiment (docs/mpc.md, "Lighter damping in
+    closed loop"), not an identified set.
     """
     return table_2_3("ssp").with_joint("ankle", damping=table_2_3("dsp").joints["ankle"].damping)
 
 
 #: Ankle damping of ``--params table2.3-ankle11`` (N m s/rad): the closed-loop scan's
-#: (``tools/damping_scan.py``, docs/mpc.md "Lighter damping in closed loop").
+#: (docs/mpc.md, "Lighter damping in closed loop").
 CLOSED_LOOP_ANKLE_DAMPING = 11.0
 
 
@@ -323,12 +323,12 @@ def table_2_3_ankle11() -> PlantParameters:
     65.0 N m s/rad (stiffness, knee, hip and contact unchanged).
 
     Chosen in closed loop, not fitted: a scan of ankle and knee damping walking both
-    walkers (``tools/damping_scan.py``) found the default walker "ok" with step lengths
+    walkers found the default walker "ok" with step lengths
     within 0.55 % for ankle damping 7-13 N m s/rad at the knee's 27.5, and subject01's
     kinematics closest to the data there. Table 2.3's other entries for the ankle (swing
     3.7, double support 5.7 and 8.0 N m s/rad) are all lighter than its averaged 65; the
     stance value 126 sets that average. With the double support's leading knee bounded
-    (``WalkSettings.dsp_lead_knee_max_deg = 35``) it is the walking default
+    (``WalkSettings.dsp.lead_knee_max_deg``, 35) it is the walking default
     (:func:`walking_default`, docs/mpc.md "Where the heel lands").
     """
     return table_2_3("ssp").with_joint("ankle", damping=CLOSED_LOOP_ANKLE_DAMPING)

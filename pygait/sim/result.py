@@ -1,8 +1,9 @@
 """The result of a walk: what ``pygait walk --out`` writes and every later tool reads.
 
 Modelled on OpenSim Moco's solution object: one object that holds the whole simulated
-trajectory with its context, saves to one file, loads back *exactly* (the arrays are stored
-in binary, the metadata as JSON inside the same ``.npz``), and can be plotted or animated.
+trajectory with its context, saves to one file and loads back *exactly* (the arrays are
+stored in binary, the metadata as JSON inside the same ``.npz``); :mod:`pygait.viz` plots and
+animates it.
 
 Arrays (``n`` samples at the MPC rate, 120 Hz, plus the final state):
 

@@ -31,7 +31,7 @@ REPEAT_SCALE = 1e-4
 def perturbations(n: int, scale: float = REPEAT_SCALE) -> list[tuple[float, float]]:
     """``n`` pairs ``(step-length factor, COM-velocity factor)``: first ``(1, 1)``, then the
     COM velocity down and up and the step length down and up by ``scale``, then the same by
-    ``2 scale``, and so on (one reference at a time, as ``tools/reference_sensitivity.py``).
+    ``2 scale``, and so on (one reference at a time).
 
     Examples
     --------

@@ -273,8 +273,8 @@ def _client(scheduler: str | None, workers: int | None):
     # no work stealing: an idle worker would otherwise steal a walk placed behind its
     # group's first one (a loose restriction does not stop a thief) and build that
     # group's NLPs a second time, which is slower than waiting for the warm worker
-    # (measured, docs/studies.md: 2 workers took 97.5-102.5 s in two of three runs with
-    # stealing, 65.2 s in the third, where the walk stayed)
+    # (measured: 2 workers took 97.5-102.5 s in two of three runs with stealing, 65.2 s in
+    # the third, where the walk stayed; docs/decisions.md)
     with dask.config.set({"distributed.scheduler.work-stealing": False}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.CRITICAL)
@@ -283,13 +283,13 @@ def _client(scheduler: str | None, workers: int | None):
 
 def graph_group(spec: WalkSpec) -> tuple:
     """What a walk's MPC graphs depend on: walks with the same group can reuse one
-    worker's built NLPs (:func:`pygait.sim.walker._share_graphs`); the references and
+    worker's built NLPs (:func:`pygait.control.graphs.share_graphs`); the references and
     the number of steps do not enter them."""
     return (spec.trial, spec.params, spec.prosthesis)
 
 
 #: Cost of a walk, in units of a walk that reuses its worker's NLPs, when its worker has
-#: to build them first (measured: 20-22 s cold against 7.7-7.9 s warm, docs/studies.md).
+#: to build them first (measured: about 2.7 x, docs/studies.md).
 COLD_WALK_COST = 2.7
 
 
