@@ -1,33 +1,34 @@
-"""Internal MPC models (issue 4): symbolic dynamics vs Pinocchio, DSP multipliers vs
-Pinocchio's constraint dynamics, loop closure, energy conservation, state maps."""
+"""Internal MPC models: the symbolic trees equal Pinocchio's, the single-support model
+equals the plant it stands for, energy is conserved without damping, the state maps are
+exact and invertible, and the double-support model predicts the plant's sample."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import casadi as cs
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from pygait.core.coordinates import COORDINATES
 from pygait.internal import (
     DSP_JOINTS,
     SSP_JOINTS,
     AdamBackend,
-    DSPModel,
+    DSPContactModel,
     SSPModel,
     SymbolicBackend,
+    contact_parameters,
     dsp_to_plant,
+    dsp_urdf,
     plant_to_dsp,
     plant_to_ssp,
     ssp_to_plant,
 )
 from pygait.internal.common import MPC_SAMPLE
-from pygait.internal.urdf_models import (
-    DSP_FREE_JOINTS,
-    DSP_TOE_HEEL_JOINTS,
-    DSP_TOE_JOINTS,
-    SSP_PIVOT_JOINTS,
-)
-from pygait.model import HumanModel, default_subject
+from pygait.internal.dsp_contact import G
+from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel, default_subject
 
 N_STATES = 100
 
@@ -47,68 +48,54 @@ def ssp(subject):
     return SSPModel(subject, stance_side="left")
 
 
-@pytest.fixture(scope="module", params=["flat", "toe", "toe+heel"])
-def dsp(subject, request):
-    """The double-support chain: flat pinned feet; trailing toe pivot; and trailing toe pivot
-    with the leading foot turning about its heel."""
-    trailing = "flat" if request.param == "flat" else "toe"
-    leading = "heel" if request.param.endswith("heel") else "flat"
-    return DSPModel(subject, leading_side="right", trailing_foot=trailing,
-                    leading_foot=leading)
+@pytest.fixture(scope="module")
+def dsp(subject):
+    return DSPContactModel(subject, leading_side="right")
 
 
-def _pin_model(urdf: str, joints: tuple[str, ...]) -> pin.Model:
-    model = pin.buildModelFromXML(urdf)
-    # the symbolic q is in `joints` order; the comparison goes through names
-    assert [model.names[i] for i in range(1, model.njoints)] == list(joints)
-    return model
+def _rk4(f, x, u, h):
+    """One classical Runge-Kutta step of ``dx/dt = f(x, u)`` (the reference solutions)."""
+    k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-@pytest.mark.parametrize("which", ["ssp", "ssp_folded", "ssp_pivot", "dsp", "dsp_toe",
-                                   "dsp_toe_heel", "dsp_free"])
-def test_symbolic_equals_pinocchio(which, subject):
+def _mirror(human, vec):
+    """A plant vector with the legs swapped."""
+    return human.from_coordinates(human.to_coordinates(vec)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
+
+
+# ---------------------------------------------------------------- the trees
+@pytest.mark.parametrize("which", ["ssp", "dsp"])
+def test_symbolic_equals_pinocchio(which, subject, ssp, dsp):
     """M, h, frame positions/velocities/Jacobians and COM equal Pinocchio's to 1e-9."""
-    if which == "dsp":
-        model = DSPModel(subject)
-        joints, frames = DSP_JOINTS, ["hip_point", "lead_ankle", "lead_shank"]
-    elif which == "ssp_pivot":
-        model = SSPModel(subject, stance_foot="pivot")
-        joints = SSP_PIVOT_JOINTS
-        frames = ["hip_point", "swing_heel", "swing_toe", "stance_heel"]
-    elif which == "dsp_toe_heel":
-        model = DSPModel(subject, trailing_foot="toe", leading_foot="heel")
-        joints, frames = DSP_TOE_HEEL_JOINTS, ["hip_point", "lead_heel", "lead_toe"]
-    elif which == "dsp_free":  # adam's floating base as two sliders, Pinocchio's prismatic
-        from pygait.internal.dsp_contact import DSPContactModel
-
-        model = DSPContactModel(subject, trailing_foot="contact")
-        joints = DSP_FREE_JOINTS
-        frames = ["hip_point", "lead_heel", "lead_toe", "trail_heel", "trail_foot"]
-    elif which == "dsp_toe":
-        model = DSPModel(subject, trailing_foot="toe")
-        joints, frames = DSP_TOE_JOINTS, ["hip_point", "lead_ankle", "trail_ankle_point"]
+    if which == "ssp":
+        model, joints = ssp, SSP_JOINTS
+        frames = ["hip_point", "stance_heel", "swing_heel", "swing_toe", "swing_foot"]
     else:
-        model = SSPModel(subject, stance_foot="folded" if which == "ssp_folded" else "ground")
-        joints, frames = SSP_JOINTS, ["hip_point", "swing_heel", "swing_toe", "swing_foot"]
+        model, joints = dsp, DSP_JOINTS
+        frames = ["hip_point", "trail_ankle_point", "trail_heel", "lead_ankle", "lead_heel",
+                  "lead_toe"]
     backend = model.backend
     assert isinstance(backend, SymbolicBackend)
-    pm = _pin_model(model.urdf, joints)
+    pm = pin.buildModelFromXML(model.urdf)
+    # the symbolic q is in `joints` order; the comparison goes through names
+    assert [pm.names[i] for i in range(1, pm.njoints)] == list(joints)
     pd = pm.createData()
     rng = np.random.default_rng(4)
     n = len(joints)
     Q = rng.uniform(-np.pi, np.pi, (N_STATES, n))
     V = rng.uniform(-5, 5, (N_STATES, n))
-    Mf = backend.mass_matrix().map(N_STATES)
-    hf = backend.bias().map(N_STATES)
-    M_all = np.array(Mf(Q.T)).reshape(n, N_STATES, n)
-    h_all = np.array(hf(Q.T, V.T))
+    M_all = np.array(backend.mass_matrix().map(N_STATES)(Q.T)).reshape(n, N_STATES, n)
+    h_all = np.array(backend.bias().map(N_STATES)(Q.T, V.T))
     com_all = np.array(backend.com_position().map(N_STATES)(Q.T))
-    frame_fns = {f: (backend.frame_position(f).map(N_STATES),
-                     backend.frame_velocity(f).map(N_STATES),
-                     backend.frame_jacobian(f).map(N_STATES)) for f in frames}
-    frame_vals = {f: (np.array(p(Q.T)), np.array(v(Q.T, V.T)),
-                      np.array(J(Q.T)).reshape(6, N_STATES, n))
-                  for f, (p, v, J) in frame_fns.items()}
+    frame_vals = {f: (np.array(backend.frame_position(f).map(N_STATES)(Q.T)),
+                      np.array(backend.frame_velocity(f).map(N_STATES)(Q.T, V.T)),
+                      np.array(backend.frame_jacobian(f).map(N_STATES)(Q.T))
+                      .reshape(6, N_STATES, n))
+                  for f in frames}
     assert abs(backend.total_mass - sum(i.mass for i in pm.inertias)) < 1e-12
     worst = 0.0
     for k in range(N_STATES):
@@ -135,345 +122,238 @@ def test_symbolic_equals_pinocchio(which, subject):
     assert worst < 1e-9, worst
 
 
-def test_ssp_tree_mass_and_hat(subject, ssp):
-    """The SSP tree carries every segment but the stance foot; the HAT is at the hip."""
+def test_trees_carry_the_whole_body(subject, ssp, dsp):
+    """Both trees carry every segment; the SSP's HAT point is at the hip of the straight
+    stance leg, over the stance ankle when the foot is flat."""
     s = subject
-    assert ssp.backend.total_mass == pytest.approx(s.mass - s.foot.mass, rel=1e-12)
-    assert ssp.total_mass == pytest.approx(s.mass, rel=1e-12)
-    folded = SSPModel(s, stance_foot="folded")
-    assert folded.backend.total_mass == pytest.approx(s.mass, rel=1e-12)
-    hip = np.array(ssp.point("hip_point")(np.zeros(8))).ravel()
-    leg = -(s.knee_offset + s.ankle_offset)
+    assert ssp.backend.total_mass == pytest.approx(s.mass, rel=1e-12)
+    assert dsp.backend.total_mass == pytest.approx(s.mass, rel=1e-12)
+    hip = np.array(ssp.point("hip_point")(np.zeros(10))).ravel()
+    leg = -(s.knee_offset + s.ankle_offset) - s.toe  # the hip seen from the stance toe
     assert hip == pytest.approx(leg[[0, 2]], abs=1e-12)
 
 
+def test_backend_protocol_is_small(subject):
+    """AdamBackend satisfies the Protocol a pinocchio.casadi backend would implement."""
+    backend = AdamBackend(dsp_urdf(subject), DSP_JOINTS)
+    assert isinstance(backend, SymbolicBackend)
+    assert backend.nq == 6 and backend.joint_names == DSP_JOINTS
 
-def _plant_holding_the_hat(human, subject, params, pitch, x, u, stance="left"):
-    """The plant's joint accelerations with its stance foot fixed, its stance knee locked and
-    its HAT held at ``pitch`` by the stance hip (the knee's and the hip's moments are
-    unknowns of one linear system with the accelerations and the foot's reaction), the SSP
-    state ``x`` (ground foot) and the moments ``u`` at the four modelled joints."""
-    from pygait.model import ACTUATED_JOINTS
-    from pygait.plant.dynamics import Plant
 
+# ---------------------------------------------------------------- single support
+def _plant_on_its_toe(human, x, u, stance="left"):
+    """The plant's accelerations with its stance toe pinned, its stance knee locked and its
+    HAT held upright by the stance hip (the knee's and the hip's moments are unknowns of one
+    linear system with the accelerations and the toe's reaction), at the SSP state ``x``
+    and with the moments ``u`` at the four modelled joints and no passive moments;
+    returned as the SSP coordinates' accelerations."""
     st, sw = ("l", "r") if stance == "left" else ("r", "l")
-    a, hip, knee, ankle, da, dhip, dknee, dankle = x
-    from pygait.core.coordinates import COORDINATES
-
+    heel, a, hip, knee, ankle = x[:5]
+    dheel, da, dhip, dknee, dankle = x[5:]
     zero = dict.fromkeys(COORDINATES, 0.0)
-    q = human.from_coordinates({**zero, "pelvis_ty": 0.9, "pelvis_tilt": pitch,
-                                f"ankle_angle_{st}": a,
-                                f"hip_flexion_{st}": -a - pitch, f"hip_flexion_{sw}": hip - pitch,
+    q = human.from_coordinates({**zero, "pelvis_ty": 0.9, f"ankle_angle_{st}": a,
+                                f"hip_flexion_{st}": -heel - a, f"hip_flexion_{sw}": hip,
                                 f"knee_angle_{sw}": knee, f"ankle_angle_{sw}": ankle})
-    v = human.from_coordinates({**zero, f"ankle_angle_{st}": da, f"hip_flexion_{st}": -da,
-                                f"hip_flexion_{sw}": dhip, f"knee_angle_{sw}": dknee,
-                                f"ankle_angle_{sw}": dankle})
+    v = human.from_coordinates({**zero, f"ankle_angle_{st}": da,
+                                f"hip_flexion_{st}": -dheel - da, f"hip_flexion_{sw}": dhip,
+                                f"knee_angle_{sw}": dknee, f"ankle_angle_{sw}": dankle})
     model, data = human.model, human.model.createData()
-    foot = model.getFrameId(f"foot_{st}")
+    toe = model.getFrameId(f"toe_{st}")
     frame = pin.LOCAL_WORLD_ALIGNED
     pin.computeJointJacobians(model, data, q)
-    J = pin.getFrameJacobian(model, data, foot, frame)[[0, 2, 4]]
+    J = pin.getFrameJacobian(model, data, toe, frame)[[0, 2]]
     i_x, i_z = human.index("pelvis_tx"), human.index("pelvis_ty")
-    v[[i_x, i_z]] -= (J @ v)[:2]  # the HAT does not turn: the base carries the foot to rest
+    v[[i_x, i_z]] -= J @ v  # the HAT does not turn: the base carries the toe to rest
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    acc = pin.getFrameClassicalAcceleration(model, data, foot, frame)
-    drift = np.r_[acc.linear[[0, 2]], acc.angular[1]]
-    plant = Plant(human, params)
-    M = plant.mass_matrix(q)
+    drift = pin.getFrameClassicalAcceleration(model, data, toe, frame).linear[[0, 2]]
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
     h = pin.rnea(model, data, q, v, np.zeros(model.nv))
     tau = dict.fromkeys(ACTUATED_JOINTS, 0.0)
     tau.update({f"ankle_angle_{st}": u[0], f"hip_flexion_{sw}": u[1],
                 f"knee_angle_{sw}": u[2], f"ankle_angle_{sw}": u[3]})
     gen = np.zeros(model.nv)
-    gen[human.actuated] = np.array([tau[j] for j in ACTUATED_JOINTS]) + \
-        plant.passive_torque(q, v)
+    gen[human.actuated] = [tau[j] for j in ACTUATED_JOINTS]
     n = model.nv
     held = [human.index(f"hip_flexion_{st}"), human.index(f"knee_angle_{st}")]
-    A = np.zeros((n + 5, n + 5))
+    A = np.zeros((n + 4, n + 4))
     A[:n, :n] = M
     A[:n, n:n + 2] = -np.eye(n)[:, held]
     A[:n, n + 2:] = -J.T
-    A[n:n + 3, :n] = J
-    A[n + 3, human.index("pelvis_tilt")] = 1.0
-    A[n + 4, held[1]] = 1.0
-    rhs = np.r_[gen - h, -drift, 0.0, 0.0]
-    acc = np.linalg.solve(A, rhs)[:n]
-    return np.array([acc[human.index(f"ankle_angle_{st}")],
+    A[n:n + 2, :n] = J
+    A[n + 2, human.index("pelvis_tilt")] = 1.0
+    A[n + 3, held[1]] = 1.0
+    acc = np.linalg.solve(A, np.r_[gen - h, -drift, 0.0, 0.0])[:n]
+    ankle_acc = acc[human.index(f"ankle_angle_{st}")]
+    return np.array([-acc[held[0]] - ankle_acc, ankle_acc,
                      acc[human.index(f"hip_flexion_{sw}")],
                      acc[human.index(f"knee_angle_{sw}")],
                      acc[human.index(f"ankle_angle_{sw}")]])
 
 
-@pytest.mark.parametrize("pitch", [0.0, 0.134])
-def test_ssp_held_hat_equals_pinocchio(human, subject, pitch):
-    """With ``hat_pitch`` the SSP model is the plant whose HAT the stance hip holds at that
-    pitch (its COM 32 cm above the hip here): the four joint accelerations equal the
-    constrained Pinocchio plant's, passive moments included (at the plant's hip angle). The
-    dissertation's point mass at the hip misses them by whole rad/s^2: the moment that holds
-    the HAT reacts on the stance leg."""
-    from pygait.plant.parameters import walking_default
-
-    params = walking_default()
-    x = np.array([0.15, 0.35, 0.6, -0.1, 1.1, 2.0, -3.0, 1.5])
-    u = np.array([-40.0, 30.0, -20.0, 5.0])
-    plant = _plant_holding_the_hat(human, subject, params, pitch, x, u)
-    held = SSPModel(subject, params, stance_side="left", hip_reaction=1.0, hat_pitch=pitch)
-    model = np.array(held.dynamics(x, u)).ravel()[4:]
-    assert model == pytest.approx(plant, rel=1e-7, abs=1e-7)
-    point = SSPModel(subject, params, stance_side="left", hip_reaction=1.0)
-    miss = np.array(point.dynamics(x, u)).ravel()[4:] - plant
-    assert np.abs(miss).max() > 0.4
-    # the semi-implicit predictor takes the swing-hip damper's reaction implicitly: refined,
-    # it converges to the same dynamics as RK4
-    fine = {method: np.array(held.predictor(substeps=400, method=method)(x, u, MPC_SAMPLE))
-            .ravel() for method in ("semi-implicit", "rk4")}
-    assert fine["semi-implicit"] == pytest.approx(fine["rk4"], abs=2e-3)
-
-
-def _random_dsp_state(dsp: DSPModel, rng: np.random.Generator):
-    """A consistent DSP configuration: random pose, p from its own leading ankle, J v = 0."""
-    q = np.array([rng.uniform(-0.3, 0.3), rng.uniform(0.0, 0.6), rng.uniform(0.2, 0.8),
-                  rng.uniform(0.0, 0.6)])
-    if dsp.trailing_foot == "toe":  # heel rise of the trailing foot first
-        q = np.r_[rng.uniform(0.0, 0.4), q]
-    if dsp.leading_foot == "heel":  # the leading ankle last
-        q = np.r_[q, rng.uniform(-0.3, 0.3)]
-    p, J = dsp.constraint(q)
-    p, J = np.array(p).ravel(), np.array(J)
-    null = np.linalg.svd(J)[2][2:].T
-    v = null @ rng.normal(0, 1.0, dsp.nq - 2)
-    return q, v, p
-
-
-def _pin_closed_chain(dsp: DSPModel, p: np.ndarray):
-    pm = pin.buildModelFromXML(dsp.urdf)
-    frame = pm.frames[pm.getFrameId(dsp.closure_frame)]
-    # the leading ankle (a point on the leading shank) pinned to the world point p
-    cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, pm, frame.parentJoint,
-                                  frame.placement, 0,
-                                  pin.SE3(np.eye(3), np.array([p[0], 0.0, p[1]])),
-                                  pin.LOCAL_WORLD_ALIGNED)
-    models = pin.StdVec_RigidConstraintModel()
-    models.append(cm)
-    datas = pin.StdVec_RigidConstraintData()
-    datas.append(cm.createData())
-    return pm, models, datas
-
-
-def test_dsp_multipliers_equal_pinocchio_constraint_dynamics(dsp):
-    """lambda and accelerations equal pin.constraintDynamics on the same chain to 1e-6."""
-    rng = np.random.default_rng(7)
-    model = dsp.with_passive(dsp.passive.off())  # generalised forces are then S u exactly
-    worst_lam = worst_a = 0.0
-    for _ in range(20):
-        q, v, p = _random_dsp_state(dsp, rng)
-        u = rng.normal(0, 30, 4)
-        xdot, lam = model.dynamics(np.r_[q, v], u, p)
-        pm, models, datas = _pin_closed_chain(dsp, p)
-        pd = pm.createData()
-        pin.initConstraintDynamics(pm, pd, models, datas)
-        prox = pin.ProximalSettings(1e-14, 1e-12, 200)
-        a = pin.constraintDynamics(pm, pd, q, v, dsp.S @ u, models, datas, prox)
-        lam_pin = pd.lambda_c[[0, 2]]  # world-aligned (x, y, z); y is idle in the plane
-        worst_lam = max(worst_lam, np.abs(lam_pin - np.array(lam).ravel()).max())
-        worst_a = max(worst_a, np.abs(a - np.array(xdot).ravel()[dsp.nq:]).max())
-    assert worst_lam < 1e-6, worst_lam
-    assert worst_a < 1e-6, worst_a
-
-
-def test_dsp_leading_ankle_row_is_constant(dsp):
-    """c (leading ankle angle = c q) is the angular row of the Jacobian at every q."""
-    rng = np.random.default_rng(3)
-    if dsp.leading_foot == "heel":  # the leading ankle is a coordinate of its own
-        assert dsp.c == pytest.approx(np.eye(dsp.nq)[-1])
-        return
-    expected = [1.0, -1.0, -1.0, 1.0] if dsp.nq == 4 else [1.0, 1.0, -1.0, -1.0, 1.0]
-    assert dsp.c == pytest.approx(expected)
-    for _ in range(5):
-        J = np.array(dsp.backend.frame_jacobian("lead_ankle")(rng.uniform(-1, 1, dsp.nq)))
-        assert J[4] == pytest.approx(dsp.c, abs=1e-14)
-
-
-@pytest.mark.parametrize("method,substeps", [("semi-implicit", 1), ("rk4", 8)])
-def test_dsp_constraint_drift_passive(dsp, method, substeps):
-    """Loop-closure error stays < 1e-6 m over 0.3 s of passive motion at the MPC sample."""
-    rng = np.random.default_rng(11)
-    F = dsp.predictor(substeps=substeps, method=method)
-    q, v, p = _random_dsp_state(dsp, rng)
-    x = np.r_[q, v]
-    worst = 0.0
-    for _ in range(36):  # 0.3 s
-        x = np.array(F(x, np.zeros(4), dsp.sample, p)[0]).ravel()
-        phi = np.array(dsp.outputs(x, p)[2]).ravel()
-        worst = max(worst, np.abs(phi).max())
-    assert worst < 1e-6, worst
-
-
-def _energy(model, x) -> float:
-    kin, pot = model.energy(x)
-    return float(kin) + float(pot)
-
-
-def test_dsp_energy_conserved_without_damping(dsp):
-    """Springs on, dampers and limits off, u = 0: |dE|/E < 1e-6 over 0.3 s (RK4, 1 ms)."""
-    model = dsp.with_passive(dsp.passive.without_damping())
-    rng = np.random.default_rng(5)
-    q, v, p = _random_dsp_state(dsp, rng)
-    F = model.predictor(substeps=1, method="rk4")
-    x = np.r_[q, v]
-    E0 = _energy(model, x)
-    worst = 0.0
-    for _ in range(300):
-        x = np.array(F(x, np.zeros(4), 1e-3, p)[0]).ravel()
-        worst = max(worst, abs(_energy(model, x) - E0) / abs(E0))
-    assert worst < 1e-6, worst
-
-
-def test_ssp_energy_conserved_without_damping(ssp):
-    """Springs on, dampers and limits off, u = 0: |dE|/E < 1e-6 over 0.4 s (RK4, 1 ms)."""
-    model = ssp.with_passive(ssp.passive.without_damping())
-    F = model.predictor(substeps=1, method="rk4")
-    x = np.array([0.05, 0.3, 0.4, 0.0, -1.0, 1.5, 2.0, 0.5])
-    E0 = _energy(model, x)
-    worst = 0.0
-    for _ in range(400):
-        x = np.array(F(x, np.zeros(4), 1e-3)).ravel()
-        worst = max(worst, abs(_energy(model, x) - E0) / abs(E0))
-    assert worst < 1e-6, worst
-
-
-def test_ssp_outputs(ssp, subject):
-    """Standing pose: step length 0 (heels level), heel on the ground, COM over the foot."""
-    step, heel, toe, com, vcom = ssp.outputs(np.zeros(8))
-    assert float(step) == pytest.approx(0.0, abs=1e-12)
-    heel_z, toe_z = subject.heel[2], subject.toe[2]
-    assert float(heel) == pytest.approx(0.5 * (heel_z - toe_z), abs=1e-12)
-    assert float(toe) == pytest.approx(0.5 * (toe_z - heel_z), abs=1e-12)
-    assert np.array(vcom).ravel() == pytest.approx([0.0, 0.0])
-    # swinging the stance leg forward moves the COM forward at the rate of its Jacobian
-    x = np.zeros(8)
-    x[4] = 1.0
-    assert float(ssp.outputs(x)[4][0]) > 0.5
+def _without_passive(model: SSPModel) -> SSPModel:
+    """``model`` with no passive moments (a fresh instance, its functions not built yet)."""
+    law = model.passive
+    zero = np.zeros_like(law.stiffness)
+    return SSPModel(model.subject, stance_side=model.stance_side,
+                    passive=dataclasses.replace(law, stiffness=zero, damping=zero,
+                                                limits=False))
 
 
 @pytest.mark.parametrize("stance", ["left", "right"])
-def test_ssp_state_map_round_trip(human, stance):
+def test_ssp_equals_the_plant_with_its_hat_com_at_the_hip(subject, stance):
+    """The SSP model is the plant whose HAT the stance hip holds upright, with its stance
+    knee locked and its stance toe pinned, when the HAT's COM is at the hip (the model's
+    point mass; the HAT does not turn, so its inertia does not enter): the five
+    accelerations agree to 1e-9. The swing-hip moment's reaction on the stance leg is part
+    of it: without it they miss by 2.6 rad/s^2. With the HAT's COM where the walker has it
+    (4 cm behind, 32 cm above the hip) the point mass misses by 0.59 rad/s^2."""
+    hip = subject.hip_offset
+    hat = dataclasses.replace(subject.hat, com=np.array([hip[0], 0.0, hip[2]]))
+    at_hip = dataclasses.replace(subject, hat=hat)
+    # the heel 0.15 rad up: its contact is off
+    x = np.array([0.15, 0.1, 0.35, 0.6, -0.1, 0.4, 1.1, 2.0, -3.0, 1.5])
+    u = np.array([-40.0, 30.0, -20.0, 5.0])
+
+    def acc(model):
+        return np.array(model.dynamics(x, u)).ravel()[5:]
+
+    plant = _plant_on_its_toe(HumanModel(at_hip), x, u, stance)
+    model = _without_passive(SSPModel(at_hip, stance_side=stance))
+    assert model.B[:2, 1] == pytest.approx([1.0, 1.0])
+    assert acc(model) == pytest.approx(plant, abs=1e-9)
+    no_reaction = _without_passive(model)
+    no_reaction.B = model.B.copy()
+    no_reaction.B[:2, 1] = 0.0
+    assert np.abs(acc(no_reaction) - plant).max() > 1.0
+    point_mass = _without_passive(SSPModel(subject, stance_side=stance))
+    miss = acc(point_mass) - _plant_on_its_toe(HumanModel(subject), x, u, stance)
+    assert np.abs(miss).max() > 0.3
+
+
+def test_ssp_passive_moments_are_the_plants(human, subject):
+    """The model's passive moments at its four joints equal the plant's, a load-dependent
+    set with the stance leg loaded and the swing leg unloaded."""
+    from pygait.plant.dynamics import Plant
+    from pygait.plant.parameters import table_2_3_load_dependent
+
+    params = table_2_3_load_dependent()
+    model = SSPModel(subject, params, stance_side="left")
+    plant = Plant(human, params)
+    rng = np.random.default_rng(8)
+    fz = [0.0, 0.0, 2000.0, 0.0]  # the left (stance) heel carries the body
+    idx = [ACTUATED_JOINTS.index(j) for j in model.plant_joints]
+    for _ in range(10):
+        q = human.from_coordinates(np.r_[0.0, 0.9, rng.uniform(-1.5, 1.5, 7)])
+        v = human.from_coordinates(rng.normal(0, 2, 9))
+        angles = np.array([q[human.index(j)] for j in model.plant_joints])
+        rates = np.array([v[human.index(j)] for j in model.plant_joints])
+        ours = np.array(model.passive.torque(angles, rates)).ravel()
+        assert ours == pytest.approx(plant.passive_torque(q, v, fz)[idx], rel=1e-10,
+                                     abs=1e-9)
+
+
+def test_ssp_energy_conserved_without_damping(subject, ssp):
+    """Springs on, dampers, limits and the heel contact off, u = 0: |dE|/E < 1e-6 over
+    0.3 s (RK4 of the model's equations of motion, 0.5 ms)."""
+    model = SSPModel(subject, stance_side="left", passive=ssp.passive.without_damping(),
+                     heel_stiffness=0.0, heel_damping=0.0)
+
+    def f(x, u):
+        return np.array(model.dynamics(x, u)).ravel()
+
+    def energy(x):
+        return sum(float(e) for e in model.energy(x))
+
+    x = np.array([0.1, 0.05, 0.3, 0.4, 0.0, 0.5, -1.0, 1.5, 2.0, 0.5])
+    E0 = energy(x)
+    worst = 0.0
+    for _ in range(600):
+        x = _rk4(f, x, np.zeros(4), 5e-4)
+        worst = max(worst, abs(energy(x) - E0) / abs(E0))
+    assert abs(x[0]) > 1.0  # the chain swings far (the foot through the absent ground)
+    assert worst < 1e-6, worst  # measured: 9.7e-8
+
+
+def test_ssp_outputs(ssp, subject):
+    """Standing pose: step length 0 (heels level), heel and toe on the ground; the stance
+    ankle's rate moves the COM forward."""
+    step, heel, toe, com, vcom = ssp.outputs(np.zeros(10))
+    assert float(step) == pytest.approx(0.0, abs=1e-12)
+    assert float(heel) == pytest.approx(subject.heel[2] - subject.toe[2], abs=1e-12)
+    assert float(toe) == pytest.approx(0.0, abs=1e-12)
+    assert np.array(vcom).ravel() == pytest.approx([0.0, 0.0])
+    x = np.zeros(10)
+    x[6] = 1.0
+    assert float(ssp.outputs(x)[4][0]) > 0.5
+
+
+def test_ssp_pivot_loaded_heel_one_sample():
+    """A heel pressed into the ground (the plant's heel pad compresses ~15 mrad of foot
+    pitch under load) is taken implicitly: one 1/120 s sample of the COM velocity agrees
+    with a fine RK4 reference to 3 cm/s (2.1 measured), in a state a walk visits (sample 9
+    of subject01's first single support). Refined, the predictor converges at first order
+    to the model's equations of motion."""
+    from pygait.plant.parameters import table_2_3
+
+    model = SSPModel(default_subject(), table_2_3("ssp"), stance_side="left")
+    x0 = np.array([-0.017, -0.078, 0.091, 1.004, -0.058, -0.053, 1.234, 2.963, 2.567, 1.013])
+    u = np.array([22.2, -8.5, 64.0, 80.0])
+
+    def f(x, u_):
+        return np.array(model.dynamics(x, u_)).ravel()
+
+    fine = x0.copy()
+    for _ in range(200):
+        fine = _rk4(f, fine, u, MPC_SAMPLE / 200)
+    step = model.predictor()
+    coarse = np.array(step(x0, u, MPC_SAMPLE)).ravel()
+    v_coarse = np.array(model.outputs(coarse)[4]).ravel()
+    v_fine = np.array(model.outputs(fine)[4]).ravel()
+    assert v_coarse == pytest.approx(v_fine, abs=0.03)
+    errors = []
+    for n in (20, 40):
+        x = x0.copy()
+        for _ in range(n):
+            x = np.array(step(x, u, MPC_SAMPLE / n)).ravel()
+        errors.append(np.abs(x - fine).max())
+    assert errors[0] / errors[1] == pytest.approx(2.0, rel=0.1)  # measured: 1.98
+    assert errors[1] < 0.01
+    # substeps in one function are the same steps
+    four = np.array(model.predictor(substeps=4)(x0, u, MPC_SAMPLE)).ravel()
+    x = x0.copy()
+    for _ in range(4):
+        x = np.array(step(x, u, MPC_SAMPLE / 4)).ravel()
+    assert four == pytest.approx(x, abs=1e-12)
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_ssp_state_map_round_trip(human, subject, stance):
+    """SSP -> plant -> SSP is the identity, and the anchor is the stance toe."""
+    model = SSPModel(subject, stance_side=stance)
     rng = np.random.default_rng(2)
     for _ in range(10):
-        x = np.r_[rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.7), rng.uniform(0, 1),
-                  rng.uniform(-0.3, 0.3), rng.normal(0, 1, 4)]
+        x = np.r_[rng.uniform(0, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.7),
+                  rng.uniform(0, 1), rng.uniform(-0.3, 0.3), rng.normal(0, 1, 5)]
         anchor = rng.normal(0, 1, 3)
         q, v = ssp_to_plant(human, x, stance, anchor)
-        back = plant_to_ssp(human, q, v, stance)
+        toe = human.frame_position(q, f"toe_{stance[0]}")
+        assert toe[[0, 2]] == pytest.approx(anchor[[0, 2]], abs=1e-12)
+        back = plant_to_ssp(human, q, v, stance, model)
         assert back.x == pytest.approx(x, abs=1e-12)
         assert back.anchor[[0, 2]] == pytest.approx(anchor[[0, 2]], abs=1e-12)
 
 
-def test_ssp_map_matches_plant_kinematics(human, subject):
-    """Mapped into the SSP model, a plant pose with HAT upright and the stance knee straight
-    has the swing heel where the plant has it (relative to the stance ankle)."""
-    ssp = SSPModel(subject, stance_side="right")
-    q = human.from_coordinates({"pelvis_tx": 0.2, "pelvis_ty": 0.9, "pelvis_tilt": 0.0,
-                                "hip_flexion_r": -0.2, "knee_angle_r": 0.0,
-                                "ankle_angle_r": 0.1, "hip_flexion_l": 0.4,
-                                "knee_angle_l": 0.3, "ankle_angle_l": -0.1})
-    v = np.zeros(9)
-    st = plant_to_ssp(human, q, v, "right")
-    heel = human.frame_position(q, "heel_l") - st.anchor
-    p = np.array(ssp.point("swing_heel")(st.x)).ravel()
-    assert p == pytest.approx(heel[[0, 2]], abs=1e-12)
-
-
-@pytest.mark.parametrize("leading", ["right", "left"])
-def test_dsp_state_map(human, subject, leading):
-    """Plant -> DSP closes the loop exactly; DSP -> plant -> DSP is the identity; the
-    projected velocity satisfies J v = 0."""
-    dsp = DSPModel(subject, leading_side=leading)
-    q = human.from_coordinates([0.5, 0.92, 0.1, -0.2, 0.15, 0.05, 0.3, 0.1, -0.1])
-    v = human.from_coordinates([1.1, 0.0, 0.2, 0.6, 0.3, -0.2, -0.8, 0.4, 0.5])
-    if leading == "left":
-        q = human.from_coordinates(human.to_coordinates(q)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
-        v = human.from_coordinates(human.to_coordinates(v)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
-    for velocity in ("com", "energy"):
-        st = plant_to_dsp(human, q, v, leading, model=dsp, velocity=velocity)
-        com, vcom, phi, dphi = dsp.outputs(st.x, st.p)
-        assert np.abs(np.array(phi)).max() < 1e-12
-        assert np.abs(np.array(dphi)).max() < 1e-12
-    # the default rate map keeps the plant's whole-body COM velocity
-    st = plant_to_dsp(human, q, v, leading, model=dsp, velocity="com")
-    assert np.array(dsp.outputs(st.x, st.p)[1]).ravel() == pytest.approx(
-        human.com(q, v)[1][[0, 2]], abs=1e-12)
-    q2, v2 = dsp_to_plant(human, st.x, leading, st.anchor)
-    back = plant_to_dsp(human, q2, v2, leading)
-    assert back.x == pytest.approx(st.x, abs=1e-12)
-    assert back.p == pytest.approx(st.p, abs=1e-12)
-
-
-def test_predictors_map_and_jacobian(ssp, dsp):
-    """The predictors are SX functions that map over a horizon and differentiate."""
-    F = ssp.predictor()
-    assert isinstance(F, cs.Function) and F.is_a("SXFunction")
-    N = 5
-    X = np.tile(np.array([0.05, 0.3, 0.4, 0.0, -1.0, 1.5, 2.0, 0.5])[:, None], (1, N))
-    out = np.array(F.map(N)(X, np.zeros((4, N)), ssp.sample))
-    assert out.shape == (8, N) and np.all(np.isfinite(out))
-    G = dsp.predictor()
-    nx = 2 * dsp.nq
-    x, u, dt, p = (cs.SX.sym(n, k) for n, k in (("x", nx), ("u", 4), ("dt", 1), ("p", 2)))
-    dx = cs.jacobian(G(x, u, dt, p)[0], cs.vertcat(x, u))
-    jac = cs.Function("step_jacobian", [x, u, dt, p], [dx])
-    q0 = np.r_[[0.1] * (dsp.nq - 4), 0.2, 0.1, 0.5, 0.2]
-    J = np.array(jac(np.r_[q0, np.zeros(dsp.nq)], np.zeros(4), dsp.sample, [0.4, 0.0]))
-    assert J.shape == (nx, nx + 4) and np.all(np.isfinite(J))
-
-
-def test_backend_protocol_is_small():
-    """AdamBackend satisfies the Protocol a pinocchio.casadi backend would implement."""
-    from pygait.internal.urdf_models import dsp_urdf
-
-    backend = AdamBackend(dsp_urdf(default_subject()), DSP_JOINTS)
-    assert isinstance(backend, SymbolicBackend)
-    assert backend.nq == 4 and backend.joint_names == DSP_JOINTS
-
-
-@pytest.mark.parametrize("leading", ["right", "left"])
-@pytest.mark.parametrize("leading_foot", ["flat", "heel"])
-def test_dsp_toe_state_map_closes_the_loop(human, subject, leading, leading_foot):
-    """With the toe pivot, plant -> DSP puts the chain's origin at the trailing toe and
-    closes the loop exactly (at the leading ankle, or heel); the heel rise is the trailing
-    foot's pitch, and with the heel model the leading toe is where the plant has it."""
-    dsp = DSPModel(subject, leading_side=leading, trailing_foot="toe",
-                   leading_foot=leading_foot)
-    trailing = "left" if leading == "right" else "right"
-    q = human.from_coordinates([0.5, 0.92, 0.1, -0.2, 0.15, 0.05, 0.3, 0.1, -0.1])
-    v = human.from_coordinates([1.1, 0.0, 0.2, 0.6, 0.3, -0.2, -0.8, 0.4, 0.5])
-    for velocity in ("com", "energy"):
-        st = plant_to_dsp(human, q, v, leading, model=dsp, velocity=velocity)
-        _, _, phi, dphi = dsp.outputs(st.x, st.p)
-        assert np.abs(np.array(phi)).max() < 1e-12
-        assert np.abs(np.array(dphi)).max() < 1e-10
-        assert st.anchor == pytest.approx(human.frame_position(q, f"toe_{trailing[0]}"))
-    # the ankle point of the chain is the plant's trailing ankle
-    n = dsp.nq
-    ankle = np.array(dsp.backend.frame_position("trail_ankle_point")(st.x[:n])).ravel()
-    plant_ankle = human.frame_position(q, f"foot_{trailing[0]}") - st.anchor
-    assert ankle[[0, 2]] == pytest.approx(plant_ankle[[0, 2]], abs=1e-12)
-    if leading_foot == "heel":
-        toe = np.array(dsp.backend.frame_position("lead_toe")(st.x[:n])).ravel()
-        plant_toe = human.frame_position(q, f"toe_{leading[0]}") - st.anchor
-        assert toe[[0, 2]] == pytest.approx(plant_toe[[0, 2]], abs=1e-12)
-
-
 @pytest.mark.parametrize("stance", ["left", "right"])
-def test_ssp_pivot_state_map_is_exact(human, subject, stance):
-    """Plant -> pivot SSP: origin at the stance toe; the model's swing heel and toe and its
-    stance heel are where the plant has them; the swing-hip moment reaches the stance leg."""
-    model = SSPModel(subject, stance_side=stance, stance_foot="pivot", hip_reaction=1.0)
+def test_ssp_state_map_is_exact(human, subject, stance):
+    """Plant -> SSP of a pose with the HAT upright and the stance knee straight: origin at
+    the stance toe; the model's swing heel and toe and its stance heel are where the plant
+    has them."""
+    model = SSPModel(subject, stance_side=stance)
     q = human.from_coordinates([0.5, 0.92, 0.0, -0.3, 0.0, 0.05, 0.2, 0.0, 0.15])
     v = human.from_coordinates([1.1, 0.0, 0.0, 0.6, 0.0, -0.2, -0.8, 0.0, 0.5])
     if stance == "right":
-        q = human.from_coordinates(human.to_coordinates(q)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
-        v = human.from_coordinates(human.to_coordinates(v)[[0, 1, 2, 6, 7, 8, 3, 4, 5]])
+        q, v = _mirror(human, q), _mirror(human, v)
     st = plant_to_ssp(human, q, v, stance, model)
     sw, s_ = ("r", "l") if stance == "left" else ("l", "r")
     assert st.anchor == pytest.approx(human.frame_position(q, f"toe_{s_}"))
@@ -482,63 +362,145 @@ def test_ssp_pivot_state_map_is_exact(human, subject, stance):
         p_model = np.array(model.point(frame)(st.x)).ravel()
         p_plant = (human.frame_position(q, point) - st.anchor)[[0, 2]]
         assert p_model == pytest.approx(p_plant, abs=1e-12), frame
-    assert model.B[:2, 1] == pytest.approx([1.0, 1.0])
 
 
-@pytest.mark.parametrize("stance_foot", ["ground", "pivot"])
-def test_ssp_com_velocity_map(human, subject, stance_foot):
-    """``velocity="com"``: the model's horizontal COM velocity is the plant's, the swing-leg
-    (and heel-rise) rates are the measured ones, the coordinates are unchanged."""
-    model = SSPModel(subject, stance_side="left", stance_foot=stance_foot)
-    # a bent stance knee and a pitching HAT: the geometric map's COM velocity is off
+def test_ssp_state_map_with_a_bent_knee(human, subject):
+    """With a bent stance knee and a pitching HAT: the heel rise and the swing leg are the
+    plant's angles and rates, the straight model leg lies along the plant's ankle-hip line,
+    and the stance-ankle rate gives the model the plant's horizontal COM velocity."""
+    model = SSPModel(subject, stance_side="left")
     q = human.from_coordinates([0.5, 0.9, 0.1, -0.2, 0.25, 0.05, 0.3, 0.4, -0.1])
     v = human.from_coordinates([1.1, -0.1, 0.4, 0.6, -1.5, -0.2, -0.8, 2.0, 0.5])
-    geometric = plant_to_ssp(human, q, v, "left", model)
-    matched = plant_to_ssp(human, q, v, "left", model, velocity="com")
+    st = plant_to_ssp(human, q, v, "left", model)
+    c, r = human.named(q), human.named(v)
+
+    def foot_pitch(a):
+        return -(a["pelvis_tilt"] + a["hip_flexion_l"] - a["knee_angle_l"]) - a["ankle_angle_l"]
+
+    def swing(a):
+        return [a["pelvis_tilt"] + a["hip_flexion_r"], a["knee_angle_r"], a["ankle_angle_r"]]
+
+    assert st.x[[0, 2, 3, 4]] == pytest.approx([foot_pitch(c), *swing(c)], abs=1e-15)
+    assert st.x[[5, 7, 8, 9]] == pytest.approx([foot_pitch(r), *swing(r)], abs=1e-15)
+    leg = np.array(model.point("hip_point")(st.x) - model.point("stance_leg")(st.x)).ravel()
+    line = (human.frame_position(q, "thigh_l") - human.frame_position(q, "foot_l"))[[0, 2]]
+    assert leg / np.linalg.norm(leg) == pytest.approx(line / np.linalg.norm(line), abs=1e-12)
+    assert np.linalg.norm(line) < np.linalg.norm(leg) - 0.005  # the knee is bent
+    vx = float(np.array(model.outputs(st.x)[4])[0, 0])
+    assert vx == pytest.approx(human.com(q, v)[1][0], abs=1e-9)
+
+
+# ---------------------------------------------------------------- double support
+def test_dsp_energy_conserved_without_damping(subject, dsp):
+    """The leading foot in the air, springs on, dampers and limits off, u = 0: the
+    predictor's energy error over 0.3 s is its integration error, second order in the
+    step (5.7e-5 at 1 ms, 1.4e-5 at 0.5 ms)."""
+    model = DSPContactModel(subject, leading_side="right",
+                            passive=dsp.passive.without_damping())
+    com = model.backend.com_position()
+    step = model.predictor()
+    airborne = np.array([-0.5, 0.0, 0.0, 0.0, 0.0])  # the ground half a metre down
+
+    def energy(x):
+        q, v = x[:6], x[6:]
+        angle = np.array(model.joint_angles(q, v)[0]).ravel()
+        return (0.5 * v @ np.array(model.mass_matrix(q)) @ v
+                + model.total_mass * G * float(np.array(com(q)).ravel()[2])
+                + float(model.passive.energy(angle)))
+
+    drift = []
+    for h, n in ((1e-3, 300), (5e-4, 600)):
+        x = np.r_[0.2, 0.1, 0.2, 0.5, 0.2, 0.0, 0.5, -1.0, 1.0, 2.0, 0.5, 0.3]
+        E0 = energy(x)
+        worst = 0.0
+        for _ in range(n):
+            x, force = (np.array(v).ravel() for v in step(x, np.zeros(4), h, airborne))
+            worst = max(worst, abs(energy(x) - E0) / abs(E0))
+        assert force == pytest.approx([0.0, 0.0], abs=1e-12)
+        drift.append(worst)
+    assert drift[0] < 1e-4, drift
+    assert drift[0] / drift[1] == pytest.approx(4.0, rel=0.15)
+
+
+@pytest.mark.parametrize("leading", ["right", "left"])
+def test_dsp_state_map_round_trip(human, subject, leading):
+    """DSP -> plant -> DSP is the identity, and the anchor is the trailing toe."""
+    model = DSPContactModel(subject, leading_side=leading)
+    trailing = "left" if leading == "right" else "right"
+    rng = np.random.default_rng(6)
+    for _ in range(10):
+        x = np.r_[rng.uniform(0, 0.4), rng.uniform(-0.3, 0.3), rng.uniform(0, 0.6),
+                  rng.uniform(0.2, 0.8), rng.uniform(0, 0.6), rng.uniform(-0.3, 0.3),
+                  rng.normal(0, 1, 6)]
+        anchor = rng.normal(0, 1, 3)
+        q, v = dsp_to_plant(human, x, leading, anchor)
+        toe = human.frame_position(q, f"toe_{trailing[0]}")
+        assert toe[[0, 2]] == pytest.approx(anchor[[0, 2]], abs=1e-12)
+        back = plant_to_dsp(human, q, v, leading, model)
+        assert back.x == pytest.approx(x, abs=1e-12)
+        assert back.anchor[[0, 2]] == pytest.approx(anchor[[0, 2]], abs=1e-12)
+
+
+def test_predictors_map_and_jacobian(ssp, dsp):
+    """The predictors are SX functions that map over a horizon and differentiate."""
+    F = ssp.predictor()
+    assert isinstance(F, cs.Function) and F.is_a("SXFunction")
+    N = 5
+    X = np.tile(np.array([0.05, 0.05, 0.3, 0.4, 0.0, 0.0, -1.0, 1.5, 2.0, 0.5])[:, None],
+                (1, N))
+    out = np.array(F.map(N)(X, np.zeros((4, N)), MPC_SAMPLE))
+    assert out.shape == (10, N) and np.all(np.isfinite(out))
+    G_ = dsp.predictor()
+    assert G_.is_a("SXFunction")
+    nx = 2 * dsp.nq
+    x, u, dt, p = (cs.SX.sym(n, k) for n, k in (("x", nx), ("u", 4), ("dt", 1), ("p", 5)))
+    dx = cs.jacobian(G_(x, u, dt, p)[0], cs.vertcat(x, u))
+    jac = cs.Function("step_jacobian", [x, u, dt, p], [dx])
+    q0 = np.array([0.1, 0.2, 0.1, 0.5, 0.2, 0.0])
+    J = np.array(jac(np.r_[q0, np.zeros(6)], np.zeros(4), MPC_SAMPLE,
+                     [0.0, 0.4, 1.0, 0.6, 0.0]))
+    assert J.shape == (nx, nx + 4) and np.all(np.isfinite(J))
+    assert np.abs(J).max() > 0
+
+
+@pytest.mark.parametrize("leading", ["right", "left"])
+def test_dsp_state_map_and_parameters(human, subject, leading):
+    """Plant -> DSP: the model's origin is the plant's trailing toe, its trailing ankle and
+    leading heel and toe are where the plant has them, their heights above the plant's
+    ground; the four joint angles are the plant's, the anchors are the plant's, and the
+    model's COM velocity is the measured one."""
+    model = DSPContactModel(subject, leading_side=leading)
+    trailing = "left" if leading == "right" else "right"
+    ld, tr = leading[0], trailing[0]
+    q = human.from_coordinates([0.5, 0.92, 0.1, -0.2, 0.15, 0.05, 0.3, 0.1, -0.1])
+    v = human.from_coordinates([1.1, 0.0, 0.2, 0.6, 0.3, -0.2, -0.8, 0.4, 0.5])
+    anchors = np.full(4, np.nan)
+    heel = CONTACT_POINTS.index(f"heel_{ld}")
+    anchors[heel] = human.frame_position(q, f"heel_{ld}")[0] + 0.004
+    anchors[CONTACT_POINTS.index(f"toe_{tr}")] = human.frame_position(q, f"toe_{tr}")[0]
+    p = contact_parameters(human, q, anchors, leading)
+    st = plant_to_dsp(human, q, v, leading, model)
     n = model.nq
-    measured = human.com(q, v)[1][0]
-    vx_geometric = float(np.array(model.outputs(geometric.x)[4])[0, 0])
-    vx_matched = float(np.array(model.outputs(matched.x)[4])[0, 0])
-    assert abs(vx_geometric - measured) > 0.01  # the case the map exists for
-    assert vx_matched == pytest.approx(measured, abs=1e-9)
-    ankle = n - 4
-    same = [i for i in range(2 * n) if i != n + ankle]
-    assert matched.x[same] == pytest.approx(geometric.x[same], abs=1e-15)
-    with pytest.raises(ValueError, match="velocity"):
-        plant_to_ssp(human, q, v, "left", model, velocity="fast")
-    with pytest.raises(ValueError, match="needs the SSP model"):
-        plant_to_ssp(human, q, v, "left", velocity="com")
+    origin = human.frame_position(q, f"toe_{tr}")
+    assert st.anchor == pytest.approx(origin, abs=1e-15)
+    assert len(p) == model.n_param and p[0] == pytest.approx(-origin[2])
+    for frame, point in (("trail_ankle_point", f"foot_{tr}"), ("lead_heel", f"heel_{ld}"),
+                         ("lead_toe", f"toe_{ld}")):
+        got = np.array(model.backend.frame_position(frame)(st.x[:n])).ravel()[[0, 2]]
+        plant = human.frame_position(q, point)
+        assert got[0] == pytest.approx(plant[0] - origin[0], abs=1e-12), frame
+        assert got[1] - p[0] == pytest.approx(plant[2], abs=1e-12), frame  # above ground
+    angles = np.array(model.joint_angles(st.x[:n], st.x[n:])[0]).ravel()
+    assert angles == pytest.approx([q[human.index(j)] for j in model.plant_joints],
+                                   abs=1e-12)
+    assert p[1:3] == pytest.approx([anchors[heel] - origin[0], 1.0])
+    toe_x = human.frame_position(q, f"toe_{ld}")[0] - origin[0]
+    assert p[3:5] == pytest.approx([toe_x, 0.0])  # not anchored: its own position
+    vcom = np.array(model.outputs(st.x, p)[1]).ravel()
+    assert vcom == pytest.approx(human.com(q, v)[1][[0, 2]], abs=1e-9)
 
 
-def test_ssp_pivot_loaded_heel_one_sample():
-    """A heel pressed into the ground (the plant's heel pad compresses ~15 mrad of foot
-    pitch under load) is taken implicitly: one 1/120 s semi-implicit sample of the COM
-    velocity agrees with a fine RK4 reference to 3 cm/s (2.1 measured). Taken explicitly,
-    the stiff pad kicked the predicted COM up by 0.095 m/s more than RK4 in this state,
-    which a walk visits (sample 9 of subject01's first single support)."""
-    from pygait.plant.parameters import table_2_3
-
-    model = SSPModel(default_subject(), table_2_3("ssp"), stance_side="left",
-                     stance_foot="pivot", hip_reaction=1.0)
-    x = np.array([-0.017, -0.078, 0.091, 1.004, -0.058, -0.053, 1.234, 2.963, 2.567, 1.013])
-    u = np.array([22.2, -8.5, 64.0, 80.0])
-    coarse = np.array(model.predictor()(x, u, MPC_SAMPLE)).ravel()
-    fine = np.array(model.predictor(substeps=200, method="rk4")(x, u, MPC_SAMPLE)).ravel()
-    v_coarse = np.array(model.outputs(coarse)[4]).ravel()
-    v_fine = np.array(model.outputs(fine)[4]).ravel()
-    assert v_coarse == pytest.approx(v_fine, abs=0.03)
-
-
-# ---------------------------------------------------------------- DSP, free leading foot
-@pytest.fixture(scope="module", params=["toe", "contact"])
-def dsp_contact(subject, request):
-    """The free leading foot, with the trailing toe pinned and free."""
-    from pygait.internal.dsp_contact import DSPContactModel
-
-    return DSPContactModel(subject, leading_side="right", trailing_foot=request.param)
-
-
-def test_dsp_contact_force_law_is_the_plants():
+def test_dsp_force_law_is_the_plants():
     """The model's point force equals :func:`pygait.plant.contact.point_force` (anchored
     points), and an unanchored point is pushed only below ground."""
     from pygait.internal.dsp_contact import _point_force
@@ -559,59 +521,12 @@ def test_dsp_contact_force_law_is_the_plants():
         assert off == pytest.approx([fx, fz] if z < 0 else [0.0, 0.0], abs=1e-9)
 
 
-@pytest.mark.parametrize("trailing_foot", ["toe", "contact"])
-@pytest.mark.parametrize("leading", ["right", "left"])
-def test_dsp_contact_state_map_and_parameters(human, subject, leading, trailing_foot):
-    """Plant -> contact DSP model: the leading heel and toe are where the plant has them,
-    their heights are above the plant's ground, the anchors are the plant's, and the
-    model's COM velocity is the measured one. A free trailing toe starts at the origin
-    with the plant toe's velocity, and its foot's points are the plant's too."""
-    from pygait.internal.dsp_contact import DSPContactModel, contact_parameters
-    from pygait.model import CONTACT_POINTS
-
-    model = DSPContactModel(subject, leading_side=leading, trailing_foot=trailing_foot)
-    trailing = "left" if leading == "right" else "right"
-    q = human.from_coordinates([0.5, 0.92, 0.1, -0.2, 0.15, 0.05, 0.3, 0.1, -0.1])
-    v = human.from_coordinates([1.1, 0.0, 0.2, 0.6, 0.3, -0.2, -0.8, 0.4, 0.5])
-    anchors = np.full(4, np.nan)
-    heel = CONTACT_POINTS.index(f"heel_{leading[0]}")
-    anchors[heel] = human.frame_position(q, f"heel_{leading[0]}")[0] + 0.004
-    toe_tr = CONTACT_POINTS.index(f"toe_{trailing[0]}")
-    anchors[toe_tr] = human.frame_position(q, f"toe_{trailing[0]}")[0] - 0.003
-    p = contact_parameters(human, q, anchors, leading, trailing_foot)
-    st = plant_to_dsp(human, q, v, leading, model=model, velocity="com")
-    n = model.nq
-    origin = human.frame_position(q, f"toe_{trailing[0]}")
-    assert p[0] == pytest.approx(-origin[2])
-    points = [("lead_heel", f"heel_{leading[0]}"), ("lead_toe", f"toe_{leading[0]}")]
-    if trailing_foot == "contact":
-        points += [("trail_heel", f"heel_{trailing[0]}"), ("trail_foot", f"toe_{trailing[0]}")]
-        assert len(p) == 9
-        heel_x = human.frame_position(q, f"heel_{trailing[0]}")[0] - origin[0]
-        assert p[5:] == pytest.approx([heel_x, 0.0, -0.003, 1.0])
-        assert st.x[:2] == pytest.approx([0.0, 0.0], abs=1e-15)
-        toe_v = human.contact_velocities(q, v)[toe_tr, [0, 2]]
-        assert st.x[n:n + 2] == pytest.approx(toe_v, abs=1e-12)  # measured, not corrected
-    else:
-        assert len(p) == 5
-    for frame, point in points:
-        got = np.array(model.backend.frame_position(frame)(st.x[:n])).ravel()[[0, 2]]
-        plant = human.frame_position(q, point)
-        assert got[0] == pytest.approx(plant[0] - origin[0], abs=1e-12)
-        assert got[1] - p[0] == pytest.approx(plant[2], abs=1e-12)  # height above ground
-    assert p[1:3] == pytest.approx([anchors[heel] - origin[0], 1.0])
-    toe_x = human.frame_position(q, f"toe_{leading[0]}")[0] - origin[0]
-    assert p[3:5] == pytest.approx([toe_x, 0.0])  # not anchored: its own position
-    vcom = np.array(model.outputs(st.x, p)[1]).ravel()
-    assert vcom == pytest.approx(human.com(q, v)[1][[0, 2]], abs=1e-9)
-
-
-def _heel_strike(human, dsp_contact):
+def _heel_strike(human, dsp):
     """A double-support state of the plant (trailing toe and leading heel loaded), with
     the plant, its simulator, held moments ``u`` (model order) and ``tau`` (plant order),
     the mapped model state ``st`` and the model parameters ``p``."""
-    from pygait.internal.dsp_contact import contact_parameters
-    from pygait.model import CONTACT_POINTS
+    from scipy.optimize import brentq
+
     from pygait.plant.dynamics import Plant
     from pygait.plant.integrator import Simulator
     from pygait.plant.parameters import table_2_3
@@ -619,8 +534,6 @@ def _heel_strike(human, dsp_contact):
     params = table_2_3("dsp")
     plant = Plant(human, params)
     # a heel-strike posture: left leg trailing on its toe, right heel just on the ground
-    from scipy.optimize import brentq
-
     toe_l, heel_r = CONTACT_POINTS.index("toe_l"), CONTACT_POINTS.index("heel_r")
     coords = np.array([0.0, 0.0, 0.05, 0.3, 0.05, 0.05, -0.25, 0.1, 0.0])
 
@@ -650,77 +563,59 @@ def _heel_strike(human, dsp_contact):
     assert np.isfinite(state.anchors[[toe_l, heel_r]]).all()
     u = np.array([-80.0, 30.0, 20.0, 10.0])  # trailing ankle, knee, leading knee, ankle
     tau = np.zeros(6)
-    from pygait.model import ACTUATED_JOINTS
-
-    for name, value in zip(dsp_contact.plant_joints, u, strict=True):
+    for name, value in zip(dsp.plant_joints, u, strict=True):
         tau[ACTUATED_JOINTS.index(name)] = value
-    st = plant_to_dsp(human, state.q, state.v, "right", model=dsp_contact, velocity="com")
-    p = contact_parameters(human, state.q, state.anchors, "right", dsp_contact.trailing_foot)
+    st = plant_to_dsp(human, state.q, state.v, "right", dsp)
+    p = contact_parameters(human, state.q, state.anchors, "right")
     return plant, sim, state, u, tau, st, p
 
 
-def test_dsp_contact_one_sample_against_the_plant(human, subject, dsp_contact):
-    """From a double-support state of the plant (trailing toe and leading heel loaded), one
-    1/120 s sample of the model with the plant's passive law and the same held moments
-    (no PD loops) predicts the plant's COM velocity and leading-foot force."""
-    from pygait.model import CONTACT_POINTS
-
-    plant, sim, state, u, tau, st, p = _heel_strike(human, dsp_contact)
-    x_next, force = dsp_contact.predictor()(st.x, u, MPC_SAMPLE, p)
+def test_dsp_one_sample_against_the_plant(human, dsp):
+    """From a heel-strike state of the plant (the trailing toe loaded, the leading heel
+    2 mm into the ground and rising), one 1/120 s sample of the model with the plant's
+    passive law and the same held moments (no PD loops) predicts the plant's COM velocity,
+    and its leading-foot force at the start is the plant's. The model pins the trailing
+    toe, the plant's toe sits on a penalty contact: measured 6.1e-4 and 5.4e-4 m/s (the
+    first-order Euler step alone: 1.4e-3 and 1.2e-3)."""
+    plant, sim, state, u, tau, st, p = _heel_strike(human, dsp)
+    x_next, force = dsp.predictor()(st.x, u, MPC_SAMPLE, p)
     after = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_: tau)
-    model_v = np.array(dsp_contact.outputs(x_next, p)[1]).ravel()
+    model_v = np.array(dsp.outputs(x_next, p)[1]).ravel()
     plant_v = human.com(after.q, after.v)[1][[0, 2]]
     ev = plant.evaluate(state.q, state.v, tau, state.anchors)
     lead = [CONTACT_POINTS.index("heel_r"), CONTACT_POINTS.index("toe_r")]
     assert np.array(force).ravel() == pytest.approx(
         [ev.fx[lead].sum(), ev.fz[lead].sum()], rel=1e-6, abs=1e-6)
-    # the toe model pins the trailing toe, the plant's toe sits on a penalty contact
-    # (measured: 6.1e-4 and 5.4e-4 m/s, under a 2.9 kN heel force; 1.4e-3 and 1.2e-3
-    # with the first-order Euler step); with the toe free on the same contact, 1.2e-4 and
-    # 3.0e-4
-    assert model_v == pytest.approx(plant_v, abs=3e-3)
+    assert model_v == pytest.approx(plant_v, abs=1e-3)
 
 
-def test_dsp_contact_extrapolated_predictor_is_second_order(human, dsp_contact):
-    """With the leading foot in the air (smooth dynamics) the default, extrapolated step
-    converges at second order towards the model's fine solution and the Euler step at
-    first order. At heel strike (contact forces switching within the sample) one
-    extrapolated sample is closer to the plant than one Euler sample."""
-    _plant, sim, state, u, tau, st, p = _heel_strike(human, dsp_contact)
+def test_dsp_predictor_is_second_order(human, dsp):
+    """With the leading foot in the air (smooth dynamics) the extrapolated step converges
+    at second order towards the model's fine solution (error ratio 3.89 under halving)."""
+    _plant, _sim, _state, u, _tau, st, p = _heel_strike(human, dsp)
 
-    def com_velocity(method, substeps, params, calls=1):
+    def com_velocity(substeps, params, calls=1):
         # ``calls`` predictor calls of MPC_SAMPLE / calls each: the reference solution
         # (hundreds of substeps in one graph would take long to build)
-        step, x = dsp_contact.predictor(substeps=substeps, method=method), st.x
+        step, x = dsp.predictor(substeps=substeps), st.x
         for _ in range(calls):
             x = step(x, u, MPC_SAMPLE / calls, params)[0]
-        return np.array(dsp_contact.outputs(x, params)[1]).ravel()
+        return np.array(dsp.outputs(x, params)[1]).ravel()
 
     airborne = p.copy()
     airborne[0] -= 0.5  # the ground half a metre down: the leading foot is free
-    airborne[2::2] = 0.0  # and not anchored (a free trailing toe falls too)
-    fine = com_velocity("extrapolated", 1, airborne, calls=256)
-    for method, order in (("euler", 2.0), ("extrapolated", 4.0)):
-        coarse, finer = (np.linalg.norm(com_velocity(method, n, airborne) - fine)
-                         for n in (2, 4))
-        # measured: 1.98 and 3.89
-        assert coarse / finer == pytest.approx(order, rel=0.1)
-    after = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_: tau)
-    plant_v = human.com(after.q, after.v)[1][[0, 2]]
-    euler, extrapolated = (np.linalg.norm(com_velocity(m, 1, p) - plant_v)
-                           for m in ("euler", "extrapolated"))
-    # measured: 8.1e-4 against 1.9e-3 m/s with the toe pinned; 3.2e-4 against 5.2e-4 with
-    # the toe free (the plant's toe is on a penalty contact too)
-    assert extrapolated < {"toe": 0.6, "contact": 0.7}[dsp_contact.trailing_foot] * euler
-    with pytest.raises(ValueError, match="method"):
-        dsp_contact.predictor(method="rk4")
+    airborne[2::2] = 0.0  # and not anchored
+    fine = com_velocity(1, airborne, calls=256)
+    coarse, finer = (np.linalg.norm(com_velocity(n, airborne) - fine) for n in (2, 4))
+    assert coarse / finer == pytest.approx(4.0, rel=0.1)
+    with pytest.raises(ValueError, match="substeps"):
+        dsp.predictor(substeps=0)
 
 
-def test_dsp_contact_load_dependent_legs_follow_the_foot_force(subject):
+def test_dsp_load_dependent_legs_follow_the_foot_force(subject):
     """With a load-dependent set, the leading knee's passive law is the unloaded one with
     the leading foot off the ground and the loaded one under half the body weight, as in
     the plant (``PlantParameters.full_load``); the trailing leg carries the rest."""
-    from pygait.internal.dsp_contact import DSPContactModel, G
     from pygait.plant.parameters import table_2_3_load_dependent
 
     params = table_2_3_load_dependent()
@@ -741,31 +636,3 @@ def test_dsp_contact_load_dependent_legs_follow_the_foot_force(subject):
         assert damping == pytest.approx(Bu + share * (Bl - Bu), abs=1e-9)
     # a load-independent set has no unloaded law
     assert DSPContactModel(subject, leading_side="right").unloaded_passive is None
-
-
-def test_dsp_free_trailing_toe_follows_the_plants_push_off(human, subject):
-    """From the heel-strike state, with a push-off's held moments (trailing ankle -250 N m)
-    and no PD loops, six samples (50 ms) of the model open loop: with the trailing toe free
-    on the plant's contact the trailing ankle stays with the plant's, with it pinned it
-    falls behind (the plant's toe sinks and slides on its penalty contact). Measured: 0.08
-    against 1.34 deg."""
-    from pygait.internal.dsp_contact import DSPContactModel
-    from pygait.model import ACTUATED_JOINTS
-
-    u = np.array([-250.0, 30.0, 20.0, 10.0])
-    error = {}
-    for trailing_foot in ("toe", "contact"):
-        model = DSPContactModel(subject, leading_side="right", trailing_foot=trailing_foot)
-        _plant, sim, state, _u, _tau, st, p = _heel_strike(human, model)
-        tau = np.zeros(6)
-        for name, value in zip(model.plant_joints, u, strict=True):
-            tau[ACTUATED_JOINTS.index(name)] = value
-        step, x = model.predictor(), st.x
-        for _ in range(6):
-            x = np.array(step(x, u, MPC_SAMPLE, p)[0]).ravel()
-            state = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_, tau=tau: tau)
-        plant = plant_to_dsp(human, state.q, state.v, "right", model=model, velocity="raw").x
-        ankle = model.toe_index + 1  # the trailing ankle
-        error[trailing_foot] = abs(np.degrees(x[ankle] - plant[ankle]))
-    assert error["contact"] < 0.2
-    assert error["contact"] < 0.25 * error["toe"]

@@ -56,9 +56,8 @@ def start_state():
 @pytest.fixture(scope="module")
 def ssp(start_state):
     human, plan, q, v = start_state
-    model = SSPModel(human.subject, stance_side=plan.first_stance, stance_foot="pivot",
-                     hip_reaction=1.0)
-    return model, plant_to_ssp(human, q, v, plan.first_stance, model, velocity="com").x
+    model = SSPModel(human.subject, stance_side=plan.first_stance)
+    return model, plant_to_ssp(human, q, v, plan.first_stance, model).x
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +82,7 @@ def dsp_start():
     points = human.contact_positions(q)
     anchors = np.where(points[:, 2] <= 0.0, points[:, 0], np.nan)
     model = DSPContactModel(human.subject, leading_side="right")
-    x = plant_to_dsp(human, q, v, "right", model, velocity="com").x
+    x = plant_to_dsp(human, q, v, "right", model).x
     return model, x, contact_parameters(human, q, anchors, "right")
 
 
@@ -119,12 +118,6 @@ def test_ssp_mpc_closes_the_loop_on_its_model(start_state, ssp):
     assert ctrl.stats.solves == n
 
 
-def test_ssp_needs_the_rolling_stance_foot(start_state):
-    human = start_state[0]
-    with pytest.raises(ValueError, match="pivot"):
-        ssp_controller(SSPModel(human.subject, stance_side="left"))
-
-
 def test_bounds_hold_for_an_unreachable_reference(ssp):
     model, x = ssp
     ctrl = ssp_controller(model)
@@ -140,7 +133,7 @@ def test_dsp_mpc_reaches_velocity_on_its_model(dsp_start, change):
     down to its reference at the phase end."""
     model, x, params = dsp_start
     ctrl = dsp_controller(model)
-    step = model.predictor(method="extrapolated")
+    step = model.predictor()
     v0 = _com_velocity(model, x, params)
     reference, u, n = v0 + change, np.zeros(4), 20
     for k in range(n):
@@ -155,7 +148,7 @@ def test_dsp_leading_knee_bound_holds_on_its_model(dsp_start):
     """The leading knee (the next stance knee) stays at or below its bound at every sample
     while the COM velocity is reached; a loose bound lets the MPC fold it (55 deg)."""
     model, x0, params = dsp_start
-    step = model.predictor(method="extrapolated")
+    step = model.predictor()
     reference = _com_velocity(model, x0, params) + 0.1
 
     def walk(bound_deg):

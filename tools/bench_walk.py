@@ -58,7 +58,7 @@ def main() -> None:
         plan, coords, rates = default_plan(human.total_mass)
         q0, v0 = initial_state_on_ground(human, coords, rates, params, plan.first_stance)
         label = "default walker"
-    from pygait.sim.walker import clear_shared_graphs
+    from pygait.control.graphs import clear_shared_graphs
 
     def one_walk(label_run: str) -> tuple[float, dict]:
         walker = Walker(subject, params)

@@ -1,6 +1,6 @@
 """Double-support end-point MPC (Eq. 5.6): reach the reference COM velocity at the phase end.
 
-Controlled moments (:data:`~pygait.internal.dsp.DSP_INPUTS` order): trailing ankle, trailing
+Controlled moments (:data:`~pygait.internal.dsp_contact.DSP_INPUTS` order): trailing ankle, trailing
 knee, leading knee, leading ankle; the hips are the PD loops' (Sec. 5.5). The model is a
 :class:`~pygait.internal.dsp_contact.DSPContactModel`: the trailing foot pivots about its
 toe, the leading foot is free on the plant's penalty contact, whose parameters (the ground
@@ -35,8 +35,7 @@ from pygait.control.terms import (
     WeightAcceptance,
 )
 from pygait.internal.common import MPC_SAMPLE
-from pygait.internal.dsp import DSP_INPUTS
-from pygait.internal.dsp_contact import DSPContactModel
+from pygait.internal.dsp_contact import DSP_INPUTS, DSPContactModel
 
 __all__ = ["DSPController", "DSP_MAX_RATES"]
 
@@ -90,7 +89,7 @@ class DSPController(EndPointMPC):
             "lead_toe_height", [qs], [model.backend.frame_position("lead_toe")(qs)[2]])
 
     def _step_function(self) -> cs.Function:
-        return self.model.predictor(method="extrapolated")
+        return self.model.predictor()
 
     def _quantities(self, h: Horizon) -> None:
         _com, vcom, _phi, _dphi = self.model.outputs(h.X[:, -1], h.params)

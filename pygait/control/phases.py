@@ -143,8 +143,7 @@ class SingleSupport(Phase):
         if self.j >= self.n_max:
             return True
         human, state = run.human, run.state
-        x = plant_to_ssp(human, state.q, state.v, self.stance, self.model,
-                         velocity="com").x
+        x = plant_to_ssp(human, state.q, state.v, self.stance, self.model).x
         # the plant's ground in the model's frame: as high as the stance foot has sunk
         # into the penalty ground
         ground = max(0.0, -float(np.min(
@@ -261,8 +260,7 @@ class DoubleSupport(Phase):
             self.ended_by = "velocity"
             return True
         human, state = run.human, run.state
-        x = plant_to_dsp(human, state.q, state.v, self.leading, self.model,
-                         velocity="com").x
+        x = plant_to_dsp(human, state.q, state.v, self.leading, self.model).x
         params = contact_parameters(human, state.q, state.anchors, self.leading)
         ends = [self.n_end] + [n for n in (self.n_end + 1, self.n_end - 1)
                                if max(self.n_lo, j + 1) <= n <= self.n_hi]

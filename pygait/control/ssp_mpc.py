@@ -64,9 +64,6 @@ class SSPController(EndPointMPC):
 
     def __init__(self, model: SSPModel, basis: Laguerre, limits: tuple[MomentLimits, ...],
                  effort_weight: float, touchdown_band: float, max_iter: int = 8) -> None:
-        if model.nq != 5:
-            raise ValueError("the single-support MPC needs a model whose stance foot rolls "
-                             "over its toe (SSPModel(stance_foot='pivot'))")
         scale = np.array([lim.max_moment for lim in limits])
         terms = (StepLengthAtLanding(),)
         constraints = (SwingFootClearance("heel"), SwingFootClearance("toe"),

@@ -47,17 +47,16 @@ def model_mismatch(result: WalkResult, trial: str | os.PathLike | None = None) -
 
             def mapped(i, model=model, stance=phase["stance_side"]):
                 x = plant_to_ssp(human, human.from_coordinates(result.q[i]),
-                                 human.from_coordinates(result.v[i]), stance, model,
-                                 velocity="com").x
+                                 human.from_coordinates(result.v[i]), stance, model).x
                 return x, None, np.array(model.outputs(x)[4]).ravel()
         else:
             model = walker.double_support(phase["leading_side"]).model
-            step = model.predictor(method="extrapolated")
+            step = model.predictor()
 
             def mapped(i, model=model, leading=phase["leading_side"]):
                 q = human.from_coordinates(result.q[i])
                 x = plant_to_dsp(human, q, human.from_coordinates(result.v[i]), leading,
-                                 model, velocity="com").x
+                                 model).x
                 # the free-foot model's parameters are the plant's ground and anchors
                 p = contact_parameters(human, q, result.anchors[i], leading)
                 return x, p, np.array(model.outputs(x, p)[1]).ravel()

@@ -57,8 +57,7 @@ def ssp_rollout(result: WalkResult, trial: str | os.PathLike | None = None, star
 
     def mapped(i):
         return plant_to_ssp(human, human.from_coordinates(result.q[i]),
-                            human.from_coordinates(result.v[i]), stance, model,
-                            velocity="com").x
+                            human.from_coordinates(result.v[i]), stance, model).x
 
     def observed(x):
         _sl, heel, _toe, _com, vcom = (np.array(v).ravel() for v in model.outputs(x))

@@ -3,10 +3,8 @@
 The internal MPC models are *fixed-base, revolute-only* trees (their root link is the
 ground, called ``world``), so the backend interface is the fixed-base one: ``q`` and ``v``
 are the joint positions and velocities in the order of the joint names given at
-construction. One model moves its whole tree on two sliders along world x and z
-(``translating_base``): they lead ``q`` and are adam's floating base without rotation.
-Every quantity is a :class:`casadi.Function` built from ``SX`` so callers can embed it in
-larger expressions and ``expand`` the result.
+construction. Every quantity is a :class:`casadi.Function` built from ``SX`` so callers can
+embed it in larger expressions and ``expand`` the result.
 
 :class:`SymbolicBackend` is the interface; :class:`AdamBackend` implements it with
 ``adam.casadi.KinDynComputations`` (DESIGN.md, "Symbolic dynamics": ``pinocchio.casadi`` is
@@ -24,13 +22,13 @@ from __future__ import annotations
 
 import sys
 import types
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import casadi as cs
 import numpy as np
 
-__all__ = ["SymbolicBackend", "AdamBackend", "GRAVITY"]
+__all__ = ["SymbolicBackend", "AdamBackend", "BackendFactory", "GRAVITY"]
 
 #: Gravity as adam's 6-vector (linear, angular). Pinocchio's default is 9.81; adam's own
 #: default is 9.80665, so it is always passed explicitly.
@@ -102,24 +100,13 @@ class AdamBackend:
         with prismatic joints: its prismatic motion subspace has 12 rows, not 6).
     joint_names
         The moving joints, in the order of ``q``.
-    translating_base
-        Names of two sliders that move the whole tree along world x and z, first in ``q``
-        (a planar floating base without rotation). They are adam's own floating base,
-        with its rotation held at the identity: the rows and columns of the base's x and z
-        translation are kept, the rest of the base's dropped (Pinocchio reads the same
-        tree with two prismatic joints at the root).
     """
 
-    def __init__(self, urdf: str, joint_names: Sequence[str],
-                 translating_base: tuple[str, str] | None = None) -> None:
+    def __init__(self, urdf: str, joint_names: Sequence[str]) -> None:
         KinDynComputations = _adam_kindyn()
-        tree_joints = tuple(joint_names)
-        base = tuple(translating_base or ())
-        if len(base) not in (0, 2):
-            raise ValueError(f"translating_base names two sliders (x, z), got {base}")
-        self.joint_names = base + tree_joints
+        self.joint_names = tuple(joint_names)
         self.nq = len(self.joint_names)
-        self._kd = KinDynComputations(urdf, list(tree_joints), gravity=GRAVITY)
+        self._kd = KinDynComputations(urdf, list(self.joint_names), gravity=GRAVITY)
         # adam derives the frame velocity convention from this setting; mixed is the one
         # that equals Pinocchio's LOCAL_WORLD_ALIGNED (see the module docstring).
         from adam.core.constants import Representations
@@ -129,17 +116,7 @@ class AdamBackend:
         self._q = cs.SX.sym("q", self.nq)
         self._v = cs.SX.sym("v", self.nq)
         self._H = cs.SX.eye(4)
-        n_tree = len(tree_joints)
-        if base:
-            # adam's base: position (x, z), world-aligned linear velocity (mixed
-            # representation), no rotation
-            self._H[0, 3], self._H[2, 3] = self._q[0], self._q[1]
-            self._qj, self._vj = self._q[2:], self._v[2:]
-            self._twist = cs.vertcat(self._v[0], 0, self._v[1], 0, 0, 0)
-            self._rows = [0, 2, *range(6, 6 + n_tree)]
-        else:
-            self._qj, self._vj, self._twist = self._q, self._v, cs.SX.zeros(6)
-            self._rows = slice(6, None)
+        self._twist = cs.SX.zeros(6)
         self._cache: dict[tuple[str, str], cs.Function] = {}
 
     def _cached(self, key: tuple[str, str], build) -> cs.Function:
@@ -148,23 +125,21 @@ class AdamBackend:
         return self._cache[key]
 
     def mass_matrix(self) -> cs.Function:
-        """``M(q)``, (nq x nq), the joint block of adam's floating-base CRBA (with a
-        translating base, and the base's x and z rows and columns)."""
+        """``M(q)``, (nq x nq), the joint block of adam's floating-base CRBA."""
         def build() -> cs.Function:
-            M = self._kd.mass_matrix_fun()(self._H, self._qj)
-            return cs.Function("M", [self._q], [M[self._rows, self._rows]], ["q"], ["M"])
+            M = self._kd.mass_matrix_fun()(self._H, self._q)
+            return cs.Function("M", [self._q], [M[6:, 6:]], ["q"], ["M"])
         return self._cached(("M", ""), build)
 
     def bias(self) -> cs.Function:
-        """``h(q, v)``: Coriolis, centrifugal and gravity terms (zero base twist, or the
-        translating base's)."""
+        """``h(q, v)``: Coriolis, centrifugal and gravity terms (zero base twist)."""
         def build() -> cs.Function:
-            h = self._kd.bias_force_fun()(self._H, self._qj, self._twist, self._vj)
-            return cs.Function("h", [self._q, self._v], [h[self._rows]], ["q", "v"], ["h"])
+            h = self._kd.bias_force_fun()(self._H, self._q, self._twist, self._v)
+            return cs.Function("h", [self._q, self._v], [h[6:]], ["q", "v"], ["h"])
         return self._cached(("h", ""), build)
 
     def _transform(self, frame: str) -> cs.SX:
-        return self._kd.forward_kinematics_fun(frame)(self._H, self._qj)
+        return self._kd.forward_kinematics_fun(frame)(self._H, self._q)
 
     def frame_position(self, frame: str) -> cs.Function:
         """World position of ``frame``'s origin."""
@@ -183,8 +158,8 @@ class AdamBackend:
     def frame_jacobian(self, frame: str) -> cs.Function:
         """(6 x nq) world-aligned Jacobian of ``frame`` (joint columns of adam's)."""
         def build() -> cs.Function:
-            J = self._kd.jacobian_fun(frame)(self._H, self._qj)
-            return cs.Function(f"J_{frame}", [self._q], [J[:, self._rows]], ["q"], ["J"])
+            J = self._kd.jacobian_fun(frame)(self._H, self._q)
+            return cs.Function(f"J_{frame}", [self._q], [J[:, 6:]], ["q"], ["J"])
         return self._cached(("J", frame), build)
 
     def frame_velocity(self, frame: str) -> cs.Function:
@@ -198,6 +173,11 @@ class AdamBackend:
     def com_position(self) -> cs.Function:
         """Centre of mass of the tree's links (world)."""
         def build() -> cs.Function:
-            c = self._kd.CoM_position_fun()(self._H, self._qj)
+            c = self._kd.CoM_position_fun()(self._H, self._q)
             return cs.Function("com", [self._q], [c], ["q"], ["com"])
         return self._cached(("com", ""), build)
+
+
+#: Builds a model's backend from its URDF text and moving joint names (:class:`AdamBackend`
+#: by default).
+BackendFactory = Callable[[str, tuple[str, ...]], SymbolicBackend]

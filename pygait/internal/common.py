@@ -1,4 +1,5 @@
-"""Pieces shared by the SSP and DSP internal models: passive joints and integrators."""
+"""Pieces shared by the SSP and DSP internal models: the MPC sample, passive joints and the
+linearly implicit step."""
 
 from __future__ import annotations
 
@@ -12,8 +13,7 @@ import numpy as np
 from pygait.plant.parameters import PlantParameters
 from pygait.subject.anthropometry import Subject
 
-__all__ = ["MPC_SAMPLE", "PassiveJoints", "integrator_step", "rk4", "METHODS",
-           "linearly_implicit_velocity"]
+__all__ = ["MPC_SAMPLE", "PassiveJoints", "integrator_step", "linearly_implicit_velocity"]
 
 #: The MPC sample time (s): the controller is re-solved at 120 Hz (Sec. 5.2, 8.3 ms).
 MPC_SAMPLE = 1.0 / 120.0
@@ -72,18 +72,12 @@ class PassiveJoints:
         zero = np.zeros_like(self.damping)
         return replace(self, damping=zero, limits=False)
 
-    def off(self) -> PassiveJoints:
-        """No passive moments at all."""
-        zero = np.zeros_like(self.damping)
-        return replace(self, stiffness=zero, damping=zero, limits=False)
-
     def torque(self, angle: cs.SX, rate: cs.SX, linear_damping: bool = True) -> cs.SX:
         """Passive moments (N m) at joint angles ``angle`` and rates ``rate``.
 
         Same law as :func:`pygait.plant.passive.passive_joint_torque`; ``fmax`` gives the
         excess beyond the range, so the moment is continuous and piecewise smooth.
-        ``linear_damping=False`` leaves out ``-B rate`` (integrated implicitly by the
-        semi-implicit predictors).
+        ``linear_damping=False`` leaves out ``-B rate`` (the predictors take it implicitly).
         """
         tau = -self.stiffness * (angle - self.equilibrium)
         if linear_damping:
@@ -118,22 +112,3 @@ def integrator_step(step: Callable[[cs.SX, cs.SX], cs.SX], x: cs.SX, dt: cs.SX,
     for _ in range(substeps):
         x = step(x, h)
     return x
-
-
-def rk4(ode: Callable[[cs.SX], cs.SX], x: cs.SX, h: cs.SX) -> cs.SX:
-    """One classical Runge-Kutta step of ``dx/dt = ode(x)``."""
-    k1 = ode(x)
-    k2 = ode(x + 0.5 * h * k1)
-    k3 = ode(x + 0.5 * h * k2)
-    k4 = ode(x + h * k3)
-    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
-#: Integration methods of the predictors.
-#: ``"rk4"``: classical Runge-Kutta, 4th order, explicit: accurate, but its stable step is
-#: bounded by the joint dampers (Table 2.3's stance-ankle damping on the light swing foot
-#: gives eigenvalues near -4e3 1/s, so at 1/120 s it needs many substeps).
-#: ``"semi-implicit"``: symplectic Euler with the linear joint dampers taken implicitly,
-#: ``(M + h D) v+ = M v + h (tau - D-free terms)``, ``q+ = q + h v+``: 1st order,
-#: stable at the MPC sample for any damping.
-METHODS = ("rk4", "semi-implicit")

@@ -1,12 +1,12 @@
-"""Double-support internal model with the plant's ground contact under the leading foot.
+"""Double-support internal model (Sec. 4.3): the trailing foot rolls over its toe, the
+leading foot is free on the plant's ground contact.
 
-:class:`~pygait.internal.dsp.DSPModel` closes the chain at the leading heel with a pin: the
-ground there can pull as well as push, horizontally without limit. The plant's foot cannot
-(docs/mpc.md, "The DSP model's bias is a horizontal force on an unloaded heel"): with the
-pinned model the MPC flexes the leading knee to pull the body forward through the heel, and
-in the plant that lifts the foot instead. This model is the same tree as the heel model
-(rooted at the trailing toe, :data:`~pygait.internal.urdf_models.DSP_TOE_HEEL_JOINTS`), but
-the leading foot is free: its heel and toe points feel the plant's penalty law
+The tree (:func:`~pygait.internal.urdf_models.dsp_urdf`, joints
+:data:`~pygait.internal.urdf_models.DSP_JOINTS`) is rooted at the trailing toe point, pinned
+to the ground: ``q = (trail_toe, trail_ankle, trail_knee, hip, lead_knee, lead_ankle)``,
+plant angles with clinical signs (``trail_toe`` the trailing foot's pitch, heel up
+positive; ``hip`` the leading hip flexion minus the trailing one, so the HAT's tilt
+cancels). No loop is closed: the leading heel and toe feel the plant's penalty law
 (:mod:`pygait.plant.contact`),
 
     Fz = max(0, -Kz z - Bz dz),   Fx = clip(Kx (x0 - x) - Bx dx, -mu Fz, mu Fz),
@@ -14,21 +14,24 @@ the leading foot is free: its heel and toe points feel the plant's penalty law
 with the plant's contact parameters, on the plant's ground and from the plant's *anchors*
 ``x0`` (where each point touched down), which are model parameters measured every sample
 (:func:`contact_parameters`). A point that is not anchored feels the law only below ground,
-from its position at the start of the prediction. The trailing toe stays a pivot, or, with
-``trailing_foot="contact"``, is free too: two sliders at it (:data:`~pygait.internal.
-urdf_models.DSP_FREE_JOINTS`, a planar floating base) let it slide and lift, and the
-trailing heel and toe feel the same law from their anchors. The pinned toe holds the
-trailing foot on the ground to the phase's end, where the plant's foot unloads, lifts and
-spins under the push-off's ankle moment; the free toe shows the model that.
+from its position at the start of the prediction.
+
+The dissertation pins both ankles over flat feet and closes the five-bar chain with
+Lagrange multipliers (Eqs. 4.16-4.20). Here the trailing foot pivots about its toe, because
+with both knees nearly straight at heel strike the flat-foot chain is singular, and the
+leading foot is on the plant's one-sided contact, because a pin there lets the MPC pull the
+body forward through a heel the plant has unloaded (docs/internal_models.md).
 
 The contact is far too stiff for an explicit step at the 1/120 s sample, so the predictor is
 linearly implicit in the contact's and the joints' stiffness and damping (the Jacobians of
 the point forces, mapped through the point Jacobians), and extrapolated once to second order.
 
+Inputs ``u`` (:data:`DSP_INPUTS`): the plant's moments at the trailing ankle, trailing knee,
+leading knee and leading ankle (N m, plant signs). The hips are the PD loops' job (Sec.
+4.1.3): the chain's hip joint is passive and has no spring.
+
 Parameters ``p`` (model frame: origin at the trailing toe point, world axes):
-``(ground_z, heel_x0, heel_anchored, toe_x0, toe_anchored)`` for the leading foot's points,
-and with a free trailing toe ``(trail_heel_x0, trail_heel_anchored, trail_toe_x0,
-trail_toe_anchored)`` after them.
+``(ground_z, heel_x0, heel_anchored, toe_x0, toe_anchored)`` for the leading foot's points.
 """
 
 from __future__ import annotations
@@ -40,26 +43,18 @@ import casadi as cs
 import numpy as np
 
 from pygait.core.sides import LETTER, other_side
-from pygait.internal.backend import GRAVITY, AdamBackend
+from pygait.internal.backend import GRAVITY, AdamBackend, BackendFactory
 from pygait.internal.common import PassiveJoints, linearly_implicit_velocity
-from pygait.internal.dsp import BackendFactory, TreeAccessors
-from pygait.internal.urdf_models import DSP_FREE_JOINTS, DSP_TOE_HEEL_JOINTS, dsp_urdf
+from pygait.internal.urdf_models import DSP_JOINTS, dsp_urdf
 from pygait.plant.parameters import PlantParameters, table_2_3
 from pygait.subject.anthropometry import Subject
 
-__all__ = ["DSPContactModel", "contact_parameters", "N_CONTACT_PARAMS", "CONTACT_METHODS",
-           "TRAILING_FEET"]
+__all__ = ["DSPContactModel", "contact_parameters", "DSP_INPUTS"]
+
+#: The inputs (the plant joints' moments and passive moments, in this order).
+DSP_INPUTS = ("trail_ankle", "trail_knee", "lead_knee", "lead_ankle")
 
 G = float(np.linalg.norm(GRAVITY[:3]))  # m/s^2
-
-#: Number of model parameters (``p``) with the trailing toe pinned (and free: ``+ 4``).
-N_CONTACT_PARAMS = 5
-
-#: The trailing foot's models (:class:`DSPContactModel`).
-TRAILING_FEET = ("toe", "contact")
-
-#: The predictor's integration methods (:meth:`DSPContactModel.predictor`).
-CONTACT_METHODS = ("extrapolated", "euler")
 
 
 def _point_force(kz: float, bz: float, kx: float, bx: float, mu: float) -> cs.Function:
@@ -72,8 +67,10 @@ def _point_force(kz: float, bz: float, kx: float, bx: float, mu: float) -> cs.Fu
     return cs.Function("point_force", [x, z, dx, dz, x0, on], [cs.vertcat(fx, fz)])
 
 
-class DSPContactModel(TreeAccessors):
-    """Double-support model with a free leading foot on the plant's penalty contact.
+class DSPContactModel:
+    """Double-support internal model of a subject, for one leading side: the trailing foot
+    pivots about its toe point, pinned to the ground; the leading foot is free on the
+    plant's penalty contact.
 
     Parameters
     ----------
@@ -81,33 +78,26 @@ class DSPContactModel(TreeAccessors):
         The walker.
     params
         Plant passive parameters: the joints' springs and dampers and the heel's and toe's
-        contact values. With a load-dependent set (``unloaded`` given) each leg blends its
-        unloaded and loaded values by its foot's load, as the plant does: the leading foot's
-        is the model's contact force, the trailing foot carries the rest of the weight.
+        contact values (default :func:`~pygait.plant.parameters.table_2_3` ``("dsp")``).
+        With a load-dependent set (``unloaded`` given) each leg blends its unloaded and
+        loaded values by its foot's load, as the plant does: the leading foot's is the
+        model's contact force, the trailing foot carries the rest of the weight.
     leading_side
-        ``"right"`` or ``"left"``.
+        ``"right"`` or ``"left"``: the plant leg that struck last.
     passive
-        Override of the passive joint law.
+        Override of the passive joint law (e.g. ``model.passive.without_damping()``).
     backend
         Factory ``(urdf, joint_names) -> SymbolicBackend``.
-    trailing_foot
-        ``"toe"`` (default): the trailing foot pivots about its toe point, pinned to the
-        ground. ``"contact"``: the toe is free (two sliders first in ``q``, at zero where
-        the plant's toe is) and the trailing heel and toe are on the contact law too.
     """
 
-    leading_foot = "contact"
+    #: number of coordinates (:data:`~pygait.internal.urdf_models.DSP_JOINTS`)
+    nq = 6
+    #: number of model parameters ``p`` (:func:`contact_parameters`)
+    n_param = 5
 
     def __init__(self, subject: Subject, params: PlantParameters | None = None,
                  leading_side: str = "right", passive: PassiveJoints | None = None,
-                 backend: BackendFactory = AdamBackend, trailing_foot: str = "toe") -> None:
-        if trailing_foot not in TRAILING_FEET:
-            raise ValueError(f"trailing_foot must be one of {TRAILING_FEET}, got "
-                             f"{trailing_foot!r}")
-        self.trailing_foot = trailing_foot
-        free = trailing_foot == "contact"
-        #: model parameters ``p``
-        self.n_param = N_CONTACT_PARAMS + (4 if free else 0)
+                 backend: BackendFactory = AdamBackend) -> None:
         self.subject = subject
         self.leading_side = leading_side
         self.trailing_side = other_side(leading_side)
@@ -131,36 +121,21 @@ class DSPContactModel(TreeAccessors):
         if passive is None and params.load_dependent:
             self.unloaded_passive = PassiveJoints.from_parameters(params.with_loads(()),
                                                                   subject, self.plant_joints)
-        self._full_load = params.full_load
-        #: the tree (with a free toe, as Pinocchio reads it: two prismatic joints at the root)
-        self.urdf = dsp_urdf(subject, trailing_foot="free" if free else "toe",
-                             leading_foot="heel")
-        if free:  # the toe tree on adam's floating base (adam's sliders fail, backend.py)
-            self.backend = backend(dsp_urdf(subject, trailing_foot="toe", leading_foot="heel"),
-                                   DSP_TOE_HEEL_JOINTS, translating_base=DSP_FREE_JOINTS[:2])
-        else:
-            self.backend = backend(self.urdf, DSP_TOE_HEEL_JOINTS)
-        joints = self.backend.joint_names
-        self.nq = len(joints)
-        #: index of trail_toe (the trailing foot's pitch, heel rise positive) in q
-        self.toe_index = joints.index("trail_toe")
-        self._o = self.toe_index + 1  # index of trail_ankle in q
+        self.urdf = dsp_urdf(subject)
+        self.backend = backend(self.urdf, DSP_JOINTS)
         eye = np.eye(self.nq)
-        #: leading ankle angle = c @ q
-        self.c = eye[self.nq - 1].copy()
-        o = self._o
-        #: generalised force = S @ u (DSP_INPUTS order)
-        self.S = np.column_stack([eye[:, o], eye[:, o + 1], eye[:, o + 3], self.c])
+        #: generalised force = S @ u (DSP_INPUTS order: q[1], q[2], q[4], q[5])
+        self.S = np.column_stack([eye[:, 1], eye[:, 2], eye[:, 4], eye[:, 5]])
         self.total_mass = self.backend.total_mass
-        self.full_load_n = self._full_load * self.total_mass * G
+        self.full_load_n = params.full_load * self.total_mass * G
 
     def same_dynamics(self, other) -> bool:
-        """Whether ``other`` is the same model up to the plant joints it stands for."""
+        """Whether ``other`` is the same model up to the plant joints it stands for (the two
+        leading sides of a symmetric walker): its MPC graphs can be shared."""
         def same(a, b):
             return (a is None and b is None) or (a is not None and b is not None
                                                  and a.same_law(b))
         return (isinstance(other, DSPContactModel) and self.urdf == other.urdf
-                and self.trailing_foot == other.trailing_foot
                 and pickle.dumps(self.subject) == pickle.dumps(other.subject)
                 and self.passive.same_law(other.passive) and self.contact == other.contact
                 and same(self.unloaded_passive, other.unloaded_passive)
@@ -178,28 +153,23 @@ class DSPContactModel(TreeAccessors):
 
     def joint_angles(self, q, v):
         """Plant joint angles and rates of the four inputs (DSP_INPUTS order)."""
-        k = [self._o, self._o + 1, self._o + 3, self._o + 4]
+        k = [1, 2, 4, 5]
         return cs.vertcat(*(q[i] for i in k)), cs.vertcat(*(v[i] for i in k))
 
     @cached_property
-    def _contact_terms(self) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX, cs.SX]:
-        """Generalised contact force, its damping and stiffness matrices, the leading and
-        the trailing foot's force (x, z; the trailing one zero with its toe pinned)."""
+    def _contact_terms(self) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
+        """Generalised contact force, its damping and stiffness matrices, and the leading
+        foot's force (x, z)."""
         S = self._sym
         q, v, p = S["q"], S["v"], S["p"]
         tau = cs.SX.zeros(self.nq)
         D = cs.SX.zeros(self.nq, self.nq)
         K = cs.SX.zeros(self.nq, self.nq)
-        totals = {"lead": cs.SX.zeros(2), "trail": cs.SX.zeros(2)}
+        total = cs.SX.zeros(2)
         point = [cs.SX.sym(n) for n in ("xs", "zs", "dxs", "dzs", "x0", "on")]
-        # the points on the law, in ``p`` order (anchor and flag from p[1]); each foot's
-        # heel and toe take the heel's and toe's values; the trailing toe point is the
-        # trailing foot's origin
-        heel, toe = self.contact
-        points = [("lead", "lead_heel", heel), ("lead", "lead_toe", toe)]
-        if self.trailing_foot == "contact":
-            points += [("trail", "trail_heel", heel), ("trail", "trail_foot", toe)]
-        for k, (foot, frame, values) in enumerate(points):
+        # the points on the law, in ``p`` order (anchor and flag from p[1])
+        for k, (frame, values) in enumerate(zip(("lead_heel", "lead_toe"), self.contact,
+                                                strict=True)):
             law = _point_force(*values)
             F_s = law(*point)
             # the force's slopes in the point's position and velocity (the stiff terms)
@@ -214,21 +184,20 @@ class DSPContactModel(TreeAccessors):
             tau += J.T @ F
             D -= J.T @ dF_dvel @ J
             K -= J.T @ dF_dpos @ J
-            totals[foot] += F
-        return tau, D, K, totals["lead"], totals["trail"]
+            total += F
+        return tau, D, K, total
 
-    def _passive_law(self, angle, rate, lead_fz, trail_fz=None) -> tuple[cs.SX, cs.SX]:
+    def _passive_law(self, angle, rate, lead_fz) -> tuple[cs.SX, cs.SX]:
         """Passive moments without linear damping, and the linear damping (DSP_INPUTS
         order). With a load-dependent set each leg blends its unloaded and loaded values by
         its foot's load, as the plant does: the leading foot's force is the model's contact
-        force; the trailing foot's is too where its toe is free (``trail_fz``), and
-        otherwise the rest of the body weight (static split)."""
+        force, the trailing foot's the rest of the body weight (static split)."""
         loaded = self.passive.torque(angle, rate, linear_damping=False)
         if self.unloaded_passive is None:
             return loaded, cs.DM(self.passive.damping)
         weight = self.total_mass * G
         lead = cs.fmin(1, lead_fz / self.full_load_n)
-        trail_fz = cs.fmax(0, weight - lead_fz) if trail_fz is None else trail_fz
+        trail_fz = cs.fmax(0, weight - lead_fz)
         trail = cs.fmin(1, trail_fz / self.full_load_n)
         share = cs.vertcat(trail, trail, lead, lead)  # trailing ankle, knee; leading knee, ankle
         unloaded = self.unloaded_passive.torque(angle, rate, linear_damping=False)
@@ -236,28 +205,27 @@ class DSPContactModel(TreeAccessors):
         return unloaded + share * (loaded - unloaded), Bu + share * (Bl - Bu)
 
     # ------------------------------------------------------------------ functions
-    def predictor(self, substeps: int = 1, method: str = "extrapolated",
-                  expand: bool = True) -> cs.Function:
+    @cached_property
+    def mass_matrix(self) -> cs.Function:
+        """``M(q)`` of the tree."""
+        return self.backend.mass_matrix()
+
+    def predictor(self, substeps: int = 1, expand: bool = True) -> cs.Function:
         """Discrete-time model ``dsp_step(x, u, dt, p) -> (x_next, force)``.
 
         The step is linearly implicit Euler: ``(M + h D + h^2 K) v+ = M v + h (f + D_c v)``,
         ``q+ = q + h v+``, with ``D``, ``K`` the joints' damping and the contact's damping
-        and stiffness (``D_c`` the contact's, whose force ``f`` holds at ``v``).
-        ``method`` (one of :data:`CONTACT_METHODS`):
-
-        * ``"extrapolated"`` (default): one Richardson extrapolation of it, ``2 x(h/2, twice)
-          - x(h)``: second order, and stable however stiff the contact, as the Euler step
-          is (the entry ``T22`` of the extrapolated linearly implicit Euler method with the
-          step sequence 1, 2; Deuflhard 1985, Hairer & Wanner, *Solving ODEs II*, Sec.
-          IV.9). Three Euler evaluations per substep. Over the last sample of subject01's
-          double supports the Euler step's COM velocity is 0.027 m/s off the plant's, this
-          one's 0.002 (docs/mpc.md, "The double support's predictor is second order");
-        * ``"euler"``: the Euler step itself, once per substep (first order).
+        and stiffness (``D_c`` the contact's, whose force ``f`` holds at ``v``), taken
+        ``substeps`` times per sample and extrapolated once, ``2 x(h/2, twice) - x(h)``:
+        second order, and stable however stiff the contact, as the Euler step is (the entry
+        ``T22`` of the extrapolated linearly implicit Euler method with the step sequence
+        1, 2; Deuflhard 1985, Hairer & Wanner, *Solving ODEs II*, Sec. IV.9). Three Euler
+        evaluations per substep. Over the last sample of subject01's double supports the
+        Euler step alone is 0.027 m/s of COM velocity off the plant's, the extrapolated one
+        0.002 (docs/mpc.md, "The double support's predictor is second order").
 
         ``force`` is the leading foot's ground force (x, z; N) at the start of the sample.
         """
-        if method not in CONTACT_METHODS:
-            raise ValueError(f"method must be one of {CONTACT_METHODS}, got {method!r}")
         if substeps < 1:
             raise ValueError("substeps must be >= 1")
         x = cs.SX.sym("x", 2 * self.nq)
@@ -275,8 +243,7 @@ class DSPContactModel(TreeAccessors):
             return x_next, force
 
         x_next, force = euler(substeps)
-        if method == "extrapolated":
-            x_next = 2 * euler(2 * substeps)[0] - x_next
+        x_next = 2 * euler(2 * substeps)[0] - x_next
         # the Euler steps from x share M(q), the bias and the contact Jacobians: eliminated
         # once here, not in every sample of an NLP
         F = cs.Function("dsp_contact_step", [x, u, dt, p], [x_next, force],
@@ -290,9 +257,8 @@ class DSPContactModel(TreeAccessors):
         x = cs.vertcat(S["q"], S["v"])
         angle, rate = self.joint_angles(S["q"], S["v"])
         Sel = cs.DM(self.S)
-        tau_c, D_c, K_c, total, trail = self._contact_terms
-        passive, damping = self._passive_law(
-            angle, rate, total[1], trail[1] if self.trailing_foot == "contact" else None)
+        tau_c, D_c, K_c, total = self._contact_terms
+        passive, damping = self._passive_law(angle, rate, total[1])
         tau = Sel @ (S["u"] + passive) + tau_c
         D = Sel @ cs.diag(damping) @ Sel.T + D_c
         v_next = linearly_implicit_velocity(S["M"], S["v"], h, D, K_c,
@@ -320,11 +286,9 @@ class DSPContactModel(TreeAccessors):
         return cs.Function("dsp_com_jacobian", [S["q"]], [J], ["q"], ["J_com"])
 
 
-def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str,
-                       trailing_foot: str = "toe") -> np.ndarray:
+def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str) -> np.ndarray:
     """The model parameters ``p`` of a plant state: the plant's ground height and the
-    leading heel's and toe's anchors in the model frame (origin at the trailing toe), and
-    with ``trailing_foot="contact"`` the trailing heel's and toe's after them.
+    leading heel's and toe's anchors in the model frame (origin at the trailing toe).
 
     Parameters
     ----------
@@ -336,8 +300,12 @@ def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str,
         The plant's contact anchors (world x, NaN when not anchored), CONTACT_POINTS order.
     leading : str
         The leading side.
-    trailing_foot : str
-        The model's :attr:`DSPContactModel.trailing_foot`.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(ground_z, heel_x0, heel_anchored, toe_x0, toe_anchored)``; a point that is not
+        anchored has its own x as ``x0``.
     """
     from pygait.model import CONTACT_POINTS
 
@@ -345,10 +313,7 @@ def contact_parameters(human, q: np.ndarray, anchors: np.ndarray, leading: str,
     points = human.contact_positions(q)
     origin = points[CONTACT_POINTS.index(f"toe_{tr}")]
     p = [-origin[2]]
-    names = [f"heel_{ld}", f"toe_{ld}"]
-    if trailing_foot == "contact":
-        names += [f"heel_{tr}", f"toe_{tr}"]
-    for name in names:
+    for name in (f"heel_{ld}", f"toe_{ld}"):
         k = CONTACT_POINTS.index(name)
         anchored = bool(np.isfinite(anchors[k]))
         x0 = anchors[k] if anchored else points[k, 0]

@@ -1,34 +1,38 @@
 """URDF text of the MPC internal models (Ch. 4), generated from the same :class:`Subject`.
 
-Both are planar, fixed-base trees rooted at a ``world`` link (the ground), with every
-revolute axis along +-y (the only prismatic joints are the two sliders of a free trailing
-toe, :data:`DSP_FREE_JOINTS`), so the symbolic backend (adam) and Pinocchio both read
-them. Lateral (y) offsets of the subject are dropped: they do not enter sagittal dynamics.
+Both are planar, fixed-base trees rooted at a ``world`` link (the ground) whose origin is a
+toe point on the ground, with every axis along +-y, so the symbolic backend (adam) and
+Pinocchio both read them. Lateral (y) offsets of the subject are dropped: they do not enter
+sagittal dynamics.
 
 Single support (Sec. 4.2, :func:`ssp_urdf`)
-    ``stance_ankle`` (world -> ``stance_leg``, axis +y, at the origin = stance ankle) ->
+    ``stance_toe`` (world -> ``stance_foot``, axis +y: positive lifts the heel, about the
+    stance toe at the origin) -> ``stance_ankle`` (``stance_foot`` -> ``stance_leg``, +y) ->
     ``swing_hip`` (axis -y, at the hip) -> ``swing_knee`` (+y) -> ``swing_ankle`` (-y).
     ``stance_leg`` is one rigid body: stance thigh and shank with the knee straight, plus
     the HAT as a point mass at the hip (zero rotational inertia: the HAT is held upright by
     the PD loop, so in the model it only translates with the hip; attached rigidly to the
     stance leg it cannot rotate independently, and with zero inertia its rotation stores no
-    energy). The stance foot rests on the ground: by default (``stance_foot="ground"``, as
-    Eqs. 4.1 and 4.11, which have no stance-foot terms) it is not part of the tree; the
-    models add its mass as a fixed point to the whole-body COM. ``stance_foot="folded"``
-    folds it into ``stance_leg`` instead.
-    Frames: ``hip_point``, ``swing_heel``, ``swing_toe`` (and every link).
+    energy). The dissertation's tree starts at a stance ankle pinned over a flat foot
+    (Eqs. 4.1, 4.11); this one rolls the foot over its toe, so that the MPC can lift the
+    heel and push off before heel strike as the plant does (docs/internal_models.md).
+    Frames: ``hip_point``, ``stance_heel``, ``swing_heel``, ``swing_toe`` (and every link).
 
 Double support (Sec. 4.3, :func:`dsp_urdf`)
-    The open chain from the trailing ankle to the leading ankle: ``trail_ankle``
-    (world -> ``trail_shank``, +y, at the origin = trailing ankle) -> ``trail_knee``
-    (``trail_shank`` -> ``trail_thigh``, -y, at the knee) -> ``hip`` (``trail_thigh`` ->
-    ``lead_thigh``, -y, at the hip; the HAT point mass sits on ``trail_thigh`` at the hip) ->
-    ``lead_knee`` (+y); frame ``lead_ankle`` at the leading ankle, where the models close the
-    loop. Both feet are fixed to the ground and not in the tree.
+    The open chain from the trailing toe to the leading foot: ``trail_toe`` (world ->
+    ``trail_foot``, +y: positive lifts the heel) -> ``trail_ankle`` (``trail_foot`` ->
+    ``trail_shank``, +y) -> ``trail_knee`` (``trail_shank`` -> ``trail_thigh``, -y, at the
+    knee) -> ``hip`` (``trail_thigh`` -> ``lead_thigh``, -y, at the hip; the HAT point mass
+    sits on ``trail_thigh`` at the hip) -> ``lead_knee`` (+y) -> ``lead_ankle_joint``
+    (``lead_shank`` -> ``lead_foot``, -y, the plant's ankle axis). Frames
+    ``trail_ankle_point``, ``trail_heel``, ``hip_point``, ``lead_ankle``, ``lead_heel``,
+    ``lead_toe``. The dissertation pins both ankles over flat feet and closes the loop at
+    the leading ankle; here the trailing foot rolls over its toe and the leading foot is
+    free, on the plant's contact law (:mod:`pygait.internal.dsp_contact`).
 
 Axis choices make every coordinate a plant joint angle with its clinical sign (see
-:mod:`pygait.internal.state_maps`): a ground -> shank joint about +y is the ankle
-angle of a flat foot, a shank -> thigh joint about -y is the knee angle, and so on.
+:mod:`pygait.internal.state_maps`): a shank -> thigh joint about -y is the knee angle, a
+foot -> shank joint about +y is the ankle angle, and so on.
 """
 
 from __future__ import annotations
@@ -39,22 +43,14 @@ import numpy as np
 
 from pygait.subject.anthropometry import Subject
 
-__all__ = ["ssp_urdf", "dsp_urdf", "SSP_JOINTS", "SSP_PIVOT_JOINTS", "DSP_JOINTS",
-           "DSP_TOE_JOINTS", "DSP_TOE_HEEL_JOINTS", "DSP_FREE_JOINTS",
-           "composite_inertia", "sagittal"]
+__all__ = ["ssp_urdf", "dsp_urdf", "SSP_JOINTS", "DSP_JOINTS", "composite_inertia",
+           "sagittal"]
 
 #: Moving joints of the SSP tree, in q order.
-SSP_JOINTS = ("stance_ankle", "swing_hip", "swing_knee", "swing_ankle")
-#: Moving joints of the SSP tree with the stance foot pivoting about its toe.
-SSP_PIVOT_JOINTS = ("stance_toe", *SSP_JOINTS)
+SSP_JOINTS = ("stance_toe", "stance_ankle", "swing_hip", "swing_knee", "swing_ankle")
 #: Moving joints of the DSP tree, in q order.
-DSP_JOINTS = ("trail_ankle", "trail_knee", "hip", "lead_knee")
-#: Moving joints of the DSP tree with the trailing foot pivoting about its toe.
-DSP_TOE_JOINTS = ("trail_toe", *DSP_JOINTS)
-#: ... and with the leading foot turning about its heel.
-DSP_TOE_HEEL_JOINTS = (*DSP_TOE_JOINTS, "lead_ankle_joint")
-#: ... and with the trailing toe free to slide and lift (a planar floating base at it).
-DSP_FREE_JOINTS = ("trail_x", "trail_z", *DSP_TOE_HEEL_JOINTS)
+DSP_JOINTS = ("trail_toe", "trail_ankle", "trail_knee", "hip", "lead_knee",
+              "lead_ankle_joint")
 
 _WIDE = np.pi  # joint limits of the trees; the ROM law lives in the passive moments
 
@@ -136,29 +132,23 @@ def _header(name: str, what: str) -> list[str]:
             _link("world")]
 
 
-def ssp_urdf(subject: Subject, stance_foot: str = "ground", name: str | None = None) -> str:
+def ssp_urdf(subject: Subject, name: str | None = None) -> str:
     """URDF of the single-support internal model (Sec. 4.2, Figs. 4.2-4.3).
 
     Parameters
     ----------
     subject
         The walker.
-    stance_foot
-        ``"ground"`` (default): the stance foot rests on the ground, outside the tree.
-        ``"folded"``: folded into the rigid stance leg. ``"pivot"``: the stance foot is in
-        the tree and turns about its toe point (the world origin) through ``stance_toe``
-        (+y lifts the heel); the model adds a one-sided heel contact.
     name
         Robot name.
 
     Returns
     -------
     str
-        URDF text; its moving joints are :data:`SSP_JOINTS`.
+        URDF text; its moving joints are :data:`SSP_JOINTS`. The stance foot turns about its
+        toe point (the world origin) through ``stance_toe`` (+y lifts the heel); the model
+        adds a one-sided heel contact.
     """
-    if stance_foot not in ("ground", "folded", "pivot"):
-        raise ValueError(f"stance_foot must be 'ground', 'folded' or 'pivot', got "
-                         f"{stance_foot!r}")
     knee = sagittal(subject.knee_offset)
     ankle = sagittal(subject.ankle_offset)
     hip = -(knee + ankle)  # hip seen from the stance ankle, knee straight
@@ -167,21 +157,15 @@ def ssp_urdf(subject: Subject, stance_foot: str = "ground", name: str | None = N
         _segment(subject, "thigh", knee + ankle),                # thigh frame at the hip
         (subject.hat.mass, hip, np.zeros((3, 3))),               # HAT point mass at the hip
     ]
-    if stance_foot == "folded":
-        parts.append(_segment(subject, "foot"))
     out = _header(name or f"{subject.name}_ssp", "ssp_urdf")
-    if stance_foot == "pivot":
-        # world origin at the stance toe; the foot turns about it (+y lifts the heel)
-        toe = sagittal(subject.toe)
-        out.append(_joint("stance_toe", "revolute", "world", "stance_foot", (0, 0, 0),
-                          (0, 1, 0)))
-        out.append(_link("stance_foot", _segment(subject, "foot", toe)))
-        out.append(_frame("stance_heel", "stance_foot", sagittal(subject.heel) - toe))
-        out.append(_joint("stance_ankle", "revolute", "stance_foot", "stance_leg", -toe,
-                          (0, 1, 0)))
-    else:
-        out.append(_joint("stance_ankle", "revolute", "world", "stance_leg", (0, 0, 0),
-                          (0, 1, 0)))
+    # world origin at the stance toe; the foot turns about it (+y lifts the heel)
+    toe = sagittal(subject.toe)
+    out.append(_joint("stance_toe", "revolute", "world", "stance_foot", (0, 0, 0),
+                      (0, 1, 0)))
+    out.append(_link("stance_foot", _segment(subject, "foot", toe)))
+    out.append(_frame("stance_heel", "stance_foot", sagittal(subject.heel) - toe))
+    out.append(_joint("stance_ankle", "revolute", "stance_foot", "stance_leg", -toe,
+                      (0, 1, 0)))
     out.append(_link("stance_leg", composite_inertia(parts)))
     out.append(_frame("hip_point", "stance_leg", hip))
     out.append(_joint("swing_hip", "revolute", "stance_leg", "swing_thigh", hip, (0, -1, 0)))
@@ -197,8 +181,7 @@ def ssp_urdf(subject: Subject, stance_foot: str = "ground", name: str | None = N
     return "".join(out)
 
 
-def dsp_urdf(subject: Subject, name: str | None = None, trailing_foot: str = "flat",
-             leading_foot: str = "flat") -> str:
+def dsp_urdf(subject: Subject, name: str | None = None) -> str:
     """URDF of the double-support internal model's open chain (Sec. 4.3, Figs. 4.4-4.5).
 
     Parameters
@@ -207,27 +190,14 @@ def dsp_urdf(subject: Subject, name: str | None = None, trailing_foot: str = "fl
         The walker.
     name
         Robot name.
-    trailing_foot
-        ``"flat"`` (default, Sec. 4.3): the trailing foot is fixed flat, the chain starts at
-        the trailing ankle. ``"toe"``: the trailing foot pivots about its toe point (the
-        world origin) through the passive joint ``trail_toe`` (axis +y: positive lifts the
-        heel), so push-off on the forefoot is in the model; the foot is part of the tree.
-        ``"free"``: as ``"toe"``, but the toe point itself can slide (``trail_x``) and lift
-        (``trail_z``), two prismatic joints along world x and z before ``trail_toe``: a
-        planar floating base, so that a model can put the toe on a contact law instead of
-        a pin. With either, frame ``trail_heel`` marks the trailing heel.
 
     Returns
     -------
     str
-        URDF text; its moving joints are :data:`DSP_JOINTS` (or :data:`DSP_TOE_JOINTS`,
-        :data:`DSP_FREE_JOINTS`); the loop is closed by the model at frame ``lead_ankle``.
+        URDF text; its moving joints are :data:`DSP_JOINTS`. The trailing foot pivots about
+        its toe point (the world origin) through ``trail_toe`` (+y lifts the heel); the
+        leading foot hangs from the leading ankle (``lead_ankle_joint``).
     """
-    if trailing_foot not in ("flat", "toe", "free"):
-        raise ValueError(f"trailing_foot must be 'flat', 'toe' or 'free', got "
-                         f"{trailing_foot!r}")
-    if leading_foot not in ("flat", "heel"):
-        raise ValueError(f"leading_foot must be 'flat' or 'heel', got {leading_foot!r}")
     knee = sagittal(subject.knee_offset)
     ankle = sagittal(subject.ankle_offset)
     trail_thigh = composite_inertia([
@@ -235,28 +205,13 @@ def dsp_urdf(subject: Subject, name: str | None = None, trailing_foot: str = "fl
         (subject.hat.mass, -knee, np.zeros((3, 3))),       # HAT point mass at the hip
     ])
     out = _header(name or f"{subject.name}_dsp", "dsp_urdf")
-    if trailing_foot in ("toe", "free"):
-        toe = sagittal(subject.toe)  # toe seen from the ankle, foot frame
-        root = "world"
-        if trailing_foot == "free":
-            # massless sliders: the foot's own mass and everything above it move them
-            out.append(_joint("trail_x", "prismatic", "world", "trail_slider_x", (0, 0, 0),
-                              (1, 0, 0)))
-            out.append(_link("trail_slider_x"))
-            out.append(_joint("trail_z", "prismatic", "trail_slider_x", "trail_slider_z",
-                              (0, 0, 0), (0, 0, 1)))
-            out.append(_link("trail_slider_z"))
-            root = "trail_slider_z"
-        out.append(_joint("trail_toe", "revolute", root, "trail_foot", (0, 0, 0),
-                          (0, 1, 0)))
-        out.append(_link("trail_foot", _segment(subject, "foot", toe)))  # frame at the toe
-        out.append(_frame("trail_ankle_point", "trail_foot", -toe))
-        out.append(_frame("trail_heel", "trail_foot", sagittal(subject.heel) - toe))
-        out.append(_joint("trail_ankle", "revolute", "trail_foot", "trail_shank", -toe,
-                          (0, 1, 0)))
-    else:
-        out.append(_joint("trail_ankle", "revolute", "world", "trail_shank", (0, 0, 0),
-                          (0, 1, 0)))
+    toe = sagittal(subject.toe)  # toe seen from the ankle, foot frame
+    out.append(_joint("trail_toe", "revolute", "world", "trail_foot", (0, 0, 0), (0, 1, 0)))
+    out.append(_link("trail_foot", _segment(subject, "foot", toe)))  # frame at the toe
+    out.append(_frame("trail_ankle_point", "trail_foot", -toe))
+    out.append(_frame("trail_heel", "trail_foot", sagittal(subject.heel) - toe))
+    out.append(_joint("trail_ankle", "revolute", "trail_foot", "trail_shank", -toe,
+                      (0, 1, 0)))
     out.append(_link("trail_shank", _segment(subject, "shank", ankle)))
     out.append(_joint("trail_knee", "revolute", "trail_shank", "trail_thigh", -ankle,
                       (0, -1, 0)))
@@ -267,13 +222,11 @@ def dsp_urdf(subject: Subject, name: str | None = None, trailing_foot: str = "fl
     out.append(_joint("lead_knee", "revolute", "lead_thigh", "lead_shank", knee, (0, 1, 0)))
     out.append(_link("lead_shank", _segment(subject, "shank")))
     out.append(_frame("lead_ankle", "lead_shank", ankle))
-    if leading_foot == "heel":
-        # the leading foot is in the tree (plant ankle axis, dorsiflexion positive); the
-        # model closes the loop at its heel
-        out.append(_joint("lead_ankle_joint", "revolute", "lead_shank", "lead_foot", ankle,
-                          (0, -1, 0)))
-        out.append(_link("lead_foot", _segment(subject, "foot")))
-        out.append(_frame("lead_heel", "lead_foot", sagittal(subject.heel)))
-        out.append(_frame("lead_toe", "lead_foot", sagittal(subject.toe)))
+    # the leading foot (plant ankle axis, dorsiflexion positive)
+    out.append(_joint("lead_ankle_joint", "revolute", "lead_shank", "lead_foot", ankle,
+                      (0, -1, 0)))
+    out.append(_link("lead_foot", _segment(subject, "foot")))
+    out.append(_frame("lead_heel", "lead_foot", sagittal(subject.heel)))
+    out.append(_frame("lead_toe", "lead_foot", sagittal(subject.toe)))
     out.append("</robot>\n")
     return "".join(out)

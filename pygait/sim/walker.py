@@ -94,10 +94,7 @@ class Walker:
         key = ("ssp", stance)
         if key not in self._phases:
             s = self.settings
-            # hip_reaction: the plant's HAT loop passes the swing hip's reaction to the
-            # stance leg through the stance hip (docs/mpc.md)
-            model = SSPModel(self.subject, self._params("ssp", stance), stance_side=stance,
-                             stance_foot="pivot", hip_reaction=1.0)
+            model = SSPModel(self.subject, self._params("ssp", stance), stance_side=stance)
             mpc = SSPController(model, s.ssp.basis,
                                 self._limits(s.ssp.max_moments, SSP_MAX_RATES, model),
                                 s.solver.effort_weight, s.ssp.touchdown_band,
