@@ -10,6 +10,8 @@ from scipy.optimize import brentq
 from pygait.control.dsp_mpc import DSP_MAX_RATES, DSPController
 from pygait.control.laguerre import Laguerre
 from pygait.control.mpc import MomentLimits
+from pygait.control.scale import BodyScale
+from pygait.control.settings import DoubleSupportSettings, SingleSupportSettings
 from pygait.control.ssp_mpc import SSP_MAX_RATES, SSPController
 from pygait.control.terms import (
     StepLengthAtLanding,
@@ -26,13 +28,14 @@ from pygait.model import HumanModel, default_subject
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-SSP_LIMITS = tuple(MomentLimits(m, r) for m, r in zip((200.0, 150.0, 150.0, 80.0),
-                                                        SSP_MAX_RATES, strict=True))
-DSP_LIMITS = tuple(MomentLimits(m, r) for m, r in zip((250.0, 200.0, 120.0, 120.0),
-                                                        DSP_MAX_RATES, strict=True))
+SCALE = BodyScale.of(default_subject())
+SSP_LIMITS = tuple(MomentLimits(SCALE.torque(m), SCALE.torque_rate(r)) for m, r in zip(
+    SingleSupportSettings().max_moments, SSP_MAX_RATES, strict=True))
+DSP_LIMITS = tuple(MomentLimits(SCALE.torque(m), SCALE.torque_rate(r)) for m, r in zip(
+    DoubleSupportSettings().max_moments, DSP_MAX_RATES, strict=True))
 
 
-def ssp_controller(model, band=0.010):
+def ssp_controller(model, band=0.003):
     return SSPController(model, Laguerre(0.9, 6), SSP_LIMITS, 1e-3, band)
 
 
@@ -48,7 +51,7 @@ def start_state():
     from pygait.sim.plans import default_plan
 
     human = HumanModel(default_subject())
-    plan, coordinates, rates = default_plan(human.total_mass)
+    plan, coordinates, rates = default_plan(human.subject)
     q, v = initial_state_on_ground(human, coordinates, rates, table_2_3(), plan.first_stance)
     return human, plan, q, v
 
@@ -101,7 +104,7 @@ def test_ssp_mpc_closes_the_loop_on_its_model(start_state, ssp):
     reference = 0.62
     u_prev = np.zeros(4)
     for k in range(n):
-        p = ctrl.solve_sample(x, n - k, reference, u_prev, ctrl.heights(x),
+        p = ctrl.solve_sample(x, n - k, reference, u_prev, ctrl.context(x),
                               prior=plan.prior("ssp", k, n - k))
         u = p.moments[0]
         assert np.all(np.isfinite(u))
@@ -121,10 +124,11 @@ def test_ssp_mpc_closes_the_loop_on_its_model(start_state, ssp):
 def test_bounds_hold_for_an_unreachable_reference(ssp):
     model, x = ssp
     ctrl = ssp_controller(model)
-    sol = ctrl.solve_sample(x, 50, 3.0, np.zeros(4), ctrl.heights(x))
+    sol = ctrl.solve_sample(x, 50, 3.0, np.zeros(4), ctrl.context(x))
     assert np.all(np.isfinite(sol.moments))
     assert np.all(np.abs(sol.moments) <= [lim.max_moment for lim in ctrl.limits])
-    assert sol.predicted["step_length"] < 1.5
+    # the soft constraints give way, and the plan says by how much
+    assert sol.violation > 1e-3 and sol.predicted["step_length"] < 3.0
 
 
 @pytest.mark.parametrize("change", [0.1, -0.1])
@@ -211,7 +215,7 @@ def test_ssp_bounds_move_to_the_plants_ground(start_state, ssp):
     _human, plan, _q, _v = start_state
     model, x = ssp
     ctrl = ssp_controller(model)
-    flat, raised = ctrl.heights(x), ctrl.heights(x, 0.004)
+    flat, raised = ctrl.context(x), ctrl.context(x, 0.004)
     assert flat["ground"] == 0.0 and raised["ground"] == 0.004
     assert raised["heel_height"] == flat["heel_height"]
     n = 30
@@ -231,7 +235,7 @@ def test_ssp_bounds_move_to_the_plants_ground(start_state, ssp):
     def landing_height(ground):
         c, xk, u = ssp_controller(model), x.copy(), np.zeros(4)
         for k in range(n):
-            u = c.solve_sample(xk, n - k, 0.62, u, c.heights(xk, ground),
+            u = c.solve_sample(xk, n - k, 0.62, u, c.context(xk, ground),
                                prior=plan.prior("ssp", k, n - k)).moments[0]
             xk = np.asarray(step(xk, u, MPC_SAMPLE)).ravel()
         return float(np.asarray(model.outputs(xk)[1]).ravel()[0])
@@ -244,7 +248,9 @@ def test_ssp_step_length_extrapolates_the_heel_to_the_ground(start_state, ssp):
     """The predicted step length is the heel's position at the plan's end moved on along its
     final velocity to the plant's ground, ``x + h v_x / sqrt(v_z^2 + 0.1^2)``; checked on
     one plan against the model rolled out by hand."""
-    _human, plan, _q, _v = start_state
+    from pygait.sim.plans import default_plan
+
+    plan = default_plan(prior="measured")[0]  # a plausible set of moments to roll out
     model, x0 = ssp
     ctrl = ssp_controller(model)
     samples, ground = 20, 0.004
@@ -334,19 +340,28 @@ def test_walker_shares_graphs_between_symmetric_sides():
 
 
 def test_walker_moment_bounds_come_from_the_settings():
-    """The settings' moment bounds are the controllers' (the rate bounds are the
-    controllers' own); a prosthetic ankle's is zero in every role."""
+    """The settings' moment bounds, in the subject's m g L, are the controllers' in N m (the
+    rate bounds are the controllers' own, in m g L per sqrt(L / g)); they scale with the
+    subject; a prosthetic ankle's is zero in every role."""
     from pygait.control.settings import WalkSettings
     from pygait.sim.walker import Walker
+    from pygait.subject.anthropometry import Subject
 
-    settings = WalkSettings.from_dict({"ssp": {"max_moments": [210, 160, 190, 90]},
-                                       "dsp": {"max_moments": [240, 180, 130, 110]}})
+    settings = WalkSettings.from_dict({"ssp": {"max_moments": [0.3, 0.2, 0.25, 0.1]},
+                                       "dsp": {"max_moments": [0.4, 0.3, 0.2, 0.15]}})
     walker = Walker(default_subject(), settings=settings)
     ssp, dsp = walker.single_support("left").mpc, walker.double_support("right").mpc
-    assert [lim.max_moment for lim in ssp.limits] == [210.0, 160.0, 190.0, 90.0]
-    assert [lim.max_moment for lim in dsp.limits] == [240.0, 180.0, 130.0, 110.0]
-    assert [lim.max_rate for lim in ssp.limits] == list(SSP_MAX_RATES)
-    assert [lim.max_rate for lim in dsp.limits] == list(DSP_MAX_RATES)
+    unit = walker.scale.moment
+    assert unit == pytest.approx(72.6 * 9.81 * default_subject().leg_length)
+    assert [lim.max_moment for lim in ssp.limits] == pytest.approx(
+        [0.3 * unit, 0.2 * unit, 0.25 * unit, 0.1 * unit])
+    assert [lim.max_moment for lim in dsp.limits] == pytest.approx(
+        [0.4 * unit, 0.3 * unit, 0.2 * unit, 0.15 * unit])
+    assert [lim.max_rate for lim in ssp.limits] == pytest.approx(
+        [r * unit / walker.scale.time for r in SSP_MAX_RATES])
+    heavy = Walker(Subject.winter(108.9, 1.8034), settings=settings)  # 1.5 x the mass
+    assert heavy.single_support("left").mpc.limits[0].max_moment == pytest.approx(
+        1.5 * ssp.limits[0].max_moment)
     amputee = Walker(default_subject(), settings=settings, prosthesis_side="left")
     assert amputee.single_support("left").mpc.limits[0].max_moment == 0.0  # stance ankle
     assert amputee.double_support("right").mpc.limits[0].max_moment == 0.0  # trailing
@@ -360,11 +375,10 @@ def test_sqp_stopping_test_never_converges_on_an_infinite_start():
 
     c = np.ones(4)
     big_step = np.full(4, 0.5)
-    assert not converged(np.inf, 10.0, 0.0, big_step, c, 1e-6, 1e-4)
-    assert converged(np.inf, 10.0, 0.0, np.full(4, 1e-9), c, 1e-6, 1e-4)  # a tiny step
-    assert converged(10.0, 10.0 - 1e-7, 0.0, big_step, c, 1e-6, 1e-4)  # a tiny gain
-    assert not converged(10.0, 5.0, 0.0, big_step, c, 1e-6, 1e-4)
-    assert not converged(10.0, 10.0, 1.0, np.zeros(4), c, 1e-6, 1e-4)  # infeasible
+    assert not converged(np.inf, 10.0, big_step, c, 1e-4)
+    assert converged(np.inf, 10.0, np.full(4, 1e-9), c, 1e-4)  # a tiny step
+    assert converged(10.0, 10.0 - 1e-7, big_step, c, 1e-4)  # a tiny gain
+    assert not converged(10.0, 5.0, big_step, c, 1e-4)
 
 
 def test_stance_knee_pattern_stretches_over_the_planned_phase():
@@ -383,7 +397,8 @@ def test_stance_knee_pattern_stretches_over_the_planned_phase():
     assert plan.knee_target(1.4) == pytest.approx(-0.05)
     assert plan.knee_target(np.array([0.25, 0.75])) == pytest.approx([0.2, 0.025])
     assert replace(plan, knee_pattern=()).knee_target(0.25) == 0.1
-    embedded, coordinates, _ = default_plan()
+    assert default_plan()[0].knee_pattern == ()  # the predictive default: a constant
+    embedded, coordinates, _ = default_plan(prior="measured")
     pattern = np.degrees(embedded.knee_pattern)
     assert len(pattern) > 10
     assert pattern[0] == pytest.approx(math.degrees(coordinates[
@@ -406,3 +421,27 @@ def test_plan_references_per_step_and_their_checks():
     for bad in (0.0, -1.0, float("nan"), [0.6, float("inf")], []):
         with pytest.raises(InputError, match="step_length"):
             plan.with_references(step_length=bad)
+
+
+def test_a_constraint_that_cannot_be_met_relaxes_only_its_own_rows(dsp_start):
+    """Soft constraints: a leading-knee bound below the knee's measured angle cannot hold in
+    the first samples; the solve still converges to its best compromise, that block is the
+    one violated, and the other blocks hold."""
+    model, x, params = dsp_start
+    ctrl = dsp_controller(model, knee_max_deg=0.5)  # the knee starts at 2.9 deg
+    v0 = _com_velocity(model, x, params)
+    plan = ctrl.solve(x, 16, v0 + 0.05, np.zeros(4), params=params)
+    assert plan.ok and plan.violation > 0.01  # rad: the knee is above its bound
+    entry = ctrl._solver_for(16)
+    dts = np.where(np.arange(entry["horizon"]) < 16, MPC_SAMPLE, 0.0)
+    p = np.concatenate([x, params, [v0 + 0.05], dts])
+    _r, g = (np.asarray(v).ravel() for v in entry["values"](plan.coefficients, p))
+    start, violated = 0, {}
+    for constraint, size in entry["blocks"]:
+        lo = constraint.lower(size, 16, {})
+        violated[constraint.name] = float(np.max(np.maximum(0.0, lo - g[start:start + size])))
+        start += size
+    assert violated["leading_knee_bound"] > 0.01
+    assert sum(violated.values()) == pytest.approx(plan.violation)
+    others = {k: v for k, v in violated.items() if k != "leading_knee_bound"}
+    assert max(others.values()) < 1e-3, others

@@ -22,7 +22,7 @@ def test_defaults_round_trip_through_their_plain_form():
     plain = settings.to_dict()
     assert set(plain) == {"ssp", "dsp", "pd", "solver", "simulation"}
     assert plain["ssp"]["basis"] == {"a": 0.9, "order": 6}
-    assert plain["dsp"]["max_moments"] == [250.0, 200.0, 120.0, 120.0]
+    assert plain["dsp"]["max_moments"] == [0.367, 0.294, 0.176, 0.176]  # m g L
     assert WalkSettings.from_dict(json.loads(json.dumps(plain))) == settings
     changed = WalkSettings.from_dict({"dsp": {"lead_knee_max_deg": 30, "end_range": [0.8, 1.4]},
                                       "solver": {"max_iter": 4}})

@@ -55,7 +55,7 @@ def main() -> None:
 
         subject = default_subject()
         human = HumanModel(subject)
-        plan, coords, rates = default_plan(human.total_mass)
+        plan, coords, rates = default_plan(subject)
         q0, v0 = initial_state_on_ground(human, coords, rates, params, plan.first_stance)
         label = "default walker"
     from pygait.control.graphs import clear_shared_graphs

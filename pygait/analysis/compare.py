@@ -22,7 +22,7 @@ from pygait.core.sides import ROLE_JOINTS, role_coordinate
 from pygait.data.trial import Trial
 from pygait.sim.result import WalkResult
 
-__all__ = ["compare_with_trial"]
+__all__ = ["compare_with_trial", "whole_step_rmse"]
 
 
 def compare_with_trial(result: WalkResult, trial: Trial) -> dict:
@@ -83,4 +83,61 @@ def compare_with_trial(result: WalkResult, trial: Trial) -> dict:
         return out
 
     return {"rmse_deg": table(angle_err), "moment_rmse_nm": table(moment_err),
-            "compared_phases": compared}
+            "compared_phases": compared, **whole_step_rmse(result, trial)}
+
+
+def _heel_strikes(phases: list) -> list[tuple[float, str]]:
+    """``(time, side)`` of each heel strike: the end of a single support, the swing leg's."""
+    out = []
+    for p in phases:
+        kind, end = (p["kind"], p["end"]) if isinstance(p, dict) else (p.kind, p.end)
+        if kind == "ssp":
+            side = p["swing_side"] if isinstance(p, dict) else p.swing_side
+            out.append((float(end), side))
+    return out
+
+
+def whole_step_rmse(result: WalkResult, trial: Trial) -> dict:
+    """Kinematic RMSE over whole steps, heel strike to heel strike, and the steps' times.
+
+    Each of the walk's steps from one heel strike to the next (a double support and the
+    single support that follows) is set against the trial's on one time axis normalised
+    over the whole step, so a phase that lasts longer or shorter than the data's counts as
+    an error (the per-phase RMSE of :func:`compare_with_trial` normalises each phase on its
+    own). Roles: ``stance`` is the leg whose heel strikes at the step's start.
+
+    Returns
+    -------
+    dict
+        ``rmse_step_deg`` (``{"stance_ankle": x, ...}``, deg, over all compared steps) and
+        ``step_times`` (per compared step: ``walk_s`` and ``data_s``, heel strike to heel
+        strike).
+    """
+    measured = trial.phases()
+    measured = measured[next(i for i, p in enumerate(measured) if p.kind == "ssp"):]
+    walk_strikes, data_strikes = _heel_strikes(result.phases), _heel_strikes(measured)
+    errors = {rj: [] for rj in ROLE_JOINTS}
+    weights, times = [], []
+    n = min(len(walk_strikes), len(data_strikes)) - 1
+    for k in range(max(n, 0)):
+        (w0, side), (w1, _) = walk_strikes[k], walk_strikes[k + 1]
+        (d0, data_side), (d1, _) = data_strikes[k], data_strikes[k + 1]
+        if side != data_side:
+            break
+        idx = np.nonzero((result.time[:-1] >= w0 - 1e-9) & (result.time[:-1] < w1 - 1e-9))[0]
+        if idx.size == 0:
+            continue
+        t = result.time[idx]
+        t_trial = np.clip(d0 + (t - w0) / (w1 - w0) * (d1 - d0), trial.time[0], trial.time[-1])
+        q_meas = np.array([trial.state_at(x)[0] for x in t_trial])
+        for rj in ROLE_JOINTS:
+            j = COORDINATES.index(role_coordinate(rj, side))
+            errors[rj].append(np.degrees(result.q[idx, j] - q_meas[:, j]))
+        weights.append(result.time[idx + 1] - t)
+        times.append({"walk_s": float(w1 - w0), "data_s": float(d1 - d0)})
+    if not weights:
+        return {"rmse_step_deg": {}, "step_times": []}
+    w = np.concatenate(weights)
+    rmse = {rj: float(np.sqrt(np.sum(w * np.concatenate(e) ** 2) / np.sum(w)))
+            for rj, e in errors.items()}
+    return {"rmse_step_deg": rmse, "step_times": times}

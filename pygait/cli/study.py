@@ -45,7 +45,7 @@ repeats runs/<variant>~K.json). Exit codes: 0 every run ok (repeats included), 2
 3 some run was not ok (the tables are written).
 """
 
-STUDIES = ("speeds", "prosthesis")
+STUDIES = ("speeds", "prosthesis", "population")
 
 
 def register(sub) -> None:
@@ -64,19 +64,24 @@ def register(sub) -> None:
     p.add_argument("--repeats", type=int, default=1,
                    help="walks per variant, the references nudged by 0.01 %% in the "
                         "repeats (default 1); the spread table summarises them")
+    p.add_argument("--workers", type=int,
+                   help="population: LocalCluster worker processes (default: one per core)")
+    p.add_argument("--scheduler", help="population: address of an existing Dask scheduler")
+    p.add_argument("--json", type=Path, help="population: write the rows as JSON here")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(run=run)
 
 
 def _variants(study: str, trial: Path | None, params: str, steps: int,
-              sides: tuple[str, ...] | None = None, trunk: str = "model"):
+              sides: tuple[str, ...] | None = None, trunk: str = "model",
+              prior: str = "effort"):
     """``(specs, context)`` of a study."""
     from pygait.studies import prosthesis as pros
     from pygait.studies import speeds
     from pygait.studies.walk import WalkSpec, prepare
 
-    setup = prepare(trial, params, trunk=trunk)
+    setup = prepare(trial, params, trunk=trunk, prior=prior)
     ssws = speeds.self_selected(setup.plan)
     trial_s = None if trial is None else str(Path(trial).resolve())
     context: dict[str, Any] = {"self_selected": ssws.to_dict(),
@@ -90,7 +95,7 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
             ref = speeds.preset(name, ssws)
             specs.append(WalkSpec(key=name, trial=trial_s, params=params, steps=steps,
                                   step_length=ref.step_length, com_velocity=ref.com_velocity,
-                                  trunk=trunk, meta={"speed": name}))
+                                  trunk=trunk, prior=prior, meta={"speed": name}))
         context["relation"] = {
             "citation": speeds.CITATION,
             "form": "L / L_ss = ALPHA + BETA * v / v_ss",
@@ -105,7 +110,8 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
             specs.append(WalkSpec(key=label, trial=trial_s, params=params, steps=steps,
                                   step_length=ssws.step_length,
                                   com_velocity=ssws.com_velocity, prosthesis=spec,
-                                  trunk=trunk, meta={"variant": kind, "side": side}))
+                                  trunk=trunk, prior=prior,
+                                  meta={"variant": kind, "side": side}))
         context["prosthesis_sides"] = list(sides)
         context["default_spring"] = {"stiffness_nm_per_rad": DEFAULT_SPRING_STIFFNESS,
                                      "source": DEFAULT_SPRING_SOURCE}
@@ -136,8 +142,61 @@ def _error_row(spec, exc: BaseException, wall: float) -> dict[str, Any]:
             "mpc": {"solves": 0, "median_solve_ms": 0.0, "max_solve_ms": 0.0, "failures": 0}}
 
 
+def _run_population(args) -> int:
+    """``pygait study population``: the grid of Winter-scaled subjects on Dask."""
+    from pygait.studies.population import (
+        format_population,
+        population_rows,
+        population_specs,
+        population_summary,
+    )
+    from pygait.studies.sweep import run_sweep
+
+    if args.trial is not None:
+        raise InputError("the population study walks Winter-scaled subjects: no --trial")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
+    settings = walk_settings_of(args).to_dict()
+    specs = population_specs(steps=args.steps, params=args.params, settings=settings)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create {args.out}: {exc.strerror or exc}") from None
+    done = [0]
+
+    def on_row(row: dict, skipped: bool) -> None:
+        done[0] += 1
+        if not args.quiet:
+            what = "done before" if skipped else f"{row['wall_time_s']:.1f} s"
+            print(f"[{done[0]}/{len(specs)}] {row['key']}: {row['status']}, {what}",
+                  flush=True)
+
+    outcome = run_sweep(specs, args.out, scheduler=args.scheduler, workers=args.workers,
+                        on_row=on_row)
+    rows = population_rows(outcome["rows"])
+    summary = population_summary(rows)
+    payload = {"study": "population", "steps": args.steps, "params": args.params,
+               "prior": args.prior, "settings": settings, "summary": summary, "rows": rows,
+               "wall_time_s": outcome["wall_time_s"], "workers": outcome["workers"]}
+    write_json(args.out / "table.json", payload)
+    text = format_population(rows, summary)
+    write_text_atomic(args.out / "table.md", text)
+    if args.json is not None:
+        write_json(args.json, payload)
+    print(text)
+    failed = [r["subject"] for r in rows if r["status"] != "ok"]
+    if failed:
+        raise TaskFailed(f"{len(failed)} of {len(rows)} subjects not ok: {', '.join(failed)}")
+    return 0
+
+
 def run(args) -> int:
     from pygait.studies.walk import run_walk
+
+    if args.study == "population":
+        if args.steps < 1:
+            raise InputError(f"--steps must be >= 1, got {args.steps}")
+        return _run_population(args)
 
     t0 = time.perf_counter()
     if args.steps < 1:
@@ -151,7 +210,7 @@ def run(args) -> int:
 
     sides = SIDES if args.side == "both" else (args.side,)
     specs, context, trial = _variants(args.study, args.trial, args.params, args.steps, sides,
-                                      args.trunk)
+                                      args.trunk, args.prior)
     try:
         (out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -38,7 +38,12 @@ def register(sub) -> None:
                                    "1/120 s from the measured plant state, PD loops keeping "
                                    "the HAT upright and the stance knee at its reference.",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--trial", type=Path, help="trial folder or trial.toml")
+    subject = p.add_mutually_exclusive_group()
+    subject.add_argument("--trial", type=Path, help="trial folder or trial.toml")
+    subject.add_argument("--osim", type=Path,
+                         help="a scaled OpenSim model: its subject walks the embedded gait")
+    p.add_argument("--mass", type=float, help="with --height: Winter's tables (kg)")
+    p.add_argument("--height", type=float, help="body height (m)")
     p.add_argument("--step-length", type=_references, metavar="M[,M...]",
                    help="reference step length(s), m: one for all steps or one per step "
                         "(the last repeats)")
@@ -71,6 +76,7 @@ def walk_arguments(p: argparse.ArgumentParser) -> None:
     """What ``pygait walk``, ``pygait study`` and ``pygait sweep`` share: the passive
     parameters, the trunk's fold, the settings file and the solver's iterations
     (:func:`walk_settings_of`)."""
+    from pygait.sim.plans import PRIORS
     from pygait.subject.from_trial import TRUNK_POSTURES
 
     p.add_argument("--params", default=WALKING_DEFAULT,
@@ -87,6 +93,10 @@ def walk_arguments(p: argparse.ArgumentParser) -> None:
                         "trial ('trial')")
     p.add_argument("--config", type=Path, metavar="FILE",
                    help="settings: a TOML file or a walk JSON (its settings)")
+    p.add_argument("--prior", default="effort", choices=PRIORS,
+                   help="what the MPCs' regularisation pulls towards: 'effort' (default, "
+                        "predictive: the controller is told no measured motion) or "
+                        "'measured' (the trial's moments and stance knee: tracking)")
     p.add_argument("--max-iter", type=int, default=None,
                    help="SQP iterations per MPC solve (default 8)")
 
@@ -148,7 +158,9 @@ def run(args) -> int:
                     params=args.params, steps=args.steps,
                     step_length=_one_or_list(args.step_length),
                     com_velocity=_one_or_list(args.com_velocity), prosthesis=args.prosthesis,
-                    trunk=args.trunk)
+                    trunk=args.trunk, prior=args.prior,
+                    osim=None if args.osim is None else str(args.osim), mass=args.mass,
+                    height=args.height)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()

@@ -39,8 +39,9 @@ from pygait.internal.dsp_contact import DSP_INPUTS, DSPContactModel
 
 __all__ = ["DSPController", "DSP_MAX_RATES"]
 
-#: Rate bounds (N m/s): trailing ankle, trailing knee, leading knee, leading ankle.
-DSP_MAX_RATES = (3000.0, 3000.0, 3000.0, 3000.0)
+#: Rate bounds in units of ``m g L / sqrt(L / g)``: trailing ankle, trailing knee, leading
+#: knee, leading ankle.
+DSP_MAX_RATES = (1.376, 1.376, 1.376, 1.376)
 
 
 class DSPController(EndPointMPC):

@@ -76,6 +76,9 @@ class Plan:
         Phase outputs predicted at the phase end (e.g. ``step_length``).
     ok : bool
         Whether the solver converged.
+    violation : float
+        How far the plan is from meeting its (soft) path constraints: the sum over the
+        constraint blocks of their largest row violation.
     solve_ms : float
         Wall time of the solve (ms).
     iterations : int
@@ -89,6 +92,7 @@ class Plan:
     solve_ms: float = 0.0
     iterations: int = 0
     status: str = ""
+    violation: float = 0.0
 
 
 @dataclass
@@ -242,9 +246,9 @@ class EndPointMPC:
         flat = cs.Function("flat", [c, p], [residual, g, *predicted.values()])
         terms, values, out = _expanded_functions(flat, self.n_c, p.numel())
         n_lin = 2 * self.n_u * horizon
+        n_x = self.n_c + len(blocks)  # the coefficients and a slack per constraint block
         qp = cs.conic(f"{type(self).__name__}_qp_{horizon}", self.qp_solver, {
-            "h": cs.Sparsity.dense(self.n_c + 1, self.n_c + 1),
-            "a": cs.Sparsity.dense(g.numel() + n_lin, self.n_c + 1)},
+            "h": cs.Sparsity.dense(n_x, n_x), "a": cs.Sparsity.dense(g.numel() + n_lin, n_x)},
             self._qp_options())
         # linear rows: moments B c and moment increments D B c (first against u_prev)
         D = np.eye(horizon) - np.eye(horizon, k=-1)
@@ -341,9 +345,10 @@ class EndPointMPC:
         guess = self._shifted() if self._previous is not None else c_prior
         guess[self._fixed] = 0.0
         start = time.perf_counter()
-        c, ok, iterations, status = self.solver.solve(
+        result = self.solver.solve(
             entry, guess, p, lo_g, B, R, E, hi_u, du, rate_offset, c_prior, self._fixed,
             self._unbounded_rows(entry["n_g"], B.shape[0], R.shape[0]))
+        c, ok, iterations, status = result.c, result.ok, result.iterations, result.status
         elapsed = 1e3 * (time.perf_counter() - start)
         if not np.all(np.isfinite(c)):
             c, ok, status = np.zeros(self.n_c), False, "non-finite plan"
@@ -354,7 +359,7 @@ class EndPointMPC:
                              strict=True))
         plan = Plan(c, moments, {k: (float(v[0]) if v.size == 1 else v)
                                  for k, v in predicted.items()},
-                    ok, elapsed, iterations, status)
+                    ok, elapsed, iterations, status, result.violation)
         self._previous = c
         self.stats.add(plan)
         return plan

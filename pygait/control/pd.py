@@ -27,10 +27,11 @@ from pygait.core.sides import LETTER, other_side
 from pygait.model import ACTUATED_JOINTS, HumanModel
 
 __all__ = ["HatLoop", "StanceKneeLoop", "SingleSupportTorque", "DoubleSupportTorque",
-           "HIP_LIMIT"]
+           "LOOP_LIMIT"]
 
-#: Bound of the moments the PD loops put on the hips and the stance knee (N m).
-HIP_LIMIT = 250.0
+#: Bound of the moments the PD loops put on the hips and the stance knee, in units of the
+#: subject's ``m g L`` (:class:`~pygait.control.scale.BodyScale`).
+LOOP_LIMIT = 0.367
 
 
 def _clip(value: float, limit: float) -> float:
@@ -78,15 +79,18 @@ class SingleSupportTorque:
         The loops.
     knee_target
         The stance knee's reference over the sample (rad).
+    limit
+        The loops' moment bound (N m).
     """
 
     def __init__(self, human: HumanModel, stance: str, mpc: np.ndarray, hat: HatLoop,
-                 knee: StanceKneeLoop, knee_target: float) -> None:
+                 knee: StanceKneeLoop, knee_target: float, limit: float) -> None:
         st, sw = LETTER[stance], LETTER[other_side(stance)]
         self.base = mpc
         self.hat = hat
         self.knee = knee
         self.knee_target = knee_target
+        self.limit = limit
         self.i_tilt = human.index("pelvis_tilt")
         self.i_knee = human.index(f"knee_angle_{st}")
         self.a_st_hip = ACTUATED_JOINTS.index(f"hip_flexion_{st}")
@@ -100,9 +104,9 @@ class SingleSupportTorque:
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         tau = self.base.copy()
         hat = self.hat.moment(q[self.i_tilt], v[self.i_tilt])
-        tau[self.a_st_hip] = _clip(hat - tau[self.a_sw_hip], HIP_LIMIT)
+        tau[self.a_st_hip] = _clip(hat - tau[self.a_sw_hip], self.limit)
         i = self.i_knee
-        tau[self.a_knee] = _clip(self.knee.moment(self.knee_target, q[i], v[i]), HIP_LIMIT)
+        tau[self.a_knee] = _clip(self.knee.moment(self.knee_target, q[i], v[i]), self.limit)
         return tau
 
 
@@ -110,9 +114,10 @@ class DoubleSupportTorque:
     """The plant's moments during one double-support sample: the MPC's moments held, the
     HAT loop shared by both hips live."""
 
-    def __init__(self, human: HumanModel, mpc: np.ndarray, hat: HatLoop) -> None:
+    def __init__(self, human: HumanModel, mpc: np.ndarray, hat: HatLoop, limit: float) -> None:
         self.base = mpc
         self.hat = hat
+        self.limit = limit
         self.i_tilt = human.index("pelvis_tilt")
         self.hips = [ACTUATED_JOINTS.index(f"hip_flexion_{s}") for s in ("r", "l")]
         #: no joint feedback: the HAT loop acts on the pelvis, not a joint angle
@@ -120,6 +125,6 @@ class DoubleSupportTorque:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         tau = self.base.copy()
-        half = _clip(0.5 * self.hat.moment(q[self.i_tilt], v[self.i_tilt]), HIP_LIMIT)
+        half = _clip(0.5 * self.hat.moment(q[self.i_tilt], v[self.i_tilt]), self.limit)
         tau[self.hips] = half
         return tau

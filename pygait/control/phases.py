@@ -23,6 +23,7 @@ import numpy as np
 
 from pygait.control.dsp_mpc import DSPController
 from pygait.control.pd import (
+    LOOP_LIMIT,
     DoubleSupportTorque,
     HatLoop,
     SingleSupportTorque,
@@ -31,6 +32,7 @@ from pygait.control.pd import (
 from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.reports import PhaseDuration, ReferenceCheck, StepReport
 from pygait.control.run import WalkRun
+from pygait.control.scale import BodyScale
 from pygait.control.settings import DoubleSupportSettings, PDSettings
 from pygait.control.ssp_mpc import SSPController
 from pygait.core.sides import LETTER, other_side
@@ -45,6 +47,9 @@ __all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport"]
 #: A free double-support end moves only when another end's predicted COM velocity is closer
 #: to the reference by more than this (m/s), so that the end does not chatter.
 END_TOLERANCE = 0.002
+#: A single support's plan end moves only when another end's predicted step length is closer
+#: to the reference by more than this (m).
+SSP_END_TOLERANCE = 0.001
 
 
 @dataclass(frozen=True)
@@ -79,6 +84,10 @@ class Phase(ABC):
         """Close the phase and complete the step's report."""
 
 
+def _hat_loop(pd: PDSettings, scale: BodyScale, reference: float) -> HatLoop:
+    return HatLoop(scale.stiffness(pd.hat_kp), scale.damping(pd.hat_kd), reference)
+
+
 class SingleSupport(Phase):
     """A single support with ``mpc.model.stance_side`` as stance leg.
 
@@ -94,19 +103,22 @@ class SingleSupport(Phase):
     mpc
         The end-point MPC, on its internal model.
     pd
-        The PD loops' gains.
+        The PD loops' gains (in the subject's units).
+    scale
+        The subject's units.
     overrun
         The longest single support, as a multiple of the planned duration.
     """
 
     kind = "ssp"
 
-    def __init__(self, plant: Plant, mpc: SSPController, pd: PDSettings,
+    def __init__(self, plant: Plant, mpc: SSPController, pd: PDSettings, scale: BodyScale,
                  overrun: float) -> None:
         self.plant = plant
         self.mpc = mpc
         self.model = mpc.model
         self.pd = pd
+        self.scale = scale
         self.overrun = overrun
         self.stance = self.model.stance_side
         self.swing = other_side(self.stance)
@@ -125,9 +137,11 @@ class SingleSupport(Phase):
         self.n_planned = max(1, int(round(step.ssp_duration / MPC_SAMPLE)))
         self.n_max = int(math.ceil(self.overrun * self.n_planned))
         self.j = 0
+        self.n_end = self.n_planned
         self.touched = False
-        self.hat = HatLoop(self.pd.hat_kp, self.pd.hat_kd, plan.hat_reference)
-        self.knee = StanceKneeLoop(self.pd.knee_kp, self.pd.knee_kd)
+        self.hat = _hat_loop(self.pd, self.scale, plan.hat_reference)
+        self.knee = StanceKneeLoop(self.scale.stiffness(self.pd.knee_kp),
+                                   self.scale.damping(self.pd.knee_kd))
         self.plan = plan
         # the knee's reference starts at the knee the double support left and moves to its
         # target with the ramp's time constant
@@ -149,19 +163,27 @@ class SingleSupport(Phase):
         ground = max(0.0, -float(np.min(
             human.contact_positions(state.q)[foot_points(self.stance), 2])))
         j = self.j
-        # the plan ends at the planned duration, never before the next sample: the phase
-        # itself ends at the plant's touch-down
-        samples = max(self.n_planned, j + 1) - j
+        # the plan ends where the MPC chooses: at its current end, one sample later or
+        # earlier (never before the next sample), whichever lands closest to the reference;
+        # the phase itself ends at the plant's touch-down
+        n_end = max(self.n_end, j + 1)
+        ends = [n_end] + [n for n in (n_end + 1, n_end - 1)
+                          if max(self.n_planned // 2, j + 1) <= n <= self.n_max]
+        context = self.mpc.context(x, ground, self.plan.knee_reference)
         solves = self.mpc.stats.solves
-        plan = self.mpc.solve_sample(x, samples, self.step.step_length, self.u_prev,
-                                     self.mpc.heights(x, ground),
-                                     prior=self.plan.prior("ssp", j, samples))
+        plan, left, ms = self.mpc.solve_end_time(
+            x, [n - j for n in ends], self.step.step_length, self.u_prev, "step_length",
+            SSP_END_TOLERANCE, params=self.mpc.parameters(context), context=context,
+            prior=lambda samples: self.plan.prior("ssp", j, samples))
+        plan.solve_ms = ms
+        self.n_end = j + left
         run.count(plan, self.mpc.stats.solves - solves, "step_length")
         self.u_prev = plan.moments[0]
         torque = SingleSupportTorque(human, self.stance,
                                      actuated_values(self.model.plant_joints, self.u_prev),
                                      self.hat, self.knee,
-                                     self.knee_reference(j, state.t - self.start))
+                                     self.knee_reference(j, state.t - self.start),
+                                     self.scale.torque(LOOP_LIMIT))
         run.record(torque(state.t, state.q, state.v))
         run.advance(torque)
         run.report()
@@ -214,19 +236,22 @@ class DoubleSupport(Phase):
     mpc
         The end-point MPC, on its internal model.
     pd
-        The PD loops' gains.
+        The PD loops' gains (in the subject's units).
+    scale
+        The subject's units.
     settings
         The double support's settings (its end range).
     """
 
     kind = "dsp"
 
-    def __init__(self, plant: Plant, mpc: DSPController, pd: PDSettings,
+    def __init__(self, plant: Plant, mpc: DSPController, pd: PDSettings, scale: BodyScale,
                  settings: DoubleSupportSettings) -> None:
         self.plant = plant
         self.mpc = mpc
         self.model = mpc.model
         self.pd = pd
+        self.scale = scale
         self.end_range = settings.end_range
         self.leading = self.model.leading_side
         self.trailing = other_side(self.leading)
@@ -247,7 +272,7 @@ class DoubleSupport(Phase):
         self.n_lo = max(1, int(round(self.end_range[0] * self.n_planned)))
         self.n_hi = max(self.n_planned, int(round(self.end_range[1] * self.n_planned)))
         self.u_prev = run.last_moments(self.model.plant_joints)
-        self.hat = HatLoop(self.pd.hat_kp, self.pd.hat_kd, plan.hat_reference)
+        self.hat = _hat_loop(self.pd, self.scale, plan.hat_reference)
         self.ended_by = "planned"
         self.j = 0
 
@@ -274,7 +299,7 @@ class DoubleSupport(Phase):
         self.j = j = j + 1
         self.u_prev = plan.moments[0]
         torque = DoubleSupportTorque(human, actuated_values(self.model.plant_joints, self.u_prev),
-                                     self.hat)
+                                     self.hat, self.scale.torque(LOOP_LIMIT))
         run.record(torque(state.t, state.q, state.v))
         armed = j >= self.n_end  # the planned end's sample, or one more
         before = run.com_velocity() if armed else 0.0

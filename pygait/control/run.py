@@ -66,6 +66,8 @@ class WalkRun:
         self.step_reports: list[StepReport] = []
         self.solve_ms: list[float] = []  # per MPC sample (a free end solves several NLPs)
         self.solve_ok: list[bool] = []
+        self.solve_status: list[str] = []  # per sample: the kept plan's SQP status
+        self.violations: list[float] = []  # per sample: its path-constraint violation
         self.predicted_end: list[float] = []  # per sample: the kept plan's end-point output
         self.nlp_solves = 0
 
@@ -131,6 +133,8 @@ class WalkRun:
         self.nlp_solves += nlp_solves
         self.solve_ms.append(plan.solve_ms)
         self.solve_ok.append(plan.ok)
+        self.solve_status.append(plan.status)
+        self.violations.append(plan.violation)
         value = plan.predicted.get(output)
         value = math.nan if value is None else float(value)
         self.predicted_end.append(value if math.isfinite(value) else math.nan)

@@ -47,9 +47,9 @@ def _number(owner: str, name: str, value, low: float = -math.inf, high: float = 
 
 
 def _moments(owner: str, name: str, value, count: int = 4) -> tuple[float, ...]:
-    """``count`` finite moments > 0 N m."""
+    """``count`` finite moments > 0 (units of m g L)."""
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != count:
-        raise InputError(f"{owner}.{name} must be {count} moments (N m), got {value!r}")
+        raise InputError(f"{owner}.{name} must be {count} moments (m g L), got {value!r}")
     return tuple(_number(owner, name, v, 0.0, low_open=True) for v in value)
 
 
@@ -74,14 +74,16 @@ class SingleSupportSettings:
     basis : Laguerre
         The Laguerre basis of every controlled moment (pole ``a``, ``order`` functions).
     max_moments : tuple of float
-        Moment bounds (N m): stance ankle, swing hip, swing knee, swing ankle.
+        Moment bounds in units of the subject's ``m g L``
+        (:class:`~pygait.control.scale.BodyScale`): stance ankle, swing hip, swing knee,
+        swing ankle.
     touchdown_band : float
         At the plan's end the swing heel is between the ground and this far above it (m).
     """
 
     basis: Laguerre = field(default_factory=lambda: Laguerre(0.9, 6))
-    max_moments: tuple[float, float, float, float] = (200.0, 150.0, 150.0, 80.0)
-    touchdown_band: float = 0.010
+    max_moments: tuple[float, float, float, float] = (0.294, 0.220, 0.220, 0.118)
+    touchdown_band: float = 0.003
 
     def __post_init__(self) -> None:
         owner = "ssp"
@@ -101,7 +103,8 @@ class DoubleSupportSettings:
     basis : Laguerre
         The Laguerre basis of every controlled moment.
     max_moments : tuple of float
-        Moment bounds (N m): trailing ankle, trailing knee, leading knee, leading ankle.
+        Moment bounds in units of ``m g L``: trailing ankle, trailing knee, leading knee,
+        leading ankle.
     lead_knee_max_deg : float
         The leading knee's flexion stays below this at every predicted sample (deg): it is
         the next single support's stance knee.
@@ -113,7 +116,7 @@ class DoubleSupportSettings:
     """
 
     basis: Laguerre = field(default_factory=lambda: Laguerre(0.7, 6))
-    max_moments: tuple[float, float, float, float] = (250.0, 200.0, 120.0, 120.0)
+    max_moments: tuple[float, float, float, float] = (0.367, 0.294, 0.176, 0.176)
     lead_knee_max_deg: float = 35.0
     min_lead_load: float = 0.5
     end_range: tuple[float, float] = (0.75, 1.5)
@@ -143,18 +146,19 @@ class PDSettings:
     Attributes
     ----------
     hat_kp, hat_kd : float
-        HAT pitch loop gains (N m/rad, N m s/rad).
+        HAT pitch loop gains, per rad and per rad/s, in units of ``m g L`` and ``m g L
+        sqrt(L / g)`` (:class:`~pygait.control.scale.BodyScale`).
     knee_kp, knee_kd : float
-        Stance-knee loop gains (N m/rad, N m s/rad).
+        Stance-knee loop gains, in the same units.
     knee_ramp : float
         Time constant (s) with which the stance-knee reference moves from the knee angle at
         the single support's start to its target.
     """
 
-    hat_kp: float = 1500.0
-    hat_kd: float = 150.0
-    knee_kp: float = 5000.0
-    knee_kd: float = 80.0
+    hat_kp: float = 2.20
+    hat_kd: float = 0.706
+    knee_kp: float = 7.35
+    knee_kd: float = 0.376
     knee_ramp: float = 0.05
 
     def __post_init__(self) -> None:

@@ -8,7 +8,7 @@ hip, swing knee, swing ankle. The problem (:mod:`pygait.control.terms`):
 * path: the swing heel and toe above the ground, by a clearance in mid swing; the heel on
   the ground, at most ``touchdown_band`` above it, and landing softly at the phase end; the
   stance heel out of the ground (the model's stance foot rolls over its toe); the swing knee
-  not hyperextended.
+  not hyperextended, and at touch-down near the stance knee's posture reference.
 
 The plant's ground in the model's frame is the NLP's parameter: the model's ground passes
 through its stance toe, and the plant's stance foot sinks a few mm into its penalty ground,
@@ -27,6 +27,7 @@ from pygait.control.terms import (
     StanceHeelRise,
     StepLengthAtLanding,
     SwingFootClearance,
+    SwingKneeAtTouchdown,
     SwingKneeRange,
     TouchdownBand,
     TouchdownHeight,
@@ -37,9 +38,9 @@ from pygait.internal.ssp import SSP_COORDINATES, SSPModel
 
 __all__ = ["SSPController", "SSP_MAX_RATES"]
 
-#: Rate bounds (N m/s): stance ankle, swing hip, swing knee, swing ankle; a rate of torque
-#: development of a few kN m/s.
-SSP_MAX_RATES = (3000.0, 3000.0, 3000.0, 2000.0)
+#: Rate bounds in units of ``m g L / sqrt(L / g)`` (:class:`~pygait.control.scale.BodyScale`):
+#: stance ankle, swing hip, swing knee, swing ankle; a few kN m/s for an adult.
+SSP_MAX_RATES = (1.376, 1.376, 1.376, 0.917)
 
 
 class SSPController(EndPointMPC):
@@ -68,7 +69,8 @@ class SSPController(EndPointMPC):
         terms = (StepLengthAtLanding(),)
         constraints = (SwingFootClearance("heel"), SwingFootClearance("toe"),
                        TouchdownHeight(), TouchdownBand(float(touchdown_band)),
-                       TouchdownSpeed(), StanceHeelRise(), SwingKneeRange())
+                       TouchdownSpeed(), StanceHeelRise(), SwingKneeRange(),
+                       SwingKneeAtTouchdown())
         super().__init__(SSP_COORDINATES, (basis,) * 4, limits, MPC_SAMPLE, effort_weight,
                          scale, terms, constraints, max_iter)
         self.model = model
@@ -101,16 +103,20 @@ class SSPController(EndPointMPC):
     def _outputs(self, h: Horizon) -> dict:
         return {"heel_height": h["heel_end"], "com_velocity": h["com_velocity_end"]}
 
+    def parameters(self, context: dict) -> np.ndarray:
+        """The NLP's parameters of a sample's ``context`` (:meth:`context`): the ground."""
+        return np.array([context.get("ground", 0.0)])
+
     def solve_sample(self, x0: np.ndarray, samples: int, reference: float, u_prev: np.ndarray,
                      context: dict, prior: np.ndarray | None = None):
         """:meth:`~pygait.control.mpc.EndPointMPC.solve` with the plant's ground of
-        ``context`` (from :meth:`heights`) as the NLP's parameter."""
-        return self.solve(x0, samples, reference, u_prev,
-                          params=np.array([context.get("ground", 0.0)]), context=context,
-                          prior=prior)
+        ``context`` (from :meth:`context`) as the NLP's parameter."""
+        return self.solve(x0, samples, reference, u_prev, params=self.parameters(context),
+                          context=context, prior=prior)
 
-    def heights(self, x0: np.ndarray, ground: float = 0.0) -> dict:
-        """The foot-height bounds' context: the measured swing heel/toe heights, and the ground.
+    def context(self, x0: np.ndarray, ground: float = 0.0, knee_reference: float = 0.0
+                ) -> dict:
+        """A sample's measured context of the constraints' bounds.
 
         Parameters
         ----------
@@ -118,11 +124,15 @@ class SSPController(EndPointMPC):
             Internal-model state.
         ground
             Height of the plant's ground in the model's frame (m).
+        knee_reference
+            The stance knee's posture reference (rad), where the swing knee lands.
 
         Returns
         -------
         dict
-            ``heel_height``, ``toe_height`` (model frame, m) and ``ground``.
+            ``heel_height``, ``toe_height`` (model frame, m), ``ground`` and
+            ``knee_reference``.
         """
         _sl, heel, toe, _c, _v = self._model_outputs(x0)
-        return {"heel_height": float(heel), "toe_height": float(toe), "ground": float(ground)}
+        return {"heel_height": float(heel), "toe_height": float(toe), "ground": float(ground),
+                "knee_reference": float(knee_reference)}

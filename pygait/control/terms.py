@@ -26,7 +26,7 @@ import numpy as np
 
 __all__ = ["Horizon", "EndPointTerm", "PathConstraint", "StepLengthAtLanding",
            "ComVelocityAtEnd", "SwingFootClearance", "TouchdownHeight", "TouchdownBand",
-           "TouchdownSpeed", "StanceHeelRise", "SwingKneeRange", "LeadingFootPushes",
+           "TouchdownSpeed", "StanceHeelRise", "SwingKneeRange", "SwingKneeAtTouchdown", "LeadingFootPushes",
            "TrailingHeelRise", "LeadingToeClear", "LeadingFootFlat", "LeadingKneeBound",
            "WeightAcceptance"]
 
@@ -221,6 +221,25 @@ class SwingKneeRange(PathConstraint):
 
     def expression(self, h: Horizon) -> cs.MX:
         return h["swing_knee_path"].T - self.min_angle
+
+
+@dataclass(frozen=True)
+class SwingKneeAtTouchdown(PathConstraint):
+    """At touch-down the swing knee, the next stance knee, is flexed at most ``margin``
+    (rad) more than the stance knee's posture reference (``context["knee_reference"]``,
+    rad): the next single support's knee loop takes over a knee near its reference, and
+    the double support between them starts with the leading leg extended to carry the
+    body. Without it an effort-minimising swing lands on a knee bent by 35-40 deg, which
+    the leading knee's moment bound cannot straighten under load."""
+
+    name = "swing_knee_at_touchdown"
+    margin: float = 0.17453292519943295
+
+    def expression(self, h: Horizon) -> cs.MX:
+        return -h["swing_knee_path"][-1]
+
+    def lower(self, size, active, context):
+        return np.full(1, -(context.get("knee_reference", 0.0) + self.margin))
 
 
 # --------------------------------------------------------------------- double support

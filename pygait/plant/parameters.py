@@ -56,7 +56,8 @@ from pygait.core.errors import ParameterError
 __all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
            "table_2_3_roles", "table_2_3_load_dependent", "table_2_3_light_ankle",
            "table_2_3_ankle11", "CLOSED_LOOP_ANKLE_DAMPING", "ParameterError",
-           "walking_default", "WALKING_DEFAULT", "load_parameter_sets", "ParameterSets"]
+           "walking_default", "WALKING_DEFAULT", "load_parameter_sets", "ParameterSets",
+           "parameter_reference", "DISSERTATION_SUBJECT", "SUBJECT01"]
 
 DEG = math.pi / 180.0
 JOINTS = ("hip", "knee", "ankle")
@@ -217,6 +218,39 @@ class PlantParameters:
         overrides = dict(self.side_overrides)
         overrides[f"{joint}_{side}"] = replace(self.joint(joint, side), **changes)
         return replace(self, side_overrides=overrides)
+
+    def scaled(self, mass_ratio: float, length_ratio: float) -> PlantParameters:
+        """The set carried over to a subject ``mass_ratio`` times as heavy and
+        ``length_ratio`` times as long-legged (dynamic similarity, gravity unchanged).
+
+        A joint moment scales with ``m g L`` and a time with ``sqrt(L / g)``, so joint and
+        range-of-motion stiffness scale with ``m L``, damping with ``m L^1.5``; a ground
+        force scales with ``m g`` over a penetration that scales with ``L``, so contact
+        stiffness scales with ``m / L`` and damping with ``m / sqrt(L)``. Angles, friction,
+        the limit width and the full load are unchanged.
+        """
+        if not (math.isfinite(mass_ratio) and mass_ratio > 0 and math.isfinite(length_ratio)
+                and length_ratio > 0):
+            raise ParameterError(f"scale ratios must be finite and > 0, got {mass_ratio}, "
+                                 f"{length_ratio}")
+        k_joint, b_joint = mass_ratio * length_ratio, mass_ratio * length_ratio ** 1.5
+        k_contact, b_contact = mass_ratio / length_ratio, mass_ratio / math.sqrt(length_ratio)
+
+        def joint(p: JointParameters) -> JointParameters:
+            return replace(p, stiffness=p.stiffness * k_joint, damping=p.damping * b_joint)
+
+        def contact(p: ContactParameters) -> ContactParameters:
+            return replace(p, vertical_stiffness=p.vertical_stiffness * k_contact,
+                           vertical_damping=p.vertical_damping * b_contact,
+                           horizontal_stiffness=p.horizontal_stiffness * k_contact,
+                           horizontal_damping=p.horizontal_damping * b_contact)
+
+        return replace(self, joints={k: joint(v) for k, v in self.joints.items()},
+                       side_overrides={k: joint(v) for k, v in self.side_overrides.items()},
+                       unloaded={k: joint(v) for k, v in self.unloaded.items()},
+                       heel=contact(self.heel), toe=contact(self.toe),
+                       limit_stiffness=self.limit_stiffness * k_joint,
+                       limit_damping=self.limit_damping * b_joint)
 
     def passive_off(self) -> PlantParameters:
         """No joint springs/dampers, no joint limits, no contact (energy-conservation checks)."""
@@ -421,6 +455,24 @@ SUBJECT01_PER_PHASE_PARAMS = "subject01_per_phase_params.json"
 SUBJECT01_EACH_PARAMS = "subject01_each_params.json"
 
 ParameterSets = PlantParameters | dict[str, PlantParameters]
+
+#: The subject Table 2.3 was identified on (Sec. 2.2: 86.2 kg, 1.90 m; its leg length by
+#: Winter's 0.530 of the height): body mass (kg) and leg length (m).
+DISSERTATION_SUBJECT = (86.2, 0.530 * 1.90)
+#: The subject of the packaged ``subject01`` sets (gait10dof18musc subject01: 72.6 kg, its
+#: scaled model's leg length).
+SUBJECT01 = (72.6, 0.9259)
+
+
+def parameter_reference(spec: str | None) -> tuple[float, float] | None:
+    """The subject a named parameter set was identified on, ``(mass kg, leg length m)``
+    (:meth:`PlantParameters.scaled` carries it over to another subject); ``None`` for a
+    file (taken as identified on the walker itself)."""
+    if spec is None or str(spec).startswith("subject01"):
+        return SUBJECT01
+    if str(spec).startswith(("table2.3", "table-2.3")):
+        return DISSERTATION_SUBJECT
+    return None
 
 
 def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:

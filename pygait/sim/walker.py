@@ -23,6 +23,7 @@ from pygait.control.mpc import MomentLimits
 from pygait.control.phases import DoubleSupport, Phase, SingleSupport
 from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.run import WalkRun
+from pygait.control.scale import BodyScale
 from pygait.control.settings import WalkSettings
 from pygait.control.ssp_mpc import SSP_MAX_RATES, SSPController
 from pygait.core.errors import InputError
@@ -39,6 +40,9 @@ from pygait.subject.anthropometry import Subject
 from pygait.urdf import plant_urdf
 
 __all__ = ["Walker"]
+
+#: A plan counts as violating its (soft) path constraints above this summed violation.
+VIOLATION_REPORTED = 1e-3
 
 
 class Walker:
@@ -85,6 +89,8 @@ class Walker:
         self.human = HumanModel(subject)
         self.plant = Plant(self.human, self.params)
         self.fall_detector = FallDetector(self.human, self.settings.simulation.fall_height)
+        #: the subject's units of the settings' moments, rates and gains
+        self.scale = BodyScale.of(subject)
         self._plants: dict[tuple[str, str], Plant] = {}
         self._phases: dict[tuple[str, str], Phase] = {}
 
@@ -101,7 +107,7 @@ class Walker:
                                 s.solver.max_iter)
             share_graphs(mpc)
             self._phases[key] = SingleSupport(self._plant_for("ssp", stance), mpc, s.pd,
-                                              s.simulation.overrun)
+                                              self.scale, s.simulation.overrun)
         return self._phases[key]
 
     def double_support(self, leading: str) -> DoubleSupport:
@@ -118,7 +124,7 @@ class Walker:
                                 s.dsp.min_lead_load, s.solver.max_iter)
             share_graphs(mpc)
             self._phases[key] = DoubleSupport(self._plant_for("dsp", trailing), mpc, s.pd,
-                                              s.dsp)
+                                              self.scale, s.dsp)
         return self._phases[key]
 
     def schedule(self, plan: GaitPlan, steps: int) -> Iterator[tuple[Phase, StepReference]]:
@@ -130,9 +136,10 @@ class Walker:
 
     def _limits(self, moments: tuple[float, ...], rates: tuple[float, ...], model
                 ) -> tuple[MomentLimits, ...]:
-        """A controller's moment limits, and zero at the prosthetic ankle, whatever its
-        role."""
-        limits = tuple(MomentLimits(float(m), r) for m, r in zip(moments, rates, strict=True))
+        """A controller's moment limits in newton metres (the settings' and the rates' units
+        are the subject's), and zero at the prosthetic ankle, whatever its role."""
+        limits = tuple(MomentLimits(self.scale.torque(m), self.scale.torque_rate(r))
+                       for m, r in zip(moments, rates, strict=True))
         if self.prosthesis_side is None:
             return limits
         prosthetic = f"ankle_angle_{letter(self.prosthesis_side)}"
@@ -203,7 +210,10 @@ class Walker:
             "mpc": {"solves": len(run.solve_ms), "nlp_solves": run.nlp_solves,
                     "median_solve_ms": float(np.median(ms)) if ms.size else 0.0,
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
-                    "failures": int(len(run.solve_ok) - sum(run.solve_ok))},
+                    "failures": int(len(run.solve_ok) - sum(run.solve_ok)),
+                    "iteration_limit": sum(s == "max_iter" for s in run.solve_status),
+                    "constraints_violated": int(np.sum(np.asarray(run.violations)
+                                                       > VIOLATION_REPORTED))},
             "settings": s.to_dict(),
             "plan": {"source": plan.source, "hat_reference": plan.hat_reference,
                      "knee_reference": plan.knee_reference,

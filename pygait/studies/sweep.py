@@ -285,7 +285,7 @@ def graph_group(spec: WalkSpec) -> tuple:
     """What a walk's MPC graphs depend on: walks with the same group can reuse one
     worker's built NLPs (:func:`pygait.control.graphs.share_graphs`); the references and
     the number of steps do not enter them."""
-    return (spec.trial, spec.params, spec.prosthesis)
+    return (spec.trial, spec.osim, spec.mass, spec.height, spec.params, spec.prosthesis)
 
 
 #: Cost of a walk, in units of a walk that reuses its worker's NLPs, when its worker has

@@ -45,6 +45,13 @@ class WalkSpec:
     trunk : str
         Where a trial's scaled model folds the HAT, as ``pygait walk --trunk``
         (:func:`~pygait.subject.from_trial.subject_from_trial`).
+    prior : str
+        What the MPCs' regularisation pulls towards (:data:`~pygait.sim.plans.PRIORS`):
+        ``"effort"`` (predictive: zero moments) or ``"measured"`` (the trial's moments).
+    osim : str or None
+        Without a trial: a scaled OpenSim model whose folded subject walks the embedded gait.
+    mass, height : float or None
+        Without a trial or model: Winter's tables at this mass (kg) and height (m).
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
@@ -60,6 +67,10 @@ class WalkSpec:
     com_velocity: float | list[float] | None = None
     prosthesis: str = "none"
     trunk: str = "model"
+    prior: str = "effort"
+    osim: str | None = None
+    mass: float | None = None
+    height: float | None = None
     meta: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
 
@@ -104,27 +115,48 @@ class WalkSetup:
 
 
 def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAULT,
-            prosthesis: str = "none", trunk: str = "model") -> WalkSetup:
+            prosthesis: str = "none", trunk: str = "model", prior: str = "effort",
+            osim: str | os.PathLike | None = None, mass: float | None = None,
+            height: float | None = None) -> WalkSetup:
     """Subject, parameters (with the prosthesis), plan and initial state, as ``pygait walk``.
 
-    ``trunk``: where a trial's scaled model folds the HAT
-    (:func:`~pygait.subject.from_trial.subject_from_trial`; ``"model"`` or ``"trial"``).
+    The subject is a trial's (its scaled model folded with its trunk as ``trunk`` says, or
+    Winter's tables at its mass and height), or without a trial a scaled OpenSim model's
+    (``osim``), Winter's tables at ``mass`` and ``height``, or the embedded default walker;
+    without a trial it walks the embedded gait scaled to its leg length
+    (:func:`~pygait.sim.plans.default_plan`). A packaged parameter set is carried over from
+    the subject it was identified on to the walker (:meth:`PlantParameters.scaled
+    <pygait.plant.parameters.PlantParameters.scaled>`).
 
     Raises
     ------
-    InputError, DataError, ParameterError
-        Bad parameters, prosthesis, trunk or trial (``pygait`` exit code 2).
+    InputError, DataError, ParameterError, SubjectError
+        Bad parameters, prosthesis, trunk, prior, subject or trial (``pygait`` exit code 2).
     """
     from pygait.core.errors import InputError
     from pygait.model import HumanModel
-    from pygait.plant.parameters import load_parameter_sets
+    from pygait.plant.parameters import load_parameter_sets, parameter_reference
     from pygait.plant.prosthesis import parse_prosthesis, prosthetic_parameters
+    from pygait.sim.plans import PRIORS
     from pygait.subject.from_trial import TRUNK_POSTURES
 
     if trunk not in TRUNK_POSTURES:
         raise InputError(f"--trunk must be one of {', '.join(TRUNK_POSTURES)}, got {trunk!r}")
     if trunk == "trial" and trial is None:
         raise InputError("--trunk trial needs --trial (the embedded walker has no trunk joint)")
+    if prior not in PRIORS:
+        raise InputError(f"--prior must be one of {', '.join(PRIORS)}, got {prior!r}")
+    if trial is not None and (osim is not None or mass is not None or height is not None):
+        raise InputError("--trial brings its own subject: it cannot be combined with --osim, "
+                         "--mass or --height")
+    if osim is not None and mass is not None:
+        raise InputError("--osim brings its own mass: it cannot be combined with --mass")
+    if osim is None and (mass is None) != (height is None):
+        raise InputError("give both --mass and --height (or --osim, or --trial)")
+    if prior == "measured" and trial is None and (osim is not None or mass is not None):
+        raise InputError("--prior measured needs a trial's moments or the embedded walker's")
+    subject, trial_obj = _subject(trial, trunk, osim, mass, height)
+    human = HumanModel(subject)
     parsed = parse_prosthesis(prosthesis)
     phase_params = None
     if params == "table2.3-phases":
@@ -137,33 +169,55 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
     if not hasattr(sets, "joints"):
         raise InputError("--params holds per-phase sets; walking needs one set for the "
                          "whole cycle")
+    reference = parameter_reference(params)
+    if reference is not None:
+        ratios = (subject.mass / reference[0], subject.leg_length / reference[1])
+        sets = sets.scaled(*ratios)
+        if phase_params is not None:
+            base = phase_params
+
+            def phase_params(kind, stance, _base=base, _ratios=ratios):
+                return _base(kind, stance).scaled(*_ratios)
+        source += f", carried over from {reference[0]:g} kg and {reference[1]:.3f} m leg"
     if parsed is not None:
         _, side, stiffness = parsed
         sets = prosthetic_parameters(sets, side, stiffness)
         if phase_params is not None:
             phase_params = prosthetic_parameters(phase_params, side, stiffness)
-    if trial is not None:
-        from pygait.data import Trial
+    if trial_obj is not None:
         from pygait.sim.initial_state import initial_state_from_trial
         from pygait.sim.plans import plan_from_trial
-        from pygait.subject.from_trial import subject_from_trial
 
-        trial_obj = Trial.load(trial)
-        subject = subject_from_trial(trial_obj, trunk=trunk)
-        human = HumanModel(subject)
-        plan = plan_from_trial(trial_obj, human, sets)
+        plan = plan_from_trial(trial_obj, human, sets, prior=prior)
         q0, v0, _ = initial_state_from_trial(trial_obj, human, sets)
     else:
-        from pygait.model import default_subject
         from pygait.sim.initial_state import initial_state_on_ground
         from pygait.sim.plans import default_plan
 
-        trial_obj = None
-        subject = default_subject()
-        human = HumanModel(subject)
-        plan, coordinates, rates = default_plan(human.total_mass)
+        plan, coordinates, rates = default_plan(subject, prior=prior)
         q0, v0 = initial_state_on_ground(human, coordinates, rates, sets, plan.first_stance)
     return WalkSetup(subject, sets, source, plan, q0, v0, trial_obj, parsed, phase_params)
+
+
+def _subject(trial, trunk, osim, mass, height):
+    """``(subject, trial object or None)`` of :func:`prepare`'s arguments."""
+    if trial is not None:
+        from pygait.data import Trial
+        from pygait.subject.from_trial import subject_from_trial
+
+        trial_obj = Trial.load(trial)
+        return subject_from_trial(trial_obj, trunk=trunk), trial_obj
+    if osim is not None:
+        from pygait.subject.osim_model import subject_from_osim
+
+        return subject_from_osim(osim, height=height), None
+    if mass is not None:
+        from pygait.subject.anthropometry import Subject
+
+        return Subject.winter(mass, height), None
+    from pygait.model import default_subject
+
+    return default_subject(), None
 
 
 def self_selected_references(trial: str | os.PathLike | None = None, trunk: str = "model"):
@@ -172,10 +226,6 @@ def self_selected_references(trial: str | os.PathLike | None = None, trunk: str 
     from the default plan without one."""
     from pygait.studies.speeds import self_selected
 
-    if trial is None:
-        from pygait.sim.plans import default_plan
-
-        return self_selected(default_plan()[0])
     return self_selected(prepare(trial, trunk=trunk).plan)
 
 
@@ -199,13 +249,15 @@ def run_walk(spec: WalkSpec, settings=None,
         ``prosthesis``, ``subject`` and, with a trial, the RMSE tables and ``trial``).
     """
     from pygait.core.errors import InputError
+    from pygait.sim.plans import controller_inputs
     from pygait.sim.walker import Walker
 
     if spec.steps < 1:
         raise InputError(f"steps must be >= 1, got {spec.steps}")
     if settings is None:
         settings = walk_settings(spec.settings)
-    setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk)
+    setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk, spec.prior,
+                    spec.osim, spec.mass, spec.height)
     plan = setup.plan.with_references(spec.step_length, spec.com_velocity)
     walker = Walker(setup.subject, setup.params, settings,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
@@ -216,6 +268,9 @@ def run_walk(spec: WalkSpec, settings=None,
     summary["prosthesis"] = spec.prosthesis
     summary["subject"] = setup.subject.name
     summary["trunk"] = spec.trunk if setup.trial is not None else None
+    summary["prior"] = spec.prior
+    summary["controller_inputs"] = controller_inputs(spec.prior)
+    summary["references"] = reference_summary(summary["steps"])
     if setup.trial is not None:
         from pygait.analysis.compare import compare_with_trial
 
@@ -223,3 +278,12 @@ def run_walk(spec: WalkSpec, settings=None,
         summary["trial"] = setup.trial.name
     result.summary = summary
     return result
+
+
+def reference_summary(steps: list[dict]) -> dict:
+    """The walk JSON's ``references``: the largest reference error (%) and how many of the
+    step-length and COM-velocity errors are within 0.5 % (``[k, n]``)."""
+    errors = [abs(step[key]["error_pct"]) for step in steps
+              for key in ("step_length", "com_velocity") if key in step]
+    return {"max_abs_error_pct": max(errors, default=0.0),
+            "within_0_5_pct": [sum(e <= 0.5 for e in errors), len(errors)]}
