@@ -53,7 +53,8 @@ def _optional_commands():
     """Subcommand modules beyond ``model`` (present as the project grows)."""
     import importlib
 
-    for name in ("openloop", "identify", "walk", "animate", "plot", "study", "sweep", "info"):
+    for name in ("openloop", "identify", "walk", "animate", "plot", "study", "sweep", "trial",
+                 "export", "info"):
         try:
             yield importlib.import_module(f"pygait.cli.{name}")
         except ModuleNotFoundError as exc:

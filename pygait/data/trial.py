@@ -5,6 +5,15 @@ manifest"). :meth:`Trial.load` reads the manifest and the OpenSim files it names
 them in pygait's conventions: coordinates in :data:`~pygait.core.coordinates.COORDINATES`
 order, clinical signs, radians and metres, world frame x forward / y left / z up, and a
 treadmill trial moved into the belt's frame (over-ground walking).
+
+What labs have is accepted as it is:
+
+* The three files need not cover the same time: they are read on their common range (force
+  plates usually record longer than the kinematics), and the gait events are those inside it.
+* A trial that looks like treadmill walking (the pelvis not progressing while the centre of
+  pressure under a loaded foot moves backward, :meth:`Trial.progression`) and whose manifest
+  has no ``treadmill_speed`` is refused (:class:`~pygait.core.errors.DataError` naming the
+  field) rather than walked with references of the wrong frame.
 """
 
 from __future__ import annotations
@@ -30,10 +39,20 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["FootGRF", "GaitEvent", "Phase", "Trial"]
+__all__ = ["FootGRF", "GaitEvent", "Phase", "Trial", "looks_like_treadmill"]
 
 _REQUIRED_KEYS = ("name", "mass", "height", "kinematics", "moments", "grf", "grf_columns")
 _GRF_SUFFIXES = ("vx", "vy", "vz", "px", "py", "pz")
+
+#: Below this forward pelvis speed (m/s, the kinematics file's net ``pelvis_tx`` progression
+#: over its time) the pelvis is taken as not progressing (walking is 0.5-2 m/s).
+TREADMILL_PELVIS_SPEED = 0.25
+#: Below this (m/s, negative: backward) the median centre-of-pressure speed under the loaded
+#: feet says the stance feet move backward: over ground the centre of pressure rolls forward
+#: from heel to toe (+0.2 to +0.5 m/s); on subject01's treadmill it moves at -0.8 m/s.
+TREADMILL_COP_SPEED = -0.25
+#: A foot is loaded, for :meth:`Trial.progression`, above this fraction of the body weight.
+LOADED_FRACTION = 0.2
 
 
 @dataclass(frozen=True)
@@ -94,6 +113,17 @@ class Phase:
         return self.end - self.start
 
 
+def _span(t: np.ndarray) -> str:
+    return f"{t[0]:g}-{t[-1]:g} s"
+
+
+def looks_like_treadmill(pelvis_speed: float, cop_speed: float) -> bool:
+    """Whether :meth:`Trial.progression`'s speeds say treadmill walking: the pelvis not
+    progressing (below :data:`TREADMILL_PELVIS_SPEED`) while the centre of pressure under
+    the loaded feet moves backward (below :data:`TREADMILL_COP_SPEED`)."""
+    return bool(abs(pelvis_speed) < TREADMILL_PELVIS_SPEED and cop_speed < TREADMILL_COP_SPEED)
+
+
 def _crossings(t: np.ndarray, f: np.ndarray, threshold: float) -> list[tuple[float, str]]:
     """Threshold crossings of ``f`` as ``(time, "on"|"off")``.
 
@@ -118,7 +148,7 @@ class Trial:
     mass, height : float
         Subject mass (kg) and height (m).
     kinematics_table, moments_table, grf_table : Table
-        The raw OpenSim tables (file columns, units and signs).
+        The raw OpenSim tables (file columns, units and signs, whole time ranges).
     grf_columns : dict
         GRF column prefix per side (``prefix + vx|vy|vz|px|py|pz``).
     coordinate_map : list of ColumnMap
@@ -133,6 +163,13 @@ class Trial:
         Low-pass cut-off for :meth:`state_at` (``None``: no filtering).
     source : str
         Manifest path, for messages.
+    time : numpy.ndarray
+        ``(n,)`` the kinematics times inside the files' common time range (s).
+    coordinates, moments : numpy.ndarray
+        ``(n, 9)`` coordinates (rad, m) and inverse-dynamics generalized forces (N m, N) at
+        :attr:`time`, :data:`COORDINATES` order, pygait signs.
+    grf : dict
+        :class:`FootGRF` per side, on the GRF file's time base inside :attr:`time`'s range.
     """
 
     name: str
@@ -238,7 +275,7 @@ class Trial:
             raise DataError(f"{src}: [coordinates] must be a table")
 
         model = file("model") if "model" in doc else None
-        return cls(
+        trial = cls(
             name=doc["name"],
             mass=mass,
             height=height,
@@ -253,12 +290,36 @@ class Trial:
             cutoff_hz=cutoff_hz,
             source=src,
         )
+        if "treadmill_speed" not in doc:
+            pelvis, cop = trial.progression()
+            if looks_like_treadmill(pelvis, cop):
+                raise DataError(
+                    f"{src}: looks like treadmill walking (the pelvis progresses at "
+                    f"{pelvis:+.2f} m/s while the centre of pressure under the loaded foot "
+                    f"moves at {cop:+.2f} m/s) but the manifest has no treadmill_speed: set "
+                    "treadmill_speed = <belt speed, m/s> (0 for over-ground walking)"
+                )
+        return trial
 
     def __post_init__(self) -> None:
         kin, mom, grf = self.kinematics_table, self.moments_table, self.grf_table
-        t = kin.time.copy()
-        if t.size < 2 or np.any(np.diff(t) <= 0):
-            raise DataError(f"{kin.source}: time must be strictly increasing")
+        for table in (kin, mom, grf):
+            if table.time.size < 2 or np.any(np.diff(table.time) <= 0):
+                raise DataError(f"{table.source}: time must be strictly increasing")
+        # The common time range of the three files. The ID time base differs from the IK's
+        # by round-off (first time -5e-7 for subject01), so the moments may fall short of it
+        # by half a kinematics sample (they are interpolated onto it).
+        tk, tm, tg = kin.time, mom.time, grf.time
+        half = 0.5 * float(np.median(np.diff(tk)))
+        lo = max(tk[0], tg[0], tm[0] - half)
+        hi = min(tk[-1], tg[-1], tm[-1] + half)
+        keep = (tk >= lo - 1e-9) & (tk <= hi + 1e-9)
+        if np.count_nonzero(keep) < 2:
+            raise DataError(
+                f"{self.source or kin.source}: the files have no common time range "
+                f"(kinematics {_span(tk)}, moments {_span(tm)}, grf {_span(tg)})"
+            )
+        t = tk[keep].copy()
         self.time = t
 
         # Coordinates: mapped columns, signs, degrees -> radians (rotations only).
@@ -266,33 +327,25 @@ class Trial:
         q = np.empty((t.size, len(COORDINATES)))
         for j, cm in enumerate(self.coordinate_map):
             scale = cm.sign * (1.0 if cm.is_translation else deg)
-            q[:, j] = scale * kin.column(cm.column)
+            q[:, j] = scale * kin.column(cm.column)[keep]
         # Treadmill trial -> belt frame (a Galilean change of frame: forces unchanged).
         q[:, COORDINATES.index("pelvis_tx")] += self.treadmill_speed * t
         self.coordinates = q
 
-        # Generalized forces on the kinematics time base. The ID time base differs by
-        # round-off (first time -5e-7 for subject01), so interpolate, but refuse real gaps.
-        tm = mom.time
-        dt = float(np.median(np.diff(t)))
-        if tm[0] > t[0] + 0.5 * dt or tm[-1] < t[-1] - 0.5 * dt:
-            raise DataError(
-                f"{mom.source}: time {tm[0]:g}-{tm[-1]:g} s does not cover the kinematics "
-                f"time {t[0]:g}-{t[-1]:g} s"
-            )
+        # Generalized forces on the kinematics time base.
         tau = np.empty_like(q)
         for j, cm in enumerate(self.coordinate_map):
             tau[:, j] = cm.sign * np.interp(t, tm, mom.column(cm.moment_column))
         self.moments = tau
 
-        # GRF: OpenSim frame (x forward, y up, z right) -> pygait (x forward, y left, z up).
-        tg = grf.time.copy()
-        if np.any(np.diff(tg) <= 0):
-            raise DataError(f"{grf.source}: time must be strictly increasing")
+        # GRF on the common range: OpenSim frame (x forward, y up, z right) -> pygait (x
+        # forward, y left, z up).
+        in_range = (tg >= t[0] - 1e-9) & (tg <= t[-1] + 1e-9)
+        tg = tg[in_range].copy()
         feet = {}
         for side in SIDES:
-            pre = self.grf_columns[side]
-            c = {s: grf.column(pre + s) for s in _GRF_SUFFIXES}
+            c = self._grf_columns(side)
+            c = {s: v[in_range] for s, v in c.items()}
             force = np.column_stack([c["vx"], -c["vz"], c["vy"]])
             cop = np.column_stack([c["px"] + self.treadmill_speed * tg, -c["pz"], c["py"]])
             feet[side] = FootGRF(time=tg, force=force, cop=cop)
@@ -300,6 +353,52 @@ class Trial:
 
         self._spline = self._make_spline()
         self._events: list[GaitEvent] | None = None
+
+    def _grf_columns(self, side: str) -> dict[str, np.ndarray]:
+        grf, pre = self.grf_table, self.grf_columns[side]
+        missing = [pre + s for s in _GRF_SUFFIXES if not grf.has_column(pre + s)]
+        if missing:
+            raise DataError(
+                f"{grf.source or grf.name}: missing column {missing[0]!r} (grf_columns.{side} "
+                f"= {pre!r} needs {pre}vx|vy|vz|px|py|pz); columns found: "
+                f"{', '.join(grf.columns)}"
+            )
+        return {s: grf.column(pre + s) for s in _GRF_SUFFIXES}
+
+    def progression(self) -> tuple[float, float]:
+        """How the pelvis and the loaded feet move in the files' own (lab) frame.
+
+        Returns
+        -------
+        pelvis_speed : float
+            Net forward speed of ``pelvis_tx`` over the trial (m/s), before any treadmill
+            shift: about 1.1-1.4 over ground, about 0 on a treadmill.
+        cop_speed : float
+            Median, over every contact of either foot that lasts at least 0.1 s while the
+            foot carries more than :data:`LOADED_FRACTION` of the body weight, of the slope
+            of a straight line fitted to the centre of pressure's x (m/s), before any
+            treadmill shift: positive over ground (it rolls from heel to toe), negative on a
+            treadmill (the stance foot moves backward with the belt). NaN without such a
+            contact.
+        """
+        j = COORDINATES.index("pelvis_tx")
+        pelvis = self.coordinates[:, j] - self.treadmill_speed * self.time
+        pelvis_speed = float((pelvis[-1] - pelvis[0]) / (self.time[-1] - self.time[0]))
+        slopes = []
+        for side in SIDES:
+            g = self.grf[side]
+            loaded = g.force[:, 2] > LOADED_FRACTION * self.mass * 9.81
+            edges = np.flatnonzero(np.diff(loaded.astype(np.int8))) + 1
+            for run in np.split(np.arange(g.time.size), edges):
+                if run.size < 3 or not loaded[run[0]]:
+                    continue
+                tr = g.time[run]
+                if tr[-1] - tr[0] < 0.1:
+                    continue
+                x = g.cop[run, 0] - self.treadmill_speed * tr
+                slopes.append(float(np.polyfit(tr - tr[0], x, 1)[0]))
+        cop_speed = float(np.median(slopes)) if slopes else float("nan")
+        return pelvis_speed, cop_speed
 
     # ------------------------------------------------------------------ states
     def _make_spline(self) -> CubicSpline:

@@ -82,6 +82,9 @@ __all__ = [
     "composite",
     "OPENSIM_TO_PYGAIT",
     "WINTER_HIP_HEIGHT_FRACTION",
+    "HEAD_TOP_MARKERS",
+    "standing_height",
+    "knee_flexion_sign",
 ]
 
 #: Rotation taking OpenSim axes (x forward, y up, z right) to pygait's (x forward, y left,
@@ -305,6 +308,11 @@ class OsimModel:
         The file, for messages.
     coordinates
         Coordinate name -> ``(child body of its joint, rotational?)``.
+    ranges
+        Coordinate name -> its ``<range>`` ``(low, high)`` (rad or m), where it has one.
+    markers
+        Marker name -> ``(body, location in the body frame)`` of the model's ``MarkerSet``
+        (markers on a body; those on other frames are left out).
     """
 
     name: str
@@ -314,6 +322,8 @@ class OsimModel:
     spheres: list[tuple[str, np.ndarray, float]]
     source: str
     coordinates: dict[str, tuple[str, bool]] = field(default_factory=dict)
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    markers: dict[str, tuple[str, np.ndarray]] = field(default_factory=dict)
 
     def relative(self, body: str, frame: str) -> np.ndarray:
         """4x4 transform of ``body``'s frame in ``frame``'s frame (default pose)."""
@@ -635,8 +645,23 @@ def read_osim(path: str | os.PathLike[str],
         spheres.append((body, loc, radius))
 
     coordinates = {c: (j.child, _rotational(j, c)) for j in joints for c in j.coordinates}
+    ranges = {}
+    for coord in coord_elems:
+        r = coord.find("range")
+        if r is not None:
+            low, high = _floats(r, f"{src}: coordinate {coord.get('name', '')} range", 2)
+            ranges[coord.get("name", "")] = (float(low), float(high))
+    markers = {}
+    for marker in model.findall("MarkerSet/objects/Marker"):
+        frame = marker.findtext("socket_parent_frame") or marker.findtext("body") or ""
+        body = _path_name(frame)
+        if body not in bodies:
+            continue
+        loc = _floats(marker.find("location"), f"{src}: marker {marker.get('name')} location",
+                      3)
+        markers[marker.get("name", "")] = (body, loc)
     return OsimModel(model.get("name") or Path(src).stem, bodies, parent, placed, spheres, src,
-                     coordinates)
+                     coordinates, ranges, markers)
 
 
 # ---------------------------------------------------------------------- folding
@@ -854,6 +879,89 @@ def trunk_pose(path: str | os.PathLike[str], kinematics) -> dict[str, float]:
         rotational = model.coordinates[cname][1]
         pose[cname] = math.radians(mean) if rotational and kinematics.in_degrees else mean
     return pose
+
+
+#: Names of a marker on the top of the head (compared in lower case without punctuation):
+#: OpenSim's gait models call it ``Top.Head``.
+HEAD_TOP_MARKERS = ("tophead", "headtop", "vertex", "vrtx", "head")
+
+
+def standing_height(path: str | os.PathLike[str]) -> tuple[float, str]:
+    """A subject's height from a scaled OpenSim model, and the rule that gave it.
+
+    OpenSim models do not store a height. The rule: the height above the soles of a marker
+    on the top of the head (one named as :data:`HEAD_TOP_MARKERS` say, ``Top.Head`` in
+    OpenSim's gait models) at the model's default pose, the soles being the lowest of the
+    heel and toe contact points that :func:`subject_from_osim` folds (the calcaneus and toes
+    origins, or the lowest points of the feet's contact spheres). Without such a marker, the
+    leg length (hip joint centre to sole) divided by :data:`WINTER_HIP_HEIGHT_FRACTION`, as
+    :func:`subject_from_osim` estimates it.
+
+    Returns
+    -------
+    height : float
+        m.
+    rule : str
+        One line saying which rule gave it (for a person to read).
+
+    Raises
+    ------
+    SubjectError
+        As :func:`read_osim`, or a model without the leg bodies the folding needs.
+    """
+    model = read_osim(path)
+    if "pelvis" not in model.bodies:
+        raise SubjectError(f"{model.source}: the model has no body pelvis")
+    leg = _leg(model, "r", "pelvis")
+    sole = leg.hip[2] + leg.knee[2] + leg.ankle[2] + min(leg.heel[2], leg.toe[2])
+    for name, (body, location) in model.markers.items():
+        if "".join(ch for ch in name.lower() if ch.isalnum()) in HEAD_TOP_MARKERS:
+            top = _point(model, body, location, "pelvis", "pelvis")[2]
+            if top > 0:
+                return float(top - sole), (f"marker {name} {top - sole:.3f} m above the soles "
+                                           "at the model's default pose")
+    leg_length = leg.hip[2] - sole  # hip joint centre to sole
+    return (float(leg_length / WINTER_HIP_HEIGHT_FRACTION),
+            f"no top-of-head marker: leg length {leg_length:.3f} m / "
+            f"{WINTER_HIP_HEIGHT_FRACTION} (Winter's hip height per body height)")
+
+
+def knee_flexion_sign(path_or_model: str | os.PathLike[str] | OsimModel, side: str = "r"
+                      ) -> tuple[float | None, str]:
+    """The sign of knee flexion in an OpenSim model, from its knee coordinate's range.
+
+    OpenSim's gait models (gait2354, gait2392, gait10dof18musc) measure knee flexion as
+    negative (``knee_angle_r`` in -120 to 10 deg), Rajagopal's as positive (0 to 120 deg):
+    the side of zero that the range reaches further is flexion.
+
+    Parameters
+    ----------
+    path_or_model : path-like or OsimModel
+        The model.
+    side : {"r", "l"}
+        Which knee (``knee_angle_<side>``).
+
+    Returns
+    -------
+    sign : float or None
+        ``-1.0`` (flexion negative), ``+1.0`` (flexion positive) or ``None`` (no such
+        coordinate, no range, or a range as long on both sides).
+    reason : str
+        One line: the range it was read from, or why there is no answer.
+    """
+    model = path_or_model if isinstance(path_or_model, OsimModel) else read_osim(path_or_model)
+    name = f"knee_angle_{side}"
+    if name not in model.coordinates:
+        return None, f"the model has no coordinate {name}"
+    if name not in model.ranges:
+        return None, f"{name} has no range"
+    low, high = model.ranges[name]
+    text = f"{name} range {math.degrees(low):.0f} to {math.degrees(high):.0f} deg"
+    if abs(low) > abs(high) * 1.5:
+        return -1.0, f"{text}: flexion negative"
+    if abs(high) > abs(low) * 1.5:
+        return 1.0, f"{text}: flexion positive"
+    return None, f"{text}: symmetric, says nothing"
 
 
 def subject_from_osim(
