@@ -7,6 +7,7 @@ The reference trial data is not part of the package: it is looked up at ``$PYGAI
 
 from __future__ import annotations
 
+import importlib
 import os
 from pathlib import Path
 
@@ -34,3 +35,23 @@ def shared_data() -> Path:
             pytest.fail(msg)
         pytest.skip(msg)
     return d
+
+
+def require(module: str):
+    """Import an optional dependency (the ``[opensim]`` extra's ``opensim``, ``ezc3d``).
+
+    Without it the test is skipped (``pytest.importorskip``), except on CI (``CI=true``),
+    which installs the extra: there its absence fails the test.
+    """
+    if os.environ.get("CI", "").lower() == "true":
+        try:
+            return importlib.import_module(module)
+        except ImportError as exc:
+            pytest.fail(f"{module} is not installed (the [opensim] extra): {exc}")
+    return pytest.importorskip(module, reason=f"{module} not installed (the [opensim] extra)")
+
+
+@pytest.fixture(scope="session")
+def opensim():
+    """The ``opensim`` package (skips without it, fails on CI)."""
+    return require("opensim")

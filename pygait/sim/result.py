@@ -2,7 +2,8 @@
 
 Modelled on OpenSim Moco's solution object: one object that holds the whole simulated
 trajectory with its context, saves to one file, loads back *exactly* (the arrays are stored
-in binary, the metadata as JSON inside the same ``.npz``), and can be plotted or animated.
+in binary, the metadata as JSON inside the same ``.npz``), and can be plotted or animated
+(:mod:`pygait.viz`) and exported for OpenSim (:mod:`pygait.sim.export`).
 
 Arrays (``n`` samples at the MPC rate, 120 Hz, plus the final state):
 
@@ -164,20 +165,6 @@ class WalkResult:
                    subject=meta["subject"], params=meta["params"],
                    settings=meta["settings"], status=meta["status"],
                    message=meta["message"])
-
-    def to_sto(self, path: str | Path) -> Path:
-        """Write the coordinates as an OpenSim motion file (degrees for angles)."""
-        from pygait.data.opensim_io import Table, write_table
-
-        angles = self.q.copy()
-        for j, name in enumerate(COORDINATES):
-            if name not in ("pelvis_tx", "pelvis_ty"):
-                angles[:, j] = np.degrees(angles[:, j])
-        table = Table(name="pygait_walk", columns=["time", *COORDINATES],
-                      data=np.column_stack([self.time, angles]),
-                      header={"inDegrees": "yes"})
-        write_table(table, path)
-        return Path(path)
 
 
 def step_windows(result) -> list[tuple[float, float, float, str, str]]:
