@@ -1,9 +1,11 @@
-"""``pygait trial init``: a trial folder and its manifest from what a lab has."""
+"""``pygait trial init|build``: a trial folder and its manifest from what a lab has."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from pygait.core.errors import InputError
 
 INIT_EXAMPLES = """examples:
   pygait trial init my_trial/
@@ -19,8 +21,22 @@ It prints each value it guessed and why, one line each. A trial that looks like 
 walking needs --treadmill-speed.
 """
 
+BUILD_EXAMPLES = """examples:
+  pygait trial build --static static.trc --walk walk.c3d --mass 72.6 \\
+      --model gait2354_simbody.osim --out subject01/
+  pygait trial build --static static.trc --walk walk.trc --grf walk_grf.mot --mass 72.6 \\
+      --model generic.osim --markers markers.xml --out subject01/
+
+Needs the optional extra: pip install -e ".[opensim]" (OpenSim and ezc3d). Scales the
+generic model to the static trial's markers, runs inverse kinematics on the walk's markers
+and inverse dynamics with its ground reactions, and writes a trial folder with its
+trial.toml (as 'pygait trial init' would) that 'pygait walk --trial' walks.
+"""
+
+
 def register(sub) -> None:
-    p = sub.add_parser("trial", help="write a trial folder's manifest (init)",
+    p = sub.add_parser("trial", help="write a trial folder's manifest (init) or build a trial "
+                                     "from motion capture (build)",
                        description="A trial folder and its manifest from what a lab has.")
     group = p.add_subparsers(dest="trial_command", metavar="ACTION")
     init = group.add_parser("init", help="write a trial.toml from a folder of OpenSim files",
@@ -46,6 +62,36 @@ def register(sub) -> None:
     init.add_argument("--force", action="store_true", help="replace an existing manifest")
     init.set_defaults(run=run_init, command="trial init")
 
+    build = group.add_parser("build", help="scale, IK and ID with OpenSim into a trial folder",
+                             description="Motion capture to a trial: OpenSim's scaling, "
+                                         "inverse kinematics and inverse dynamics (the "
+                                         "[opensim] extra).",
+                             epilog=BUILD_EXAMPLES,
+                             formatter_class=argparse.RawDescriptionHelpFormatter)
+    build.add_argument("--static", type=Path, required=True,
+                       help="static standing trial: markers (.trc or .c3d)")
+    build.add_argument("--walk", type=Path, required=True,
+                       help="walking trial: markers (.trc), or a .c3d with markers and "
+                            "force plates")
+    build.add_argument("--grf", type=Path,
+                       help="ground reactions (.mot; default: the .c3d's force plates)")
+    build.add_argument("--external-loads", type=Path,
+                       help="ExternalLoads XML of --grf (default: its two column prefixes, "
+                            "the feet told apart by the centre of pressure)")
+    build.add_argument("--mass", type=float, required=True, help="body mass, kg")
+    build.add_argument("--height", type=float, help="body height, m (default: from the "
+                                                    "scaled model)")
+    build.add_argument("--model", type=Path, required=True,
+                       help="generic OpenSim model (.osim) with markers")
+    build.add_argument("--markers", type=Path,
+                       help="marker set XML (OpenSim MarkerSet) to place on the model")
+    build.add_argument("--treadmill-speed", type=float, metavar="M/S",
+                       help="belt speed of a treadmill trial (0: over-ground)")
+    build.add_argument("--name", help="trial name (default: the --out folder's name)")
+    build.add_argument("--out", type=Path, required=True, help="trial folder to write")
+    build.add_argument("--force", action="store_true",
+                       help="write into an --out folder that already has a trial.toml")
+    build.set_defaults(run=run_build, command="trial build")
     p.set_defaults(run=lambda args: _no_action(p))
 
 
@@ -61,6 +107,22 @@ def run_init(args) -> int:
                       grf=args.grf, external_loads=args.external_loads,
                       treadmill_speed=args.treadmill_speed, mass=args.mass,
                       height=args.height, name=args.name, out=args.out, force=args.force)
+    for g in done.guesses:
+        print(g)
+    print(f"wrote {done.manifest}")
+    return 0
+
+
+def run_build(args) -> int:
+    from pygait.subject.trial_build import build_trial
+
+    if args.mass is not None and not args.mass > 0:
+        raise InputError(f"--mass must be positive, got {args.mass:g}")
+    done = build_trial(static=args.static, walk=args.walk, grf=args.grf,
+                       external_loads=args.external_loads, mass=args.mass, height=args.height,
+                       model=args.model, markers=args.markers,
+                       treadmill_speed=args.treadmill_speed, name=args.name, out=args.out,
+                       force=args.force, log=print)
     for g in done.guesses:
         print(g)
     print(f"wrote {done.manifest}")

@@ -43,7 +43,7 @@ from pygait.data.trial import Trial, looks_like_treadmill
 from pygait.subject.osim_model import knee_flexion_sign, read_osim, standing_height
 
 __all__ = ["Guess", "TrialInit", "init_trial", "manifest_text", "classify_table",
-           "grf_prefixes", "MANIFEST"]
+           "grf_prefixes", "feet_from_cop", "MANIFEST"]
 
 MANIFEST = "trial.toml"
 #: Columns that make a table a kinematics file (inverse kinematics of a gait model).
@@ -205,8 +205,17 @@ def _knee_guess(model_path: Path | None, kinematics: Table, side: str) -> tuple[
                   f"flexed): flexion {'negative' if sign < 0 else 'positive'}")
 
 
-def _feet_from_cop(table: Table, prefixes: list[str], name: str) -> tuple[dict, str]:
-    """Right and left prefixes from the loaded centre of pressure's lateral position."""
+def feet_from_cop(table: Table, prefixes: list[str], name: str) -> tuple[dict, str]:
+    """Right and left of two GRF column prefixes, and why: the right foot's loaded centre of
+    pressure (above half its peak vertical force) lies further right (OpenSim's +z).
+
+    Returns
+    -------
+    prefixes : dict
+        ``{"right": prefix, "left": prefix}``.
+    reason : str
+        One line.
+    """
     lateral = {}
     for pre in prefixes:
         fz, pz = table.column(pre + "vy"), table.column(pre + "pz")
@@ -224,7 +233,8 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
                external_loads: str | os.PathLike | None = None,
                treadmill_speed: float | None = None, mass: float | None = None,
                height: float | None = None, name: str | None = None,
-               out: str | os.PathLike | None = None, force: bool = False) -> TrialInit:
+               out: str | os.PathLike | None = None, force: bool = False,
+               origins: dict[str, str] | None = None) -> TrialInit:
     """Write a trial manifest for the OpenSim files in ``folder``.
 
     Parameters
@@ -246,6 +256,9 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
         The manifest to write (a folder: its ``trial.toml``); default ``folder/trial.toml``.
     force : bool
         Replace an existing manifest.
+    origins : dict, optional
+        ``"model"|"kinematics"|"moments"|"grf"|"mass"|"height"`` -> where a given value
+        came from, for its reason (default: the option that gave it).
 
     Returns
     -------
@@ -278,6 +291,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
             raise InputError(f"{option} must be positive, got {value:g}")
 
     guesses: dict[str, Guess] = {}
+    origins = dict(origins or {})
 
     def guess(key: str, value, reason: str) -> None:
         guesses[key] = Guess(key, value, reason)
@@ -322,7 +336,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
     for kind in ("kinematics", "moments", "grf"):
         if given[kind] is not None:
             chosen[kind] = given[kind]
-            guess(kind, "", f"given ({options[kind]})")
+            guess(kind, "", origins.get(kind, f"given ({options[kind]})"))
             continue
         candidates = kinds[kind]
         if kind == "grf" and len(candidates) > 1 and xml_datafile:
@@ -339,7 +353,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
         guess(kind, "", f"the folder's only {labels[kind]} ({columns_of[kind]})")
     if given["model"] is not None:
         model_path = given["model"]
-        model_reason = "given (--model)"
+        model_reason = origins.get("model", "given (--model)")
     else:
         osims = [p.resolve() for p in files if p.suffix.lower() == ".osim"]
         model_path = _one(osims, "OpenSim models", "--model", folder)
@@ -354,7 +368,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
         mass = float(sum(b.mass for b in osim.bodies.values()))
         mass_reason = f"the sum of the model's {len(osim.bodies)} body masses"
     else:
-        mass_reason = "given (--mass)"
+        mass_reason = origins.get("mass", "given (--mass)")
     if height is None:
         if model_path is None:
             raise InputError(f"{folder}: no model (.osim) to take the height from: give "
@@ -365,7 +379,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
             raise InputError(f"cannot derive the height from the model ({exc}): give "
                              "--height") from None
     else:
-        height_reason = "given (--height)"
+        height_reason = origins.get("height", "given (--height)")
 
     # ---- feet
     grf_table = read["grf"]
@@ -388,7 +402,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
             raise InputError(f"{chosen['grf']}: {len(prefixes)} force prefixes "
                              f"({', '.join(prefixes) or 'none'}) and no ExternalLoads XML to "
                              "say which acts on which foot: give --external-loads")
-        columns, reason = _feet_from_cop(grf_table, prefixes, chosen["grf"].name)
+        columns, reason = feet_from_cop(grf_table, prefixes, chosen["grf"].name)
         for side in SIDES:
             guess(f"grf_columns.{side}", columns[side], reason)
 
