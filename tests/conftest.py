@@ -45,10 +45,16 @@ def require(module: str):
     """
     if os.environ.get("CI", "").lower() == "true":
         try:
-            return importlib.import_module(module)
+            found = importlib.import_module(module)
         except ImportError as exc:
             pytest.fail(f"{module} is not installed (the [opensim] extra): {exc}")
-    return pytest.importorskip(module, reason=f"{module} not installed (the [opensim] extra)")
+    else:
+        found = pytest.importorskip(module,
+                                    reason=f"{module} not installed (the [opensim] extra)")
+    if module == "opensim":
+        found.Logger.removeFileSink()  # no opensim.log in the working directory
+        found.Logger.setLevelString("error")
+    return found
 
 
 @pytest.fixture(scope="session")
