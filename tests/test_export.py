@@ -105,6 +105,27 @@ def test_model_with_a_positive_knee(walk, opensim, positive_knee_model: Path,
                                    net[:, ACTUATED_JOINTS.index(c)], atol=1e-9)
 
 
+def test_rajagopal_model_knee_positive(walk, opensim, shared_data: Path, tmp_path: Path
+                                       ) -> None:
+    # Rajagopal et al. 2016's generic model (shared/models): knee_angle_r 0-120 deg
+    model = shared_data.parent / "models" / "Rajagopal2016.osim"
+    if not model.is_file():
+        pytest.skip(f"not found: {model}")
+    result, path = walk
+    mot = tmp_path / "walk.mot"
+    names = opensim_names(model)
+    assert names.signs["knee_angle_r"] == names.signs["knee_angle_l"] == 1.0
+    assert names.feet == {"right": "calcn_r", "left": "calcn_l"}
+    assert main(["export", str(path), "--mot", str(mot), "--model", str(model)]) == 0
+    table = opensim.TimeSeriesTable(str(mot))
+    expected = _expected_opensim(result, knee_sign=1.0)
+    for c in COORDINATES:
+        values = table.getDependentColumn(c).to_numpy()
+        got = values if c in TRANSLATIONS else np.radians(values)
+        np.testing.assert_allclose(got, expected[c], rtol=0, atol=1e-6, err_msg=c)
+    assert table.getDependentColumn("knee_angle_r").to_numpy().max() > 30.0  # flexed: +
+
+
 def test_moments_and_grf_through_opensim(walk, opensim, tmp_path: Path) -> None:
     result, path = walk
     sto, grf = tmp_path / "m.sto", tmp_path / "grf.mot"

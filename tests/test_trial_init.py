@@ -294,6 +294,16 @@ def test_trial_init_knee_positive_model(g2354: Path, tmp_path: Path) -> None:
 
 
 def test_trial_init_bad_inputs(g2354: Path, tmp_path: Path, capsys) -> None:
+    if os.access(g2354, os.W_OK):  # as root, read-only bits do not stop a write
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o555)
+    else:
+        ro = g2354
+    if not os.access(ro, os.W_OK):
+        line = _one_line_exit_2(["trial", "init", str(ro), "--treadmill-speed", "1.08"],
+                                capsys)
+        assert line.endswith("(read-only): give the manifest's path with --out")
     line = _one_line_exit_2(["trial", "init", str(tmp_path / "nowhere")], capsys)
     assert line.endswith(f"trial folder not found: {tmp_path / 'nowhere'}")
     empty = tmp_path / "empty"

@@ -369,6 +369,8 @@ def build_trial(*, static: str | os.PathLike, walk: str | os.PathLike, mass: flo
         raise InputError(f"--grf: file not found: {grf}")
     if not out.parent.is_dir():
         raise InputError(f"--out: its parent folder does not exist: {out.parent}")
+    if not os.access(out if out.is_dir() else out.parent, os.W_OK):
+        raise InputError(f"--out: cannot write in {out if out.is_dir() else out.parent}")
     if (out / MANIFEST).exists() and not force:
         raise InputError(f"{out / MANIFEST} exists: pass --force to replace it")
     osim = _opensim()

@@ -283,6 +283,9 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
         raise InputError(f"--out: output folder does not exist: {target.parent}")
     if target.exists() and not force:
         raise InputError(f"{target} exists: pass --force to replace it")
+    if not os.access(target.parent, os.W_OK):
+        raise InputError(f"cannot write in {target.parent} (read-only): give the manifest's "
+                         "path with --out")
     if treadmill_speed is not None and not (np.isfinite(treadmill_speed)
                                             and treadmill_speed >= 0):
         raise InputError(f"--treadmill-speed must be a speed >= 0 m/s, got {treadmill_speed:g}")
