@@ -40,6 +40,14 @@ def g2354(shared_data: Path) -> Path:
     return folder
 
 
+def _copy(src: Path, dst: Path) -> None:
+    """A writable copy of a (read-only) data folder."""
+    shutil.copytree(src, dst)
+    dst.chmod(0o755)
+    for p in dst.iterdir():
+        p.chmod(0o644)
+
+
 def _manifest(path: Path, folder: Path, extra: str = "", right: str = "ground_force_") -> Path:
     """A hand-written manifest for the Gait2354 files (absolute paths)."""
     path.write_text(
@@ -86,7 +94,7 @@ def test_overlapping_ranges_read_on_the_common_range(g2354: Path, tmp_path: Path
 def test_grf_shorter_than_kinematics_crops_the_kinematics(shared_data: Path,
                                                           tmp_path: Path) -> None:
     folder = tmp_path / S01
-    shutil.copytree(shared_data / S01, folder)
+    _copy(shared_data / S01, folder)
     grf = read_table(folder / "subject01_walk_grf.mot")
     keep = (grf.time >= 0.5) & (grf.time <= 2.0)
     grf.data = grf.data[keep]
@@ -102,7 +110,7 @@ def test_grf_shorter_than_kinematics_crops_the_kinematics(shared_data: Path,
 
 def test_no_common_range(shared_data: Path, tmp_path: Path) -> None:
     folder = tmp_path / S01
-    shutil.copytree(shared_data / S01, folder)
+    _copy(shared_data / S01, folder)
     grf = read_table(folder / "subject01_walk_grf.mot")
     grf.data[:, 0] += 10.0  # the GRF recorded 10 s later
     write_table(grf, folder / "subject01_walk_grf.mot")
@@ -136,7 +144,7 @@ def test_progression_speeds(g2354: Path, shared_data: Path, tmp_path: Path) -> N
 def test_over_ground_trial_needs_no_speed(shared_data: Path, tmp_path: Path) -> None:
     # subject01 moved into the belt's frame in its files: over-ground walking, no speed
     folder = tmp_path / S01
-    shutil.copytree(shared_data / S01, folder)
+    _copy(shared_data / S01, folder)
     ik = read_table(folder / "subject01_walk_IK.mot")
     ik.data[:, ik.columns.index("pelvis_tx")] += 1.08 * ik.time
     write_table(ik, folder / "subject01_walk_IK.mot")
@@ -254,9 +262,7 @@ def test_trial_init_gait2354(g2354: Path, tmp_path: Path, capsys) -> None:
 
 def test_trial_init_in_the_folder_relative_paths(g2354: Path, tmp_path: Path) -> None:
     folder = tmp_path / "copy"
-    shutil.copytree(g2354, folder)
-    for p in folder.iterdir():
-        p.chmod(0o644)
+    _copy(g2354, folder)
     (folder / "subject01_walk1_grf.xml").unlink()  # no ExternalLoads: feet from the COP
     done = init_trial(folder, treadmill_speed=1.08)
     assert done.manifest == folder / "trial.toml"
@@ -294,16 +300,11 @@ def test_trial_init_knee_positive_model(g2354: Path, tmp_path: Path) -> None:
 
 
 def test_trial_init_bad_inputs(g2354: Path, tmp_path: Path, capsys) -> None:
-    if os.access(g2354, os.W_OK):  # as root, read-only bits do not stop a write
-        ro = tmp_path / "ro"
-        ro.mkdir()
-        ro.chmod(0o555)
-    else:
-        ro = g2354
-    if not os.access(ro, os.W_OK):
-        line = _one_line_exit_2(["trial", "init", str(ro), "--treadmill-speed", "1.08"],
-                                capsys)
-        assert line.endswith("(read-only): give the manifest's path with --out")
+    # the data folder is read-only (even to root): the manifest needs --out
+    line = _one_line_exit_2(["trial", "init", str(g2354), "--treadmill-speed", "1.08"],
+                            capsys)
+    assert line.endswith("(read-only): give the manifest's path with --out")
+    assert not (g2354 / "trial.toml").exists()
     line = _one_line_exit_2(["trial", "init", str(tmp_path / "nowhere")], capsys)
     assert line.endswith(f"trial folder not found: {tmp_path / 'nowhere'}")
     empty = tmp_path / "empty"
@@ -311,7 +312,7 @@ def test_trial_init_bad_inputs(g2354: Path, tmp_path: Path, capsys) -> None:
     line = _one_line_exit_2(["trial", "init", str(empty)], capsys)
     assert "no inverse-kinematics file" in line and "--ik" in line
     two = tmp_path / "two"
-    shutil.copytree(g2354, two)
+    _copy(g2354, two)
     shutil.copy(g2354 / "subject01_walk1_ik.mot", two / "other_ik.mot")
     line = _one_line_exit_2(["trial", "init", str(two), "--out", str(tmp_path / "t.toml"),
                              "--treadmill-speed", "1.08"], capsys)

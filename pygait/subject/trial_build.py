@@ -48,6 +48,7 @@ from pygait.subject.trial_init import (
     feet_from_cop,
     grf_prefixes,
     init_trial,
+    writable,
 )
 
 __all__ = ["build_trial", "scale_measurements", "MIN_MARKERS", "CUTOFF_HZ", "MIN_PAIR_DISTANCE"]
@@ -369,7 +370,7 @@ def build_trial(*, static: str | os.PathLike, walk: str | os.PathLike, mass: flo
         raise InputError(f"--grf: file not found: {grf}")
     if not out.parent.is_dir():
         raise InputError(f"--out: its parent folder does not exist: {out.parent}")
-    if not os.access(out if out.is_dir() else out.parent, os.W_OK):
+    if not writable(out if out.is_dir() else out.parent):
         raise InputError(f"--out: cannot write in {out if out.is_dir() else out.parent}")
     if (out / MANIFEST).exists() and not force:
         raise InputError(f"{out / MANIFEST} exists: pass --force to replace it")

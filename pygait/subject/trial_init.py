@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,7 +44,7 @@ from pygait.data.trial import Trial, looks_like_treadmill
 from pygait.subject.osim_model import knee_flexion_sign, read_osim, standing_height
 
 __all__ = ["Guess", "TrialInit", "init_trial", "manifest_text", "classify_table",
-           "grf_prefixes", "feet_from_cop", "MANIFEST"]
+           "grf_prefixes", "feet_from_cop", "writable", "MANIFEST"]
 
 MANIFEST = "trial.toml"
 #: Columns that make a table a kinematics file (inverse kinematics of a gait model).
@@ -123,6 +124,16 @@ def grf_prefixes(table: Table) -> list[str]:
             if all(pre + s in cols for s in ("vy", "vz", "px", "py", "pz")) and pre not in out:
                 out.append(pre)
     return out
+
+
+def writable(folder: Path) -> bool:
+    """Whether ``folder`` may be written in: the process may, and the folder has a write bit
+    (a folder without one is read-only data, even to root, who may write anyway)."""
+    try:
+        mode = folder.stat().st_mode
+    except OSError:
+        return False
+    return os.access(folder, os.W_OK) and bool(stat.S_IMODE(mode) & 0o222)
 
 
 def _resolve(path: str | os.PathLike[str] | None, folder: Path, option: str) -> Path | None:
@@ -283,7 +294,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
         raise InputError(f"--out: output folder does not exist: {target.parent}")
     if target.exists() and not force:
         raise InputError(f"{target} exists: pass --force to replace it")
-    if not os.access(target.parent, os.W_OK):
+    if not writable(target.parent):
         raise InputError(f"cannot write in {target.parent} (read-only): give the manifest's "
                          "path with --out")
     if treadmill_speed is not None and not (np.isfinite(treadmill_speed)
