@@ -8,7 +8,11 @@ The reference trial data is not part of the package: it is looked up at ``$PYGAI
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -38,26 +42,48 @@ def shared_data() -> Path:
 
 
 def require(module: str):
-    """Import an optional dependency (the ``[opensim]`` extra's ``opensim``, ``ezc3d``).
+    """Import an optional dependency of the ``[opensim]`` extra (``ezc3d``).
 
     Without it the test is skipped (``pytest.importorskip``), except on CI (``CI=true``),
-    which installs the extra: there its absence fails the test.
+    which installs the extra: there its absence fails the test. ``opensim`` itself is never
+    imported in the tests' process (:func:`run_opensim`).
     """
     if os.environ.get("CI", "").lower() == "true":
         try:
-            found = importlib.import_module(module)
+            return importlib.import_module(module)
         except ImportError as exc:
             pytest.fail(f"{module} is not installed (the [opensim] extra): {exc}")
-    else:
-        found = pytest.importorskip(module,
-                                    reason=f"{module} not installed (the [opensim] extra)")
-    if module == "opensim":
-        found.Logger.removeFileSink()  # no opensim.log in the working directory
-        found.Logger.setLevelString("error")
-    return found
+    return pytest.importorskip(module, reason=f"{module} not installed (the [opensim] extra)")
 
 
-@pytest.fixture(scope="session")
-def opensim():
-    """The ``opensim`` package (skips without it, fails on CI)."""
-    return require("opensim")
+_OPENSIM_PREAMBLE = """
+import json, math, sys
+import numpy as np
+import opensim as osim
+osim.Logger.removeFileSink()
+osim.Logger.setLevelString("error")
+globals().update(json.loads(sys.stdin.read()))
+"""
+
+
+def run_opensim(script: str, **inputs) -> dict:
+    """Run ``script`` in a fresh Python with ``opensim`` imported as ``osim`` and ``inputs``
+    (JSON values) as variables; the script leaves a JSON-able dict in ``out``, returned.
+
+    OpenSim's package bundles its own CasADi, which cannot be loaded in a process that has
+    loaded pygait's (nor the other way round), so OpenSim runs in a process of its own.
+    Skips without ``opensim`` (fails on CI, which installs it).
+    """
+    if importlib.util.find_spec("opensim") is None:
+        msg = "opensim is not installed (the [opensim] extra)"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(msg)
+        pytest.skip(msg)
+    code = _OPENSIM_PREAMBLE + script + "\nprint('@@out@@' + json.dumps(out))\n"
+    proc = subprocess.run([sys.executable, "-c", code], input=json.dumps(inputs),
+                          capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0 or "@@out@@" not in proc.stdout:
+        raise AssertionError(f"the OpenSim script failed ({proc.returncode}):\n"
+                             f"{proc.stderr[-3000:]}")
+    # the first line after the marker (SWIG may add notes at the interpreter's exit)
+    return json.loads(proc.stdout.rsplit("@@out@@", 1)[1].splitlines()[0])

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_opensim
 
 from pygait.cli import main
 from pygait.core.coordinates import COORDINATES, TRANSLATIONS
@@ -59,98 +60,145 @@ def _expected_opensim(result: WalkResult, knee_sign: float) -> dict[str, np.ndar
     return out
 
 
-def test_coordinates_round_trip_through_opensim(walk, opensim, tmp_path: Path) -> None:
+#: What OpenSim reads back of the exported files (run in a process of its own).
+READ_BACK = """
+def table(path):
+    t = osim.TimeSeriesTable(path)
+    meta = t.getTableMetaDataAsString("inDegrees") if t.hasTableMetaDataKey("inDegrees") else ""
+    storage = osim.Storage(path)
+    return {"labels": list(t.getColumnLabels()), "inDegrees": meta,
+            "time": list(t.getIndependentColumn()),
+            "columns": {c: t.getDependentColumn(c).to_numpy().tolist()
+                        for c in t.getColumnLabels()},
+            "storage": [storage.getSize(), bool(storage.isInDegrees())]}
+
+out = {"tables": {name: table(path) for name, path in tables.items()}}
+loads = osim.ExternalLoads(external_loads, True)
+out["loads"] = {"datafile": loads.getDataFileName(),
+                "forces": {loads.get(i).getName(): [loads.get(i).getAppliedToBodyName(),
+                                                    loads.get(i).getForceIdentifier(),
+                                                    loads.get(i).getPointIdentifier()]
+                           for i in range(loads.getSize())}}
+# the subject's model moved by the exported coordinates: where are its calcanei?
+model = osim.Model(fk_model)
+state = model.initSystem()
+motion = osim.TimeSeriesTable(fk_motion)
+heels = []
+for i in range(0, motion.getNumRows(), 5):
+    row = motion.getRowAtIndex(i).to_numpy()
+    for name, value in zip(motion.getColumnLabels(), row):
+        translation = name in ("pelvis_tx", "pelvis_ty")
+        model.getCoordinateSet().get(name).setValue(
+            state, value if translation else math.radians(value), False)
+    model.realizePosition(state)
+    heels.append([i] + [model.getBodySet().get(f"calcn_{s}").getPositionInGround(state)
+                        .to_numpy().tolist() for s in ("r", "l")])
+out["heels"] = heels
+"""
+
+
+@pytest.fixture(scope="module")
+def exported(walk, positive_knee_model: Path, shared_data: Path, tmp_path_factory) -> dict:
+    """The walks exported (``pygait export``) and what OpenSim reads of them."""
     result, path = walk
-    mot = tmp_path / "walk.mot"
-    assert main(["export", str(path), "--mot", str(mot)]) == 0
-    table = opensim.TimeSeriesTable(str(mot))
-    assert table.getTableMetaDataAsString("inDegrees") == "yes"
-    assert list(table.getColumnLabels()) == list(COORDINATES)
-    assert table.getNumRows() == len(result.time) == 171
-    time = np.array(table.getIndependentColumn())
-    np.testing.assert_allclose(time, result.time, atol=1e-12)
-    expected = _expected_opensim(result, knee_sign=-1.0)  # gait10dof18musc: flexion negative
+    d = tmp_path_factory.mktemp("exported")
+    codes = {
+        "default": main(["export", str(path), "--mot", str(d / "walk.mot"), "--moments",
+                         str(d / "walk.sto"), "--grf", str(d / "walk_grf.mot")]),
+        "positive": main(["export", str(path), "--mot", str(d / "pos.mot"), "--moments",
+                          str(d / "pos.sto"), "--model", str(positive_knee_model)]),
+    }
+    tables = {"mot": d / "walk.mot", "sto": d / "walk.sto", "grf": d / "walk_grf.mot",
+              "pos_mot": d / "pos.mot", "pos_sto": d / "pos.sto", "s01": d / "s01.mot"}
+    rajagopal = shared_data.parent / "models" / "Rajagopal2016.osim"
+    if rajagopal.is_file():
+        codes["rajagopal"] = main(["export", str(path), "--mot", str(d / "raj.mot"),
+                                   "--model", str(rajagopal)])
+        tables["raj"] = d / "raj.mot"
+    s01_model = shared_data / S01 / "subject01.osim"
+    export_walk(golden("subject01_2steps"), mot=d / "s01.mot", model=s01_model)
+    read = run_opensim(READ_BACK, tables={k: str(v) for k, v in tables.items()},
+                       external_loads=str(d / "walk_grf.xml"), fk_model=str(s01_model),
+                       fk_motion=str(d / "s01.mot"))
+    return {"codes": codes, "rajagopal": rajagopal, **read}
+
+
+def _check_coordinates(table: dict, result: WalkResult, knee_sign: float) -> None:
+    expected = _expected_opensim(result, knee_sign)
     for c in COORDINATES:
-        values = table.getDependentColumn(c).to_numpy()
+        values = np.array(table["columns"][c])
         got = values if c in TRANSLATIONS else np.radians(values)
         np.testing.assert_allclose(got, expected[c], rtol=0, atol=1e-6, err_msg=c)
+
+
+def test_coordinates_round_trip_through_opensim(walk, exported) -> None:
+    result, _ = walk
+    assert exported["codes"]["default"] == 0
+    table = exported["tables"]["mot"]
+    assert table["inDegrees"] == "yes"
+    assert table["labels"] == list(COORDINATES)
+    assert len(table["time"]) == len(result.time) == 171
+    np.testing.assert_allclose(table["time"], result.time, atol=1e-12)
+    _check_coordinates(table, result, knee_sign=-1.0)  # gait10dof18musc: flexion negative
     # a flexed knee is negative in the file (pygait's knee flexion is positive)
     k = COORDINATES.index("knee_angle_r")
     i = int(np.argmax(result.q[:, k]))
     assert result.q[i, k] > math.radians(30)
-    assert table.getDependentColumn("knee_angle_r").to_numpy()[i] == pytest.approx(
+    assert table["columns"]["knee_angle_r"][i] == pytest.approx(
         -math.degrees(result.q[i, k]), abs=1e-9)
-    storage = opensim.Storage(str(mot))
-    assert storage.isInDegrees() and storage.getSize() == 171
+    assert table["storage"] == [171, True]
 
 
-def test_model_with_a_positive_knee(walk, opensim, positive_knee_model: Path,
-                                    tmp_path: Path, capsys) -> None:
-    result, path = walk
-    mot, sto = tmp_path / "walk.mot", tmp_path / "walk_moments.sto"
-    assert main(["export", str(path), "--mot", str(mot), "--moments", str(sto),
-                 "--model", str(positive_knee_model)]) == 0
-    assert "knee sign: knee_angle_r range 0 to 120 deg: flexion positive" in capsys.readouterr().out
-    table = opensim.TimeSeriesTable(str(mot))
-    expected = _expected_opensim(result, knee_sign=1.0)
-    for c in COORDINATES:
-        values = table.getDependentColumn(c).to_numpy()
-        got = values if c in TRANSLATIONS else np.radians(values)
-        np.testing.assert_allclose(got, expected[c], rtol=0, atol=1e-6, err_msg=c)
+def test_model_with_a_positive_knee(walk, exported, positive_knee_model: Path) -> None:
+    result, _ = walk
+    assert exported["codes"]["positive"] == 0
+    names = opensim_names(positive_knee_model)
+    assert names.reasons[0] == "knee_angle_r range 0 to 120 deg: flexion positive"
+    _check_coordinates(exported["tables"]["pos_mot"], result, knee_sign=1.0)
     # the moments follow their coordinate's sign: the knee's is pygait's here
-    moments = opensim.TimeSeriesTable(str(sto))
+    moments = exported["tables"]["pos_sto"]["columns"]
     net = result.tau + result.tau_passive
     for c in ACTUATED_JOINTS:
-        np.testing.assert_allclose(moments.getDependentColumn(f"{c}_moment").to_numpy(),
-                                   net[:, ACTUATED_JOINTS.index(c)], atol=1e-9)
+        np.testing.assert_allclose(moments[f"{c}_moment"], net[:, ACTUATED_JOINTS.index(c)],
+                                   atol=1e-9)
 
 
-def test_rajagopal_model_knee_positive(walk, opensim, shared_data: Path, tmp_path: Path
-                                       ) -> None:
+def test_rajagopal_model_knee_positive(walk, exported) -> None:
     # Rajagopal et al. 2016's generic model (shared/models): knee_angle_r 0-120 deg
-    model = shared_data.parent / "models" / "Rajagopal2016.osim"
-    if not model.is_file():
-        pytest.skip(f"not found: {model}")
-    result, path = walk
-    mot = tmp_path / "walk.mot"
-    names = opensim_names(model)
+    if "raj" not in exported["tables"]:
+        pytest.skip(f"not found: {exported['rajagopal']}")
+    result, _ = walk
+    assert exported["codes"]["rajagopal"] == 0
+    names = opensim_names(exported["rajagopal"])
     assert names.signs["knee_angle_r"] == names.signs["knee_angle_l"] == 1.0
     assert names.feet == {"right": "calcn_r", "left": "calcn_l"}
-    assert main(["export", str(path), "--mot", str(mot), "--model", str(model)]) == 0
-    table = opensim.TimeSeriesTable(str(mot))
-    expected = _expected_opensim(result, knee_sign=1.0)
-    for c in COORDINATES:
-        values = table.getDependentColumn(c).to_numpy()
-        got = values if c in TRANSLATIONS else np.radians(values)
-        np.testing.assert_allclose(got, expected[c], rtol=0, atol=1e-6, err_msg=c)
-    assert table.getDependentColumn("knee_angle_r").to_numpy().max() > 30.0  # flexed: +
+    table = exported["tables"]["raj"]
+    _check_coordinates(table, result, knee_sign=1.0)
+    assert max(table["columns"]["knee_angle_r"]) > 30.0  # flexed: positive
 
 
-def test_moments_and_grf_through_opensim(walk, opensim, tmp_path: Path) -> None:
-    result, path = walk
-    sto, grf = tmp_path / "m.sto", tmp_path / "grf.mot"
-    assert main(["export", str(path), "--moments", str(sto), "--grf", str(grf)]) == 0
-    moments = opensim.TimeSeriesTable(str(sto))
-    labels = list(moments.getColumnLabels())
+def test_moments_and_grf_through_opensim(walk, exported) -> None:
+    result, _ = walk
+    moments = exported["tables"]["sto"]
+    assert moments["inDegrees"] == "no" and moments["storage"] == [171, False]
+    labels = moments["labels"]
     assert labels[:3] == ["pelvis_tx_force", "pelvis_ty_force", "pelvis_tilt_moment"]
     assert labels[3:] == [f"{c}_moment" for c in ACTUATED_JOINTS]
     net = result.tau + result.tau_passive
     for c in ACTUATED_JOINTS:
         sign = -1.0 if c.startswith("knee") else 1.0
-        np.testing.assert_allclose(moments.getDependentColumn(f"{c}_moment").to_numpy(),
+        np.testing.assert_allclose(moments["columns"][f"{c}_moment"],
                                    sign * net[:, ACTUATED_JOINTS.index(c)], atol=1e-9)
     # the ground reactions: OpenSim reads the ExternalLoads and its data file
-    loads = opensim.ExternalLoads(str(grf.with_suffix(".xml")), True)
-    assert loads.getDataFileName() == "grf.mot"
-    forces = {loads.get(i).getName(): loads.get(i) for i in range(loads.getSize())}
-    assert forces["right"].getAppliedToBodyName() == "calcn_r"
-    assert forces["left"].getForceIdentifier() == "1_ground_force_v"
-    table = opensim.TimeSeriesTable(str(grf))
+    loads = exported["loads"]
+    assert loads["datafile"] == "walk_grf.mot"
+    assert loads["forces"] == {"right": ["calcn_r", "ground_force_v", "ground_force_p"],
+                               "left": ["calcn_l", "1_ground_force_v", "1_ground_force_p"]}
+    table = exported["tables"]["grf"]["columns"]
     for side, pre in (("right", "ground_force_"), ("left", "1_ground_force_")):
         idx = list(FOOT_POINTS[side])
         fx, fz = result.grf[:, idx, 0].sum(axis=1), result.grf[:, idx, 1].sum(axis=1)
-        col = {s: table.getDependentColumn(pre + s).to_numpy()
-               for s in ("vx", "vy", "vz", "px", "py", "pz")}
+        col = {s: np.array(table[pre + s]) for s in ("vx", "vy", "vz", "px", "py", "pz")}
         np.testing.assert_allclose(col["vx"], fx, atol=1e-9)
         np.testing.assert_allclose(col["vy"], fz, atol=1e-9)  # OpenSim's y is up
         assert np.all(col["vz"] == 0) and np.all(col["py"] == 0)
@@ -165,9 +213,28 @@ def test_moments_and_grf_through_opensim(walk, opensim, tmp_path: Path) -> None:
             col["px"][loaded] <= np.maximum(heel, toe)[loaded] + 0.01)
         assert inside.all()
         # right foot on the right: OpenSim z points right
-        lateral = -result.points[:, idx[0], 1]
-        np.testing.assert_allclose(col["pz"], lateral, atol=1e-9)
+        np.testing.assert_allclose(col["pz"], -result.points[:, idx[0], 1], atol=1e-9)
         assert (col["pz"] > 0).all() if side == "right" else (col["pz"] < 0).all()
+
+
+def test_motion_plays_on_the_subjects_model(exported) -> None:
+    # subject01's pinned walk on subject01's OpenSim model: OpenSim's forward kinematics of
+    # the exported coordinates puts the calcanei where the plant's heels were (the plant's
+    # heel is the calcaneus origin; gait10dof18musc's knee also translates the tibia a
+    # little with the angle, which the plant's hinge does not)
+    result = golden("subject01_2steps")
+    errors, knees = [], []
+    for i, right, left in exported["heels"]:
+        for side, point, p in (("r", 0, right), ("l", 2, left)):
+            heel = result.points[i, point]
+            errors.append(max(abs(p[0] - heel[0]), abs(p[1] - heel[2])))  # OpenSim y = z
+            knees.append(math.degrees(result.q[i, COORDINATES.index(f"knee_angle_{side}")]))
+    errors, knees = np.array(errors), np.array(knees)
+    assert errors.size == 66  # 33 frames, two heels
+    straight = np.abs(knees) < 5.0
+    assert straight.sum() >= 10 and knees.max() > 60.0
+    assert errors[straight].max() < 1e-3  # m: the same leg where the knee is straight
+    assert errors.max() < 0.015  # 14 mm at 65 deg of knee flexion
 
 
 def test_exported_files_load_as_a_pygait_trial(walk, tmp_path: Path) -> None:
@@ -187,39 +254,6 @@ def test_exported_files_load_as_a_pygait_trial(walk, tmp_path: Path) -> None:
     np.testing.assert_array_equal(trial.moments[:, :3], 0.0)
     fz = result.grf[:, list(FOOT_POINTS["left"]), 1].sum(axis=1)
     np.testing.assert_allclose(trial.grf["left"].force[:, 2], fz, atol=1e-12)
-
-
-def test_motion_plays_on_the_subjects_model(shared_data: Path, opensim, tmp_path: Path) -> None:
-    # subject01's pinned walk on subject01's OpenSim model: OpenSim's forward kinematics of
-    # the exported coordinates puts the calcanei where the plant's heels were (the plant's
-    # heel is the calcaneus origin; gait10dof18musc's knee also translates the tibia a
-    # little with the angle, which the plant's hinge does not)
-    result = golden("subject01_2steps")
-    model_path = shared_data / S01 / "subject01.osim"
-    mot = tmp_path / "s01.mot"
-    export_walk(result, mot=mot, model=model_path)
-    model = opensim.Model(str(model_path))
-    state = model.initSystem()
-    table = opensim.TimeSeriesTable(str(mot))
-    coords = model.getCoordinateSet()
-    errors, knees = [], []
-    for i in range(0, table.getNumRows(), 5):
-        row = table.getRowAtIndex(i).to_numpy()
-        for name, value in zip(table.getColumnLabels(), row, strict=True):
-            c = coords.get(name)
-            c.setValue(state, value if name in TRANSLATIONS else math.radians(value), False)
-        model.realizePosition(state)
-        for side, point in (("r", 0), ("l", 2)):
-            p = model.getBodySet().get(f"calcn_{side}").getPositionInGround(state).to_numpy()
-            heel = result.points[i, point]
-            errors.append(max(abs(p[0] - heel[0]), abs(p[1] - heel[2])))  # OpenSim y = z
-            knees.append(math.degrees(result.q[i, COORDINATES.index(f"knee_angle_{side}")]))
-    errors, knees = np.array(errors), np.array(knees)
-    assert errors.size == 66  # 33 frames, two heels
-    straight = np.abs(knees) < 5.0
-    assert straight.sum() >= 10 and knees.max() > 60.0
-    assert errors[straight].max() < 1e-3  # m: the same leg where the knee is straight
-    assert errors.max() < 0.015  # 14 mm at 65 deg of knee flexion
 
 
 def test_export_bad_inputs(walk, tmp_path: Path, capsys, shared_data: Path) -> None:

@@ -9,13 +9,12 @@ starts from the unscaled model, so it has to find the scale factors and the moti
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import require
+from conftest import require, run_opensim
 
 from pygait.cli import main
 from pygait.core.coordinates import COORDINATES
@@ -41,53 +40,66 @@ def factor(body: str) -> float:
     return next((f for k, f in FACTORS.items() if body.startswith(k)), 1.03)
 
 
+#: The subject's markers by OpenSim's forward kinematics (run in a process of its own).
+MAKE_MARKERS = """
+from pygait.data.trc import Markers, write_trc
+
+model = osim.Model(generic)
+state = model.initSystem()
+scales = osim.ScaleSet()
+for i in range(model.getBodySet().getSize()):
+    s = osim.Scale()
+    s.setSegmentName(model.getBodySet().get(i).getName())
+    f = factors[s.getSegmentName()]
+    s.setScaleFactors(osim.Vec3(f, f, f))
+    s.setApply(True)
+    scales.cloneAndAppend(s)
+model.scale(state, scales, True, 75.0)
+state = model.initSystem()
+markers = model.getMarkerSet()
+names = [markers.get(i).getName() for i in range(markers.getSize())]
+
+def now():
+    model.realizePosition(state)
+    return [markers.get(i).getLocationInGround(state).to_numpy() for i in range(len(names))]
+
+static = np.repeat(np.array(now())[None], 10, axis=0)
+write_trc(Markers(names, np.arange(10) / 60.0, static), folder + "/static.trc")
+frames = []
+for row in motion:
+    for name, value in zip(columns, row):
+        translation = name in ("pelvis_tx", "pelvis_ty")
+        model.getCoordinateSet().get(name).setValue(
+            state, value if translation else math.radians(value), False)
+    frames.append(now())
+write_trc(Markers(names, np.array(time), np.array(frames)), folder + "/walk.trc")
+# and OpenSim's own reader of what pygait wrote
+table = osim.TimeSeriesTableVec3(folder + "/walk.trc")
+heel = table.getDependentColumn("R.Heel")
+out = {"rows": table.getNumRows(), "columns": table.getNumColumns(),
+       "units": table.getTableMetaDataAsString("Units"),
+       "heel": [heel[i].to_numpy().tolist() for i in (0, 40, 72)]}
+"""
+
+
 @pytest.fixture(scope="module")
 def synthetic(shared_data: Path, tmp_path_factory) -> dict:
     """The subject's static and walking markers (.trc) and the truth they come from."""
-    osim = require("opensim")
-    osim.Logger.setLevelString("error")
     folder = tmp_path_factory.mktemp("markers")
-    model = osim.Model(str(shared_data / S01 / "subject01.osim"))
-    state = model.initSystem()
-    scales = osim.ScaleSet()
-    for i in range(model.getBodySet().getSize()):
-        body = model.getBodySet().get(i).getName()
-        s = osim.Scale()
-        s.setSegmentName(body)
-        f = factor(body)
-        s.setScaleFactors(osim.Vec3(f, f, f))
-        s.setApply(True)
-        scales.cloneAndAppend(s)
-    model.scale(state, scales, True, 75.0)
-    state = model.initSystem()
-    mset = model.getMarkerSet()
-    names = [mset.get(i).getName() for i in range(mset.getSize())]
-
-    def markers_now() -> np.ndarray:
-        model.realizePosition(state)
-        return np.array([mset.get(i).getLocationInGround(state).to_numpy()
-                         for i in range(len(names))])
-
-    static = np.repeat(markers_now()[None], 10, axis=0)
+    generic = shared_data / S01 / "subject01.osim"
     ik = read_table(shared_data / S01 / "subject01_walk_IK.mot")
     rows = np.flatnonzero((ik.time >= T0 - 1e-9) & (ik.time <= T1 + 1e-9))
-    coords = model.getCoordinateSet()
-    frames = []
-    for r in rows:
-        for j, c in enumerate(ik.columns[1:], start=1):
-            v = ik.data[r, j]
-            coords.get(c).setValue(state, v if c in ("pelvis_tx", "pelvis_ty")
-                                   else math.radians(v), False)
-        frames.append(markers_now())
+    bodies = ["pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r", "femur_l",
+              "tibia_l", "talus_l", "calcn_l", "toes_l", "torso"]
+    opensim_read = run_opensim(MAKE_MARKERS, generic=str(generic), folder=str(folder),
+                               factors={b: factor(b) for b in bodies},
+                               columns=ik.columns[1:], motion=ik.data[rows, 1:].tolist(),
+                               time=ik.time[rows].tolist())
     truth = {c: ik.column(c)[rows] for c in ik.columns[1:]}
-    static_m = Markers(names, np.arange(10) / 60.0, static)
-    walk_m = Markers(names, ik.time[rows], np.array(frames))
-    write_trc(static_m, folder / "static.trc")
-    write_trc(walk_m, folder / "walk.trc")
-    return {"folder": folder, "static": static_m, "walk": walk_m, "truth": truth,
+    return {"folder": folder, "static": read_trc(folder / "static.trc"),
+            "walk": read_trc(folder / "walk.trc"), "truth": truth, "opensim": opensim_read,
             "grf": shared_data / S01 / "subject01_walk_grf.mot",
-            "xml": shared_data / S01 / "subject01_walk_grf.xml",
-            "model": shared_data / S01 / "subject01.osim"}
+            "xml": shared_data / S01 / "subject01_walk_grf.xml", "model": generic}
 
 
 def _ik_error_deg(folder: Path, truth: dict) -> float:
@@ -106,18 +118,18 @@ def _scales(folder: Path) -> dict[str, float]:
 
 
 def test_trc_round_trip_through_opensim(synthetic: dict) -> None:
-    osim = require("opensim")
-    path = synthetic["folder"] / "walk.trc"
-    table = osim.TimeSeriesTableVec3(str(path))
-    assert table.getNumRows() == 73 and table.getNumColumns() == 39
-    assert table.getTableMetaDataAsString("Units") == "m"
-    heel = table.getDependentColumn("R.Heel")
+    read = synthetic["opensim"]
+    assert (read["rows"], read["columns"], read["units"]) == (73, 39, "m")
     walk = synthetic["walk"]
-    for i in (0, 40, 72):
-        np.testing.assert_allclose(heel[i].to_numpy(), walk.marker("R.Heel")[i], atol=1e-12)
+    assert walk.xyz.shape == (73, 39, 3)
+    for k, i in enumerate((0, 40, 72)):
+        np.testing.assert_allclose(read["heel"][k], walk.marker("R.Heel")[i], atol=1e-12)
+    # pygait's reader gives back what it wrote, to the last bit
+    path = synthetic["folder"] / "rewritten.trc"
+    write_trc(walk, path)
     back = read_trc(path)
     np.testing.assert_array_equal(back.xyz, walk.xyz)
-    np.testing.assert_allclose(back.time, walk.time, atol=1e-15)
+    np.testing.assert_array_equal(back.time, walk.time)
 
 
 def test_build_from_trc(synthetic: dict, tmp_path: Path, capsys) -> None:

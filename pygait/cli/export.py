@@ -40,9 +40,9 @@ def run(args) -> int:
     from pygait.sim.result import WalkResult
 
     result = WalkResult.load(args.result)
-    written = export_walk(result, mot=args.mot, moments=args.moments, grf=args.grf,
-                          model=args.model)
     names = opensim_names(args.model)
+    written = export_walk(result, mot=args.mot, moments=args.moments, grf=args.grf,
+                          names=names)
     for reason in names.reasons:
         print(f"knee sign: {reason}")
     for key, path in written.items():

@@ -201,7 +201,8 @@ def _write(table: Table, path: Path) -> None:
 def export_walk(result: WalkResult, *, mot: str | os.PathLike | None = None,
                 moments: str | os.PathLike | None = None,
                 grf: str | os.PathLike | None = None,
-                model: str | os.PathLike | None = None) -> dict[str, Path]:
+                model: str | os.PathLike | None = None,
+                names: OpenSimNames | None = None) -> dict[str, Path]:
     """Write a walk's files for OpenSim (each atomically; nothing written on a bad input).
 
     Parameters
@@ -217,6 +218,8 @@ def export_walk(result: WalkResult, *, mot: str | os.PathLike | None = None,
         name ending in ``.xml``.
     model : path-like, optional
         The OpenSim model whose names and signs to use (:func:`opensim_names`).
+    names : OpenSimNames, optional
+        Names and signs already read (instead of ``model``).
 
     Returns
     -------
@@ -246,7 +249,8 @@ def export_walk(result: WalkResult, *, mot: str | os.PathLike | None = None,
     for path in outputs.values():
         if not path.parent.is_dir():
             raise InputError(f"output folder does not exist: {path.parent}")
-    names = opensim_names(model)
+    if names is None:
+        names = opensim_names(model)
     tables: dict[str, Table] = {}
     if "mot" in outputs:
         tables["mot"] = coordinates_table(result, names)

@@ -886,7 +886,7 @@ def trunk_pose(path: str | os.PathLike[str], kinematics) -> dict[str, float]:
 HEAD_TOP_MARKERS = ("tophead", "headtop", "vertex", "vrtx", "head")
 
 
-def standing_height(path: str | os.PathLike[str]) -> tuple[float, str]:
+def standing_height(path: str | os.PathLike[str] | OsimModel) -> tuple[float, str]:
     """A subject's height from a scaled OpenSim model, and the rule that gave it.
 
     OpenSim models do not store a height. The rule: the height above the soles of a marker
@@ -896,6 +896,11 @@ def standing_height(path: str | os.PathLike[str]) -> tuple[float, str]:
     origins, or the lowest points of the feet's contact spheres). Without such a marker, the
     leg length (hip joint centre to sole) divided by :data:`WINTER_HIP_HEIGHT_FRACTION`, as
     :func:`subject_from_osim` estimates it.
+
+    Parameters
+    ----------
+    path : path-like or OsimModel
+        The model (its file, or as :func:`read_osim` read it).
 
     Returns
     -------
@@ -909,7 +914,7 @@ def standing_height(path: str | os.PathLike[str]) -> tuple[float, str]:
     SubjectError
         As :func:`read_osim`, or a model without the leg bodies the folding needs.
     """
-    model = read_osim(path)
+    model = path if isinstance(path, OsimModel) else read_osim(path)
     if "pelvis" not in model.bodies:
         raise SubjectError(f"{model.source}: the model has no body pelvis")
     leg = _leg(model, "r", "pelvis")

@@ -21,16 +21,24 @@ dynamics (the ``opensim`` package, extra ``[opensim]``), then a manifest.
 5. writes the manifest with :func:`~pygait.subject.trial_init.init_trial`.
 
 Every OpenSim setup file is left in the folder (``setup_scale.xml``, ``setup_ik.xml``,
-``setup_id.xml``), so each step can be re-run or inspected in OpenSim's GUI.
+``setup_id.xml``), so each step can be re-run or inspected in OpenSim's GUI. The tools run in
+a process of their own: the ``opensim`` package bundles a CasADi of its own that cannot be
+loaded beside pygait's (whichever comes first, the other's import fails), so pygait's process
+never imports ``opensim``. The model's markers and bodies are read from its file
+(:func:`~pygait.subject.osim_model.read_osim`).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
+import importlib.util
 import math
+import multiprocessing
 import os
 import shutil
 import sys
+import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
 from xml.sax.saxutils import escape
@@ -40,8 +48,10 @@ import numpy as np
 from pygait.core.errors import DataError, InputError
 from pygait.core.files import write_text_atomic
 from pygait.data.external_loads import external_loads_xml, foot_prefixes
+from pygait.data.marker_names import match_markers
 from pygait.data.opensim_io import read_table, write_table
 from pygait.data.trc import Markers, read_trc, write_trc
+from pygait.subject.osim_model import read_osim
 from pygait.subject.trial_init import (
     MANIFEST,
     TrialInit,
@@ -51,7 +61,8 @@ from pygait.subject.trial_init import (
     writable,
 )
 
-__all__ = ["build_trial", "scale_measurements", "MIN_MARKERS", "CUTOFF_HZ", "MIN_PAIR_DISTANCE"]
+__all__ = ["build_trial", "scale_measurements", "run_tools", "MIN_MARKERS", "CUTOFF_HZ",
+           "MIN_PAIR_DISTANCE"]
 
 #: The fewest matched markers a build accepts.
 MIN_MARKERS = 6
@@ -59,18 +70,9 @@ MIN_MARKERS = 6
 CUTOFF_HZ = 6.0
 
 
-def _opensim():
-    try:
-        import opensim
-    except ImportError:
-        raise InputError("pygait trial build needs OpenSim: pip install -e \".[opensim]\"") \
-            from None
-    opensim.Logger.setLevelString("error")
-    try:
-        opensim.Logger.removeFileSink()  # no opensim.log in the working directory
-    except Exception:  # pragma: no cover - older loggers
-        pass
-    return opensim
+def _check_opensim() -> None:
+    if importlib.util.find_spec("opensim") is None:
+        raise InputError("pygait trial build needs OpenSim: pip install -e \".[opensim]\"")
 
 
 def _read_markers(path: Path, option: str, forward=None) -> tuple[Markers, object]:
@@ -89,25 +91,43 @@ def _read_markers(path: Path, option: str, forward=None) -> tuple[Markers, objec
     raise InputError(f"{option}: expected a .trc or .c3d file, got {path.name}")
 
 
-def _body_of(frame) -> str:
-    return frame.findBaseFrame().getName()
+def _marker_set(path: Path) -> dict[str, tuple[str, np.ndarray]]:
+    """Marker -> (body, location) of an OpenSim ``MarkerSet`` XML file."""
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise DataError(f"{path}: cannot read the marker set ({exc})") from None
+    out = {}
+    for m in root.iter("Marker"):
+        frame = (m.findtext("socket_parent_frame") or m.findtext("body") or "").strip()
+        try:
+            location = np.array([float(v) for v in (m.findtext("location") or "").split()])
+        except ValueError:
+            location = np.zeros(0)
+        if location.size != 3:
+            raise DataError(f"{path}: marker {m.get('name')} has no location x y z")
+        out[m.get("name", "")] = (frame.rstrip("/").split("/")[-1], location)
+    if not out:
+        raise DataError(f"{path}: no markers (not an OpenSim MarkerSet)")
+    return out
 
 
-def _model_facts(model, state) -> tuple[dict[str, str], dict[str, str], dict[str, np.ndarray]]:
+def _model_facts(model: Path, markers: Path | None
+                 ) -> tuple[dict[str, str], dict[str, str], dict[str, np.ndarray], list[str]]:
     """(marker -> body, body -> parent body, marker -> position in ground at the default
-    pose) of an OpenSim model."""
-    markers, where = {}, {}
-    mset = model.getMarkerSet()
-    for i in range(mset.getSize()):
-        m = mset.get(i)
-        markers[m.getName()] = _body_of(m.getParentFrame())
-        where[m.getName()] = np.array(m.getLocationInGround(state).to_numpy(), dtype=float)
-    parent = {}
-    joints = model.getJointSet()
-    for i in range(joints.getSize()):
-        j = joints.get(i)
-        parent[_body_of(j.getChildFrame())] = _body_of(j.getParentFrame())
-    return markers, parent, where
+    pose, bodies) of a model, a marker set replacing and adding to its markers."""
+    osim = read_osim(model)
+    placed = dict(osim.markers)
+    if markers is not None:
+        placed.update(_marker_set(markers))
+    bodies = list(osim.bodies)
+    marker_bodies, positions = {}, {}
+    for name, (body, location) in placed.items():
+        if body not in osim.bodies:
+            continue
+        marker_bodies[name] = body
+        positions[name] = (osim.pose[body] @ np.append(location, 1.0))[:3]
+    return marker_bodies, dict(osim.parent), positions, bodies
 
 
 #: Two markers of one body measure it when at least this far apart in the model (m).
@@ -288,14 +308,46 @@ def _no_stdout():
         os.close(saved)
 
 
-def _run(tool, what: str) -> None:
+def run_tools(jobs: list[tuple[str, str, str]]) -> tuple[str, str] | None:
+    """Run OpenSim tools from their setup files, in order, in this process.
+
+    Parameters
+    ----------
+    jobs : list of (what, tool class, setup file)
+        E.g. ``("scaling", "ScaleTool", "setup_scale.xml")``.
+
+    Returns
+    -------
+    None, or (what, message) of the first tool that failed.
+    """
+    import opensim
+
+    opensim.Logger.setLevelString("error")
+    opensim.Logger.removeFileSink()  # no opensim.log where the tools run
+    for what, kind, setup in jobs:
+        try:
+            tool = getattr(opensim, kind)(setup)
+            with _no_stdout():
+                ok = tool.run()
+        except Exception as exc:  # OpenSim raises RuntimeError with multi-line messages
+            return what, " ".join(str(exc).split())
+        if ok is False:
+            return what, "see its messages above"
+    return None
+
+
+def _run_in_child(jobs: list[tuple[str, str, str]]) -> None:
+    """:func:`run_tools` in a fresh interpreter: OpenSim's package bundles its own CasADi,
+    which cannot share a process with pygait's (whichever loads first, the other's import
+    fails), so OpenSim never runs in the caller's process."""
+    context = multiprocessing.get_context("spawn")
     try:
-        with _no_stdout():
-            ok = tool.run()
-    except Exception as exc:  # OpenSim raises RuntimeError with multi-line messages
-        raise DataError(f"OpenSim's {what} failed: {' '.join(str(exc).split())}") from None
-    if ok is False:
-        raise DataError(f"OpenSim's {what} failed (see its messages above)")
+        with concurrent.futures.ProcessPoolExecutor(1, mp_context=context) as pool:
+            failure = pool.submit(run_tools, jobs).result()
+    except concurrent.futures.process.BrokenProcessPool:
+        raise DataError("OpenSim's tools stopped (their process crashed)") from None
+    if failure is not None:
+        raise DataError(f"OpenSim's {failure[0]} failed: {failure[1]}")
 
 
 def _foot_body(bodies: list[str], letter: str) -> str:
@@ -374,7 +426,7 @@ def build_trial(*, static: str | os.PathLike, walk: str | os.PathLike, mass: flo
         raise InputError(f"--out: cannot write in {out if out.is_dir() else out.parent}")
     if (out / MANIFEST).exists() and not force:
         raise InputError(f"{out / MANIFEST} exists: pass --force to replace it")
-    osim = _opensim()
+    _check_opensim()
     walk_markers, walk_c3d = _read_markers(walk, "--walk")
     forward = None if walk_c3d is None else walk_c3d.rotation[0, :2]
     static_markers, _ = _read_markers(static, "--static", forward)
@@ -384,13 +436,8 @@ def build_trial(*, static: str | os.PathLike, walk: str | os.PathLike, mass: flo
     out = out.resolve()
 
     # ---- markers under the model's names
-    generic = osim.Model(str(model))
-    if markers is not None:
-        generic.updateMarkerSet(osim.MarkerSet(str(markers)))
-    marker_bodies, parent, positions = _model_facts(generic, generic.initSystem())
-    bodies = [generic.getBodySet().get(i).getName()
-              for i in range(generic.getBodySet().getSize())]
-    from pygait.data.marker_names import match_markers
+    marker_bodies, parent, positions, bodies = _model_facts(
+        model, Path(markers) if markers is not None else None)
 
     both = [m for m in walk_markers.names if m in set(static_markers.names)]
     matched = match_markers(both, marker_bodies)
@@ -428,10 +475,7 @@ def build_trial(*, static: str | os.PathLike, walk: str | os.PathLike, mass: flo
         Path(generic_copy.name), Path(marker_copy.name) if marker_copy else None, float(mass),
         Path(static_trc.name), float(static_markers.time[0]), float(static_markers.time[-1]),
         measurements, names, Path("."), Path(scaled.name)))
-    _run(osim.ScaleTool(str(setup)), "scaling")
-    if not scaled.is_file():
-        raise DataError(f"OpenSim's scaling wrote no model ({scaled})")
-    say(f"scaled: {scaled.name} ({len(measurements)} measurements, {mass:g} kg)")
+    jobs = [("scaling", "ScaleTool", str(setup))]
 
     # ---- ground reactions
     t0, t1 = float(walk_kept.time[0]), float(walk_kept.time[-1])
@@ -468,8 +512,7 @@ def build_trial(*, static: str | os.PathLike, walk: str | os.PathLike, mass: flo
     ik = out / "walk_ik.mot"
     setup = out / "setup_ik.xml"
     write_text_atomic(setup, _ik_setup(scaled, walk_trc, t0, t1, names, ik))
-    _run(osim.InverseKinematicsTool(str(setup)), "inverse kinematics")
-    say(f"inverse kinematics: {ik.name} ({t0:g}-{t1:g} s)")
+    jobs.append(("inverse kinematics", "InverseKinematicsTool", str(setup)))
     grf_time = table.time
     i0, i1 = max(t0, float(grf_time[0])), min(t1, float(grf_time[-1]))
     if not i1 > i0:
@@ -477,7 +520,10 @@ def build_trial(*, static: str | os.PathLike, walk: str | os.PathLike, mass: flo
                         f"markers ({t0:g}-{t1:g} s) have no common time")
     setup = out / "setup_id.xml"
     write_text_atomic(setup, _id_setup(scaled, ik, loads, i0, i1, out, "walk_id.sto"))
-    _run(osim.InverseDynamicsTool(str(setup)), "inverse dynamics")
+    jobs.append(("inverse dynamics", "InverseDynamicsTool", str(setup)))
+    _run_in_child(jobs)
+    say(f"scaled: {scaled.name} ({len(measurements)} measurements, {mass:g} kg)")
+    say(f"inverse kinematics: {ik.name} ({t0:g}-{t1:g} s)")
     say(f"inverse dynamics: walk_id.sto ({i0:g}-{i1:g} s, coordinates low-passed at "
         f"{CUTOFF_HZ:g} Hz)")
 

@@ -41,7 +41,12 @@ from pygait.core.sides import SIDES
 from pygait.data.external_loads import foot_prefixes, read_external_loads
 from pygait.data.opensim_io import Table, read_table
 from pygait.data.trial import Trial, looks_like_treadmill
-from pygait.subject.osim_model import knee_flexion_sign, read_osim, standing_height
+from pygait.subject.osim_model import (
+    OsimModel,
+    knee_flexion_sign,
+    read_osim,
+    standing_height,
+)
 
 __all__ = ["Guess", "TrialInit", "init_trial", "manifest_text", "classify_table",
            "grf_prefixes", "feet_from_cop", "writable", "MANIFEST"]
@@ -198,11 +203,11 @@ def manifest_text(values: dict, reasons: dict[str, str] | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _knee_guess(model_path: Path | None, kinematics: Table, side: str) -> tuple[float, str]:
+def _knee_guess(model: OsimModel | None, kinematics: Table, side: str) -> tuple[float, str]:
     """The sign of ``knee_angle_<side>``'s flexion and why."""
     column = f"knee_angle_{side}"
-    if model_path is not None:
-        sign, reason = knee_flexion_sign(model_path, side)
+    if model is not None:
+        sign, reason = knee_flexion_sign(model, side)
         if sign is not None:
             return sign, f"the model's {reason}"
     else:
@@ -388,7 +393,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
             raise InputError(f"{folder}: no model (.osim) to take the height from: give "
                              "--height")
         try:
-            height, height_reason = standing_height(model_path)
+            height, height_reason = standing_height(osim)
         except SubjectError as exc:
             raise InputError(f"cannot derive the height from the model ({exc}): give "
                              "--height") from None
@@ -423,7 +428,7 @@ def init_trial(folder: str | os.PathLike[str], *, model: str | os.PathLike | Non
     # ---- coordinates
     coordinates = {}
     for side in ("r", "l"):
-        sign, knee_reason = _knee_guess(model_path, read["kinematics"], side)
+        sign, knee_reason = _knee_guess(osim, read["kinematics"], side)
         column = f"{'-' if sign < 0 else ''}knee_angle_{side}"
         if sign < 0:
             coordinates[f"knee_angle_{side}"] = column
