@@ -135,21 +135,31 @@ def _subcommands() -> dict:
 
     from pygait.cli import _parser
 
+    def children(parser) -> dict:
+        for action in parser._actions:  # argparse keeps subparsers as an action
+            if isinstance(action, argparse._SubParsersAction):
+                return dict(action.choices)
+        return {}
+
     parser = _parser()
-    for action in parser._actions:  # argparse keeps subparsers as an action
-        if isinstance(action, argparse._SubParsersAction):
-            return {"": parser, **action.choices}
-    return {"": parser}
+    out = {"": parser}
+    for name, sub in children(parser).items():
+        out[name] = sub
+        # a command group's actions (``pygait trial init``) by their two words
+        out.update({f"{name} {action}": p for action, p in children(sub).items()})
+    return out
 
 
 class PygaitHelp(SphinxDirective):
-    """``pygait-help [COMMAND | *others*]``: the output of ``pygait [COMMAND] --help``.
+    """``pygait-help [COMMAND [ACTION] | *others*]``: the output of ``pygait [COMMAND [ACTION]]
+    --help``.
 
     ``*others*`` writes a rubric and the help of every subcommand not shown yet on the page,
     so that a new subcommand appears in the docs without an edit here.
     """
 
     optional_arguments = 1
+    final_argument_whitespace = True  # "trial init": an action of a command group
     has_content = False
 
     def _block(self, text: str) -> nodes.literal_block:
