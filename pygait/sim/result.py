@@ -3,7 +3,7 @@
 Modelled on OpenSim Moco's solution object: one object that holds the whole simulated
 trajectory with its context, saves to one file and loads back *exactly* (the arrays are
 stored in binary, the metadata as JSON inside the same ``.npz``); :mod:`pygait.viz` plots and
-animates it.
+animates it and :mod:`pygait.sim.export` writes it for OpenSim.
 
 Arrays (``n`` samples at the MPC rate, 120 Hz, plus the final state):
 
@@ -165,20 +165,6 @@ class WalkResult:
                    subject=meta["subject"], params=meta["params"],
                    settings=meta["settings"], status=meta["status"],
                    message=meta["message"])
-
-    def to_sto(self, path: str | Path) -> Path:
-        """Write the coordinates as an OpenSim motion file (degrees for angles)."""
-        from pygait.data.opensim_io import Table, write_table
-
-        angles = self.q.copy()
-        for j, name in enumerate(COORDINATES):
-            if name not in ("pelvis_tx", "pelvis_ty"):
-                angles[:, j] = np.degrees(angles[:, j])
-        table = Table(name="pygait_walk", columns=["time", *COORDINATES],
-                      data=np.column_stack([self.time, angles]),
-                      header={"inDegrees": "yes"})
-        write_table(table, path)
-        return Path(path)
 
 
 def step_windows(result) -> list[tuple[float, float, float, str, str]]:
