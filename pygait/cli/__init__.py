@@ -54,7 +54,7 @@ def _optional_commands():
     import importlib
 
     for name in ("openloop", "identify", "walk", "animate", "plot", "study", "sweep", "diagnose",
-                 "info"):
+                 "trial", "export", "info"):
         try:
             yield importlib.import_module(f"pygait.cli.{name}")
         except ModuleNotFoundError as exc:
