@@ -29,6 +29,7 @@ from pygait.internal import (
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp_contact import G
 from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel, default_subject
+from pygait.plant.parameters import table_2_3
 
 N_STATES = 100
 
@@ -192,10 +193,12 @@ def _plant_on_its_toe(human, x, u, stance="left"):
 
 
 def _without_passive(model: SSPModel) -> SSPModel:
-    """``model`` with no passive moments (a fresh instance, its functions not built yet)."""
+    """``model`` with no passive moments and ideal moment generators (a fresh instance, its
+    functions not built yet)."""
     law = model.passive
     zero = np.zeros_like(law.stiffness)
-    return SSPModel(model.subject, stance_side=model.stance_side,
+    ideal = dataclasses.replace(table_2_3("ssp"), torque_velocity=False)
+    return SSPModel(model.subject, params=ideal, stance_side=model.stance_side,
                     passive=dataclasses.replace(law, stiffness=zero, damping=zero,
                                                 limits=False))
 
@@ -288,15 +291,16 @@ def test_ssp_outputs(ssp, subject):
     assert float(ssp.outputs(x)[4][0]) > 0.5
 
 
-def test_ssp_pivot_loaded_heel_one_sample():
+@pytest.mark.parametrize("generators, refined", [(False, 0.01), (True, 0.015)])
+def test_ssp_pivot_loaded_heel_one_sample(generators, refined):
     """A heel pressed into the ground (the plant's heel pad compresses ~15 mrad of foot
     pitch under load) is taken implicitly: one 1/120 s sample of the COM velocity agrees
     with a fine RK4 reference to 3 cm/s (2.1 measured), in a state a walk visits (sample 9
     of subject01's first single support). Refined, the predictor converges at first order
-    to the model's equations of motion."""
-    from pygait.plant.parameters import table_2_3
-
-    model = SSPModel(default_subject(), table_2_3("ssp"), stance_side="left")
+    to the model's equations of motion (40 steps: 0.0083 with ideal moment generators,
+    0.0115 with the torque-velocity factor, whose loss the step takes at v+ too)."""
+    params = dataclasses.replace(table_2_3("ssp"), torque_velocity=generators)
+    model = SSPModel(default_subject(), params, stance_side="left")
     x0 = np.array([-0.017, -0.078, 0.091, 1.004, -0.058, -0.053, 1.234, 2.963, 2.567, 1.013])
     u = np.array([22.2, -8.5, 64.0, 80.0])
 
@@ -318,7 +322,7 @@ def test_ssp_pivot_loaded_heel_one_sample():
             x = np.array(step(x, u, MPC_SAMPLE / n)).ravel()
         errors.append(np.abs(x - fine).max())
     assert errors[0] / errors[1] == pytest.approx(2.0, rel=0.1)  # measured: 1.98
-    assert errors[1] < 0.01
+    assert errors[1] < refined
     # substeps in one function are the same steps
     four = np.array(model.predictor(substeps=4)(x0, u, MPC_SAMPLE)).ravel()
     x = x0.copy()
@@ -531,7 +535,8 @@ def _heel_strike(human, dsp):
     from pygait.plant.integrator import Simulator
     from pygait.plant.parameters import table_2_3
 
-    params = table_2_3("dsp")
+    # the plant's moment generators as the model's
+    params = dataclasses.replace(table_2_3("dsp"), torque_velocity=dsp.actuators is not None)
     plant = Plant(human, params)
     # a heel-strike posture: left leg trailing on its toe, right heel just on the ground
     toe_l, heel_r = CONTACT_POINTS.index("toe_l"), CONTACT_POINTS.index("heel_r")
@@ -576,8 +581,15 @@ def test_dsp_one_sample_against_the_plant(human, dsp):
     passive law and the same held moments (no PD loops) predicts the plant's COM velocity,
     and its leading-foot force at the start is the plant's. The model pins the trailing
     toe, the plant's toe sits on a penalty contact: measured 6.1e-4 and 5.4e-4 m/s (the
-    first-order Euler step alone: 1.4e-3 and 1.2e-3)."""
-    plant, sim, state, u, tau, st, p = _heel_strike(human, dsp)
+    first-order Euler step alone: 1.4e-3 and 1.2e-3). Both with ideal moment generators:
+    with the torque-velocity factor the pinned toe's and the penalty contact's ankle rates
+    part, and the vertical velocity differs by 1.0e-3 (test_actuators pins the factor in
+    the models)."""
+    ideal = DSPContactModel(dsp.subject, dataclasses.replace(table_2_3("dsp"),
+                                                             torque_velocity=False),
+                            leading_side=dsp.leading_side)
+    plant, sim, state, u, tau, st, p = _heel_strike(human, ideal)
+    dsp = ideal
     x_next, force = dsp.predictor()(st.x, u, MPC_SAMPLE, p)
     after = sim.advance(state, MPC_SAMPLE, lambda t, q_, v_: tau)
     model_v = np.array(dsp.outputs(x_next, p)[1]).ravel()
@@ -590,17 +602,21 @@ def test_dsp_one_sample_against_the_plant(human, dsp):
 
 
 def test_dsp_predictor_is_second_order(human, dsp):
-    """With the leading foot in the air (smooth dynamics) the extrapolated step converges
-    at second order towards the model's fine solution (error ratio 3.89 under halving)."""
+    """With the leading foot in the air and ideal moment generators (smooth dynamics) the
+    extrapolated step converges at second order towards the model's fine solution (error
+    ratio 3.89 under halving)."""
     _plant, _sim, _state, u, _tau, st, p = _heel_strike(human, dsp)
+    smooth = DSPContactModel(dsp.subject, dataclasses.replace(table_2_3("dsp"),
+                                                              torque_velocity=False),
+                             leading_side=dsp.leading_side)
 
     def com_velocity(substeps, params, calls=1):
         # ``calls`` predictor calls of MPC_SAMPLE / calls each: the reference solution
         # (hundreds of substeps in one graph would take long to build)
-        step, x = dsp.predictor(substeps=substeps), st.x
+        step, x = smooth.predictor(substeps=substeps), st.x
         for _ in range(calls):
             x = step(x, u, MPC_SAMPLE / calls, params)[0]
-        return np.array(dsp.outputs(x, params)[1]).ravel()
+        return np.array(smooth.outputs(x, params)[1]).ravel()
 
     airborne = p.copy()
     airborne[0] -= 0.5  # the ground half a metre down: the leading foot is free
@@ -636,3 +652,41 @@ def test_dsp_load_dependent_legs_follow_the_foot_force(subject):
         assert damping == pytest.approx(Bu + share * (Bl - Bu), abs=1e-9)
     # a load-independent set has no unloaded law
     assert DSPContactModel(subject, leading_side="right").unloaded_passive is None
+
+
+def test_dsp_toe_reaction_is_pinocchios_constraint_multiplier(human, dsp):
+    """The model pins the trailing toe. Its dynamics equal Pinocchio's constrained dynamics
+    of the same tree on a root that slides in x and z, the root (the toe) held by a
+    constraint, and the toe's reaction the model implies (``m a_COM - m g - F_lead``) is
+    Pinocchio's multiplier of that constraint."""
+    _plant, _sim, _state, u, _tau, st, p = _heel_strike(human, dsp)
+    a, tau, lead = (np.array(v).ravel() for v in dsp.dynamics(st.x, u, p))
+    nq = dsp.nq
+    q, v = st.x[:nq], st.x[nq:]
+    # the model's COM acceleration along its own motion (central difference)
+    eps = 1e-6
+    vcom = [np.array(dsp.outputs(np.concatenate([q + s * eps * v, v + s * eps * a]), p)[1])
+            .ravel() for s in (1.0, -1.0)]
+    a_com = (vcom[0] - vcom[1]) / (2 * eps)
+    reaction = dsp.total_mass * (a_com - np.array([0.0, -G])) - lead
+
+    root = pin.JointModelComposite(2)
+    root.addJoint(pin.JointModelPX())
+    root.addJoint(pin.JointModelPZ())
+    model = pin.buildModelFromXML(dsp.urdf, root)
+    model.gravity.linear = np.array([0.0, 0.0, -G])
+    data = model.createData()
+    names = dsp.backend.joint_names
+    index = {name: model.joints[model.getJointId(name)].idx_q for name in names}
+    qf, vf, tauf = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+    for k, name in enumerate(names):
+        qf[index[name]], vf[index[name]], tauf[index[name]] = q[k], v[k], tau[k]
+    tauf[:2] = lead  # the leading foot's force, on the root's translations
+    J = np.zeros((2, model.nv))
+    J[0, 0] = J[1, 1] = 1.0  # the root held: its x and z
+    ddq = pin.forwardDynamics(model, data, qf, vf, tauf, J, np.zeros(2), 0.0)
+    assert ddq[:2] == pytest.approx([0.0, 0.0], abs=1e-9)
+    assert np.array([ddq[index[name]] for name in names]) == pytest.approx(a, rel=1e-8,
+                                                                           abs=1e-8)
+    assert np.abs(reaction).max() > 100.0  # the premise: the toe carries load
+    assert np.array(data.lambda_c).ravel() == pytest.approx(reaction, rel=1e-5, abs=1e-3)

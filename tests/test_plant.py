@@ -54,7 +54,9 @@ def test_dynamics_match_pinocchio_equations(human):
     anchors = plant.initial_anchors(q) + 0.001
     ev = plant.evaluate(q, v, tau, anchors)
     gen = np.zeros(9)
-    gen[human.actuated] = tau + ev.tau_passive
+    assert np.array_equal(ev.tau_active, plant.active_torque(tau, v))
+    assert not np.allclose(ev.tau_active, tau)  # the joints move: the generators lose some
+    gen[human.actuated] = ev.tau_active + ev.tau_passive
     data = human.model.createData()
     for i, frame in enumerate(human.contact_frames):
         J = pin.computeFrameJacobian(human.model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)

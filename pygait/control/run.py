@@ -49,8 +49,8 @@ class WalkRun:
         The walk's planned duration (s), for the progress fraction.
     """
 
-    RECORDED = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "anchors",
-                "phase_index")
+    RECORDED = ("time", "q", "v", "tau", "tau_command", "tau_passive", "grf", "points",
+                "anchors", "phase_index")
 
     def __init__(self, human: HumanModel, sim: Simulator, state: PlantState,
                  fall_check: Callable[[PlantState], None],
@@ -77,13 +77,15 @@ class WalkRun:
         self.sim.plant = plant
 
     def record(self, tau: np.ndarray) -> None:
-        """Record the current state with the moments ``tau`` about to be applied."""
+        """Record the current state with the moments ``tau`` about to be commanded (and those
+        the joints produce for them)."""
         st, rec = self.state, self.rec
         ev = self.sim.plant.evaluate(st.q, st.v, tau, st.anchors)
         rec["time"].append(st.t)
         rec["q"].append(self.human.to_coordinates(st.q))
         rec["v"].append(self.human.to_coordinates(st.v))
-        rec["tau"].append(tau.copy())
+        rec["tau"].append(ev.tau_active.copy())
+        rec["tau_command"].append(tau.copy())
         rec["tau_passive"].append(ev.tau_passive.copy())
         rec["grf"].append(np.stack([ev.fx, ev.fz], axis=1))
         rec["points"].append(ev.points.copy())
@@ -116,9 +118,9 @@ class WalkRun:
     def last_moments(self, joints: tuple[str, ...]) -> np.ndarray:
         """The moments last applied at the named plant joints (zero before the first
         sample): where the moment-rate bound (Eq. 5.4) starts."""
-        if not self.rec["tau"]:
+        if not self.rec["tau_command"]:
             return np.zeros(len(joints))
-        return joint_values(self.rec["tau"][-1], joints)
+        return joint_values(self.rec["tau_command"][-1], joints)
 
     # ------------------------------------------------------------------ bookkeeping
     def report(self, done: bool = False) -> None:

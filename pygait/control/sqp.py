@@ -144,11 +144,14 @@ class GaussNewtonSQP:
         for iterations in range(1, self.max_iter + 1):
             r, g, Jr, Jg = (np.asarray(v) for v in nlp["terms"](c, p))
             r, g = r.ravel(), g.ravel()
-            if not (np.all(np.isfinite(Jr)) and np.all(np.isfinite(Jg))
-                    and np.all(np.isfinite(g))):
+            # a prediction that diverges over the horizon overflows the Gauss-Newton terms
+            with np.errstate(over="ignore", invalid="ignore"):
+                H[:n, :n] = Jr.T @ Jr + EtE + tiny
+                grad = np.concatenate([Jr.T @ r + E.T @ (E @ (c - c_prior)),
+                                       np.full(n_s, rho)])
+            if not (np.all(np.isfinite(H)) and np.all(np.isfinite(grad))
+                    and np.all(np.isfinite(Jg)) and np.all(np.isfinite(g))):
                 return SQPResult(c, False, iterations, "non-finite model evaluation", viol)
-            H[:n, :n] = Jr.T @ Jr + EtE + tiny
-            grad = np.concatenate([Jr.T @ r + E.T @ (E @ (c - c_prior)), np.full(n_s, rho)])
             A[:n_g, :n] = Jg
             Bc, Rc = B @ c, R @ c - rate_offset
             lba = np.concatenate([lo_g - g, -hi_u - Bc, -du - Rc])

@@ -26,7 +26,8 @@ import numpy as np
 
 __all__ = ["Horizon", "EndPointTerm", "PathConstraint", "StepLengthAtLanding",
            "ComVelocityAtEnd", "SwingFootClearance", "TouchdownHeight", "TouchdownBand",
-           "TouchdownSpeed", "StanceHeelRise", "SwingKneeRange", "SwingKneeAtTouchdown", "LeadingFootPushes",
+           "TouchdownSpeed", "StanceHeelRise", "SwingKneeRange", "SwingKneeAtTouchdown",
+           "LeadingFootPushes",
            "TrailingHeelRise", "LeadingToeClear", "LeadingFootFlat", "LeadingKneeBound",
            "WeightAcceptance"]
 

@@ -65,7 +65,7 @@ def model_mismatch(result: WalkResult, trial: str | os.PathLike | None = None) -
         errors, forces = [], []
         for i in samples:
             x, p, _ = states[i]
-            u = joint_values(result.tau[i], model.plant_joints)
+            u = joint_values(result.tau_command[i], model.plant_joints)
             if p is None:
                 x_next = np.array(step(x, u, MPC_SAMPLE)).ravel()
                 predicted = np.array(model.outputs(x_next)[4]).ravel()

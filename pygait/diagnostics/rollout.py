@@ -66,7 +66,7 @@ def ssp_rollout(result: WalkResult, trial: str | os.PathLike | None = None, star
     rows, x = [], mapped(samples[start])
     for k, i in enumerate(samples[start:]):
         if k:
-            x = np.array(step(x, joint_values(result.tau[i - 1], model.plant_joints),
+            x = np.array(step(x, joint_values(result.tau_command[i - 1], model.plant_joints),
                               MPC_SAMPLE)).ravel()
         rows.append({"ahead": k, "time": float(result.time[i]), "model": observed(x),
                      "plant": observed(mapped(i))})

@@ -46,6 +46,7 @@ from pygait.core.sides import LETTER, other_side
 from pygait.internal.backend import GRAVITY, AdamBackend, BackendFactory
 from pygait.internal.common import PassiveJoints, linearly_implicit_velocity
 from pygait.internal.urdf_models import DSP_JOINTS, dsp_urdf
+from pygait.plant.actuators import TorqueVelocity
 from pygait.plant.parameters import PlantParameters, table_2_3
 from pygait.subject.anthropometry import Subject
 
@@ -126,6 +127,8 @@ class DSPContactModel:
         eye = np.eye(self.nq)
         #: generalised force = S @ u (DSP_INPUTS order: q[1], q[2], q[4], q[5])
         self.S = np.column_stack([eye[:, 1], eye[:, 2], eye[:, 4], eye[:, 5]])
+        #: the inputs' moment generators, as the plant's (None: ideal)
+        self.actuators = TorqueVelocity(self.plant_joints) if params.torque_velocity else None
         self.total_mass = self.backend.total_mass
         self.full_load_n = params.full_load * self.total_mass * G
 
@@ -139,7 +142,8 @@ class DSPContactModel:
                 and pickle.dumps(self.subject) == pickle.dumps(other.subject)
                 and self.passive.same_law(other.passive) and self.contact == other.contact
                 and same(self.unloaded_passive, other.unloaded_passive)
-                and self.full_load_n == other.full_load_n)
+                and self.full_load_n == other.full_load_n
+                and (self.actuators is None) == (other.actuators is None))
 
     # ------------------------------------------------------------------ symbols
     @cached_property
@@ -186,6 +190,10 @@ class DSPContactModel:
             K -= J.T @ dF_dpos @ J
             total += F
         return tau, D, K, total
+
+    def _active(self, u, rate):
+        """The moments the inputs' generators produce at the joints' rates."""
+        return u if self.actuators is None else self.actuators.symbolic(u, rate)
 
     def _passive_law(self, angle, rate, lead_fz) -> tuple[cs.SX, cs.SX]:
         """Passive moments without linear damping, and the linear damping (DSP_INPUTS
@@ -259,12 +267,31 @@ class DSPContactModel:
         Sel = cs.DM(self.S)
         tau_c, D_c, K_c, total = self._contact_terms
         passive, damping = self._passive_law(angle, rate, total[1])
-        tau = Sel @ (S["u"] + passive) + tau_c
-        D = Sel @ cs.diag(damping) @ Sel.T + D_c
+        active = Sel @ self._active(S["u"], rate)
+        tau = active + Sel @ passive + tau_c
+        # the contact's force and the generators' hold at v, their slopes act at v+ (the
+        # generators' loss with speed is a damper)
+        D_a = -cs.jacobian(active, S["v"])
+        D = Sel @ cs.diag(damping) @ Sel.T + D_c + D_a
         v_next = linearly_implicit_velocity(S["M"], S["v"], h, D, K_c,
-                                            tau - S["h"] + D_c @ S["v"])
+                                            tau - S["h"] + (D_c + D_a) @ S["v"])
         return cs.Function("dsp_contact_semi_implicit", [x, S["u"], S["p"], h],
                            [cs.vertcat(S["q"] + h * v_next, v_next), total])
+
+    @cached_property
+    def dynamics(self) -> cs.Function:
+        """``dsp_dynamics(x, u, p) -> (a, tau, force)``: the model's accelerations in
+        continuous time, the generalised forces (inputs, passive moments, contact) that give
+        them, ``M a + h = tau``, and the leading foot's ground force (x, z; N)."""
+        S = self._sym
+        x = cs.vertcat(S["q"], S["v"])
+        angle, rate = self.joint_angles(S["q"], S["v"])
+        tau_c, _D, _K, total = self._contact_terms
+        passive, damping = self._passive_law(angle, rate, total[1])
+        tau = cs.DM(self.S) @ (self._active(S["u"], rate) + passive - damping * rate) + tau_c
+        a = cs.solve(S["M"], tau - S["h"])
+        return cs.Function("dsp_contact_dynamics", [x, S["u"], S["p"]], [a, tau, total],
+                           ["x", "u", "p"], ["a", "tau", "force"])
 
     @cached_property
     def outputs(self) -> cs.Function:

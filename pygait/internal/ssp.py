@@ -41,6 +41,7 @@ from pygait.core.sides import LETTER, other_side
 from pygait.internal.backend import GRAVITY, AdamBackend, BackendFactory
 from pygait.internal.common import PassiveJoints, integrator_step, linearly_implicit_velocity
 from pygait.internal.urdf_models import SSP_JOINTS, ssp_urdf
+from pygait.plant.actuators import TorqueVelocity
 from pygait.plant.parameters import PlantParameters, table_2_3
 from pygait.subject.anthropometry import Subject
 
@@ -104,6 +105,8 @@ class SSPModel:
         B[1:, :] = np.eye(4)
         B[:2, 1] += 1.0
         self.B = B
+        #: the inputs' moment generators, as the plant's (None: ideal)
+        self.actuators = TorqueVelocity(self.plant_joints) if params.torque_velocity else None
         self.total_mass = self.backend.total_mass
 
     def same_dynamics(self, other: SSPModel) -> bool:
@@ -112,7 +115,8 @@ class SSPModel:
         return (isinstance(other, SSPModel) and self.urdf == other.urdf
                 and pickle.dumps(self.subject) == pickle.dumps(other.subject)
                 and self.passive.same_law(other.passive) and self.heel == other.heel
-                and np.array_equal(self.B, other.B))
+                and np.array_equal(self.B, other.B)
+                and (self.actuators is None) == (other.actuators is None))
 
     # ------------------------------------------------------------------ symbols
     @cached_property
@@ -135,7 +139,8 @@ class SSPModel:
         return self.backend.total_mass * tree / self.total_mass
 
     def _forces(self, linear_damping: bool = True) -> cs.SX:
-        """Generalised forces: inputs, passive joint moments and the heel contact.
+        """Generalised forces: inputs (through the moment generators), passive joint
+        moments and the heel contact.
 
         ``linear_damping=False`` leaves out what the semi-implicit step takes implicitly:
         the joints' linear damping and the heel contact's damping.
@@ -143,7 +148,7 @@ class SSPModel:
         S = self._sym
         s, ds = S["s"], S["ds"]
         passive = self.passive.torque(s[1:], ds[1:], linear_damping=linear_damping)
-        tau = cs.DM(self.B) @ S["u"] + cs.vertcat(cs.SX.zeros(1), passive)
+        tau = self._active + cs.vertcat(cs.SX.zeros(1), passive)
         k, b, w = self.heel
         theta, rate = s[0], ds[0]
         push = w * cs.log1p(cs.exp(-theta / w))  # softplus(-theta): heel below ground
@@ -151,6 +156,17 @@ class SSPModel:
         if linear_damping:
             tau[0] -= b * rate / (1 + cs.exp(theta / w))
         return tau
+
+    @cached_property
+    def _active(self) -> cs.SX:
+        """The inputs' generalised force, ``B u`` through the moment generators."""
+        S = self._sym
+        B = cs.DM(self.B)
+        if self.actuators is None:
+            return B @ S["u"]
+        # the rate each input does work at: B^T ds (the swing hip's is the thigh's relative
+        # to the stance leg)
+        return B @ self.actuators.symbolic(S["u"], B.T @ S["ds"])
 
     def _implicit_terms(self) -> tuple[cs.SX, cs.SX]:
         """``(D, K)``: damping and stiffness the semi-implicit step takes implicitly.
@@ -162,6 +178,9 @@ class SSPModel:
         0.19 m/s more vertical COM velocity than a fine RK4 (docs/mpc.md).
         """
         D = cs.SX(cs.diag(cs.DM(np.r_[0.0, self.passive.damping])))
+        if self.actuators is not None:
+            # the generators' loss with speed acts like a damper: taken at v+ as well
+            D = D - cs.jacobian(self._active, self._sym["ds"])
         K = cs.SX.zeros(self.nq, self.nq)
         k, b, w = self.heel
         down = 1 / (1 + cs.exp(self._sym["s"][0] / w))  # sigmoid(-theta)
@@ -210,7 +229,11 @@ class SSPModel:
         tau = self._forces(linear_damping=False)
         D, K = self._implicit_terms()
         # linearly implicit: f(s + h v+) ~ f(s) - K h v+, damping at v+
-        v_next = linearly_implicit_velocity(S["M"], S["ds"], h, D, K, tau - S["h"])
+        force = tau - S["h"]
+        if self.actuators is not None:
+            # the generators' force holds at ds; its slope, in D, acts at v+
+            force = force - cs.jacobian(self._active, S["ds"]) @ S["ds"]
+        v_next = linearly_implicit_velocity(S["M"], S["ds"], h, D, K, force)
         return cs.Function("ssp_semi_implicit", [x, S["u"], h],
                            [cs.vertcat(S["s"] + h * v_next, v_next)])
 

@@ -1,10 +1,12 @@
 """Forward dynamics of the plant: Pinocchio ABA under joint moments, passive joint
 moments and penalty ground reaction forces.
 
-``M(q) a + h(q, v) = S^T (tau + tau_passive) + sum_i J_i(q)^T F_i``
+``M(q) a + h(q, v) = S^T (tau_active + tau_passive) + sum_i J_i(q)^T F_i``
 
-with ``S`` selecting the six actuated joints, ``J_i`` the (x, z) rows of the world-aligned
-Jacobian of contact point ``i`` and ``F_i`` its ground force. Pinocchio's ABA solves for
+with ``S`` selecting the six actuated joints, ``tau_active`` the moments the joints produce
+for the commanded ``tau`` at their rates (:mod:`pygait.plant.actuators`), ``J_i`` the
+(x, z) rows of the world-aligned Jacobian of contact point ``i`` and ``F_i`` its ground
+force. Pinocchio's ABA solves for
 ``a`` in O(n); the contact Jacobians come from one ``computeJointJacobians`` call per
 evaluation. At this size the Pinocchio calls take a few microseconds and the Python around
 them dominates, so the hot path (:meth:`Plant.acceleration`, called at every integrator
@@ -21,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from pygait.model import ACTUATED_JOINTS, CONTACT_POINTS, HumanModel
+from pygait.plant.actuators import TorqueVelocity
 from pygait.plant.contact import point_force, released, slide_anchors
 from pygait.plant.parameters import PlantParameters
 from pygait.plant.passive import passive_joint_torque
@@ -38,6 +41,7 @@ class Evaluation:
     fx: np.ndarray  # ground forces on the points, 4
     fz: np.ndarray
     tau_passive: np.ndarray  # 6, ACTUATED_JOINTS order
+    tau_active: np.ndarray  # 6: the moments the joints produce for the commanded ones
     Jxz: np.ndarray  # 8 x 9: rows (x, z) of each contact point's world Jacobian
 
 
@@ -84,6 +88,8 @@ class Plant:
         self._zeros4 = np.zeros(len(CONTACT_POINTS))
         self._lower_tri = np.tril_indices(nv, -1)
         self._act_diag = self.actuated * (nv + 1)  # flat indices of the actuated diagonal
+        self._actuators = (TorqueVelocity(ACTUATED_JOINTS) if params.torque_velocity
+                           else None)
         self.evaluations = 0
 
     # ------------------------------------------------------------------ pieces
@@ -108,6 +114,13 @@ class Plant:
         K, B = self.joint_impedance(fz)
         return passive_joint_torque(q[idx], v[idx], K, B, self._Q, self._lower,
                                     self._upper, *self._limit_law)
+
+    def active_torque(self, tau: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The moments the joints produce (ACTUATED_JOINTS order) for the commanded ``tau``
+        at the generalised velocity ``v`` (:mod:`pygait.plant.actuators`)."""
+        if self._actuators is None:
+            return np.asarray(tau, dtype=float)
+        return self._actuators.apply(tau, v[self.actuated])
 
     def _kinematics(self, q: np.ndarray, v: np.ndarray):
         """Contact point positions (list of four 3-vectors), the stacked (x, z) Jacobian rows
@@ -167,7 +180,7 @@ class Plant:
                 gen += np.dot(force, Jxz)
         # the vertical forces only matter to a load-dependent impedance (a hot path)
         fz = force[1::2] if force is not None and self._load_dependent else None
-        gen[self.actuated] += tau + self.passive_torque(q, v, fz)
+        gen[self.actuated] += self.active_torque(tau, v) + self.passive_torque(q, v, fz)
         return pin.aba(model, data, q, v, gen).copy()
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
@@ -185,12 +198,13 @@ class Plant:
                 fx = np.array(force[0::2])
                 fz = np.array(force[1::2])
         tau_passive = self.passive_torque(q, v, fz)
-        gen[self.actuated] += tau + tau_passive
+        tau_active = self.active_torque(tau, v)
+        gen[self.actuated] += tau_active + tau_passive
         a = pin.aba(model, data, q, v, gen).copy()
         vel = np.zeros((len(points), 3))
         vel[:, 0] = vxz[0::2]
         vel[:, 2] = vxz[1::2]
-        return Evaluation(a, np.array(points), vel, fx, fz, tau_passive, Jxz)
+        return Evaluation(a, np.array(points), vel, fx, fz, tau_passive, tau_active, Jxz)
 
     def stiff_terms(self, ev: Evaluation, q: np.ndarray, v: np.ndarray,
                     anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

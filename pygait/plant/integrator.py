@@ -114,7 +114,10 @@ class PlantState:
 
 @dataclass
 class Trajectory:
-    """Samples of a simulation (Pinocchio order for q, v; ACTUATED_JOINTS order for tau)."""
+    """Samples of a simulation (Pinocchio order for q, v; ACTUATED_JOINTS order for tau).
+
+    ``tau`` holds the moments the joints produce, ``tau_passive`` the passive ones.
+    """
 
     t: list = field(default_factory=list)
     q: list = field(default_factory=list)
@@ -124,11 +127,11 @@ class Trajectory:
     grf: list = field(default_factory=list)  # per sample 4 x 2 (fx, fz) per contact point
     points: list = field(default_factory=list)  # per sample 4 x 3 contact point positions
 
-    def append(self, t: float, q, v, tau, ev: Evaluation) -> None:
+    def append(self, t: float, q, v, ev: Evaluation) -> None:
         self.t.append(t)
         self.q.append(np.array(q))
         self.v.append(np.array(v))
-        self.tau.append(np.array(tau))
+        self.tau.append(ev.tau_active.copy())
         self.tau_passive.append(ev.tau_passive.copy())
         self.grf.append(np.stack([ev.fx, ev.fz], axis=1))
         self.points.append(ev.points.copy())
@@ -269,11 +272,10 @@ class Simulator:
             if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.v))):
                 raise FloatingPointError(f"plant state became non-finite at t={state.t:.6f} s")
             if record is not None and record_every and state.t >= next_record - 1e-12:
-                record.append(state.t, state.q, state.v,
-                              torque_fn(state.t, state.q, state.v), ev)
+                record.append(state.t, state.q, state.v, ev)
                 next_record += record_every
         if record is not None and (not record.t or record.t[-1] < state.t - 1e-12):
-            record.append(state.t, state.q, state.v, torque_fn(state.t, state.q, state.v), ev)
+            record.append(state.t, state.q, state.v, ev)
         return state
 
     def _rosenbrock(self, q, v, t, h, ev1: Evaluation, torque_fn, anchors, scale):

@@ -127,6 +127,8 @@ class PlantParameters:
     joint_springs: bool = True  # False: no joint springs/dampers (energy checks)
     joint_limits: bool = True  # False: no range-of-motion stiffening
     contact: bool = True  # False: no ground
+    #: the joints' active moments fall with shortening velocity (:mod:`pygait.plant.actuators`)
+    torque_velocity: bool = True
 
     def __post_init__(self) -> None:
         for joint in JOINTS:
@@ -253,8 +255,10 @@ class PlantParameters:
                        limit_damping=self.limit_damping * b_joint)
 
     def passive_off(self) -> PlantParameters:
-        """No joint springs/dampers, no joint limits, no contact (energy-conservation checks)."""
-        return replace(self, joint_springs=False, joint_limits=False, contact=False)
+        """No joint springs/dampers, no joint limits, no contact, ideal moment generators
+        (energy-conservation checks)."""
+        return replace(self, joint_springs=False, joint_limits=False, contact=False,
+                       torque_velocity=False)
 
     # ------------------------------------------------------------------ I/O
     def to_dict(self) -> dict:
@@ -280,7 +284,7 @@ class PlantParameters:
             raise ParameterError(f"malformed plant parameters: {exc}") from None
         scalars = {k: data[k] for k in ("full_load", "limit_stiffness", "limit_damping",
                                         "limit_width", "joint_springs", "joint_limits",
-                                        "contact") if k in data}
+                                        "contact", "torque_velocity") if k in data}
         return cls(joints=joints, heel=heel, toe=toe, side_overrides=overrides,
                    unloaded=unloaded, **scalars)
 

@@ -11,11 +11,16 @@ import numpy as np
 
 from pygait.core.coordinates import COORDINATES
 from pygait.core.errors import DataError
+from pygait.core.sides import LETTER, other_side
 from pygait.data.trial import Trial
 from pygait.model import FOOT_POINTS, HumanModel, foot_points
 from pygait.plant.parameters import PlantParameters
 
-__all__ = ["floor_offset", "initial_state_from_trial", "initial_state_on_ground"]
+__all__ = ["floor_offset", "initial_state_from_trial", "initial_state_on_ground",
+           "SWING_CLEARANCE"]
+
+#: How far the swing foot of an initial posture clears the stance foot (m).
+SWING_CLEARANCE = 0.005
 
 
 def floor_offset(human: HumanModel, trial: Trial, q: np.ndarray, t: float,
@@ -78,28 +83,51 @@ def initial_state_from_trial(trial: Trial, human: HumanModel, params: PlantParam
     The pelvis height is shifted so that the contact model carries the measured load
     (:func:`pygait.sim.initial_state.floor_offset`). Returns ``(q, v, t_start)``.
     """
-    from pygait.sim.initial_state import floor_offset
-
     ssp = next(p for p in trial.phases() if p.kind == "ssp")
     q, v = (human.from_coordinates(x) for x in trial.state_at(ssp.start))
     q[human.index("pelvis_ty")] += floor_offset(human, trial, q, ssp.start, params)
     return q, v, ssp.start
 
 
+def _static_offset(z: np.ndarray, kz: np.ndarray, load: float) -> float:
+    """The shift ``d`` of the points' heights at which their contact springs carry ``load``
+    statically: ``sum_i kz_i max(0, -(z_i + d)) = load`` (bisection; the sum is piecewise
+    linear and decreasing in ``d``)."""
+    def carried(d: float) -> float:
+        return float(np.sum(kz * np.maximum(0.0, -(z + d))))
+
+    hi = -float(z.min())  # just touching: no force
+    lo = hi - load / float(kz.min()) - 1e-3  # surely deep enough
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if carried(mid) > load:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
 def initial_state_on_ground(human: HumanModel, coordinates: dict, rates: dict,
                             params: PlantParameters, stance: str) -> tuple[np.ndarray,
                                                                            np.ndarray]:
-    """A plant state with the given angles/rates, its stance foot loaded on the ground.
+    """A plant state with the given angles and rates, standing on its ``stance`` foot: the
+    pelvis at the height at which the contact springs carry the body's weight statically
+    (so the walk starts without a drop or a jump).
 
-    The pelvis height puts the stance foot's lowest point at the static penetration of its
-    contact springs under body weight.
+    A posture recorded on another body can put the swing foot's toe as low as the stance
+    foot (a shorter or longer foot); its ankle is then dorsiflexed, in steps of 0.5 deg, until
+    the toe clears the stance foot's lowest point by :data:`SWING_CLEARANCE`.
     """
     q = human.from_coordinates({name: coordinates.get(name, 0.0) for name in COORDINATES})
     v = human.from_coordinates({name: rates.get(name, 0.0) for name in COORDINATES})
-    points = human.contact_positions(q)
-    stance_points = foot_points(stance)
-    kz = params.contact_arrays()["kz"][stance_points]
-    weight = human.total_mass * 9.81
-    depth = weight / float(np.sum(kz))
-    q[human.index("pelvis_ty")] -= float(points[stance_points, 2].min()) + depth
+    stance_points, swing_points = foot_points(stance), foot_points(other_side(stance))
+    ankle = human.index(f"ankle_angle_{LETTER[other_side(stance)]}")
+    for _ in range(60):
+        z = human.contact_positions(q)[:, 2]
+        if z[swing_points].min() >= z[stance_points].min() + SWING_CLEARANCE:
+            break
+        q[ankle] += np.radians(0.5)
+    z = human.contact_positions(q)[:, 2]
+    kz = params.contact_arrays()["kz"]
+    q[human.index("pelvis_ty")] += _static_offset(z, kz, human.total_mass * 9.81)
     return q, v

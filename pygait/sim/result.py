@@ -10,8 +10,11 @@ Arrays (``n`` samples at the MPC rate, 120 Hz, plus the final state):
 * ``time`` ``(n,)`` s;
 * ``q``, ``v`` ``(n, 9)``: plant coordinates and rates in :data:`~pygait.data.COORDINATES`
   order (m, rad; clinical signs), *not* Pinocchio order;
-* ``tau`` ``(n, 6)``: active joint moments applied during the sample that starts at
-  ``time`` (:data:`~pygait.model.ACTUATED_JOINTS` order, N m);
+* ``tau`` ``(n, 6)``: the active joint moments the joints produce at ``time``
+  (:data:`~pygait.model.ACTUATED_JOINTS` order, N m); ``tau_command`` ``(n, 6)``: the
+  moments commanded for the sample that starts there (what the MPCs and PD loops compute
+  and bound; ``tau`` is ``tau_command`` times the joints' torque-velocity factor,
+  :mod:`pygait.plant.actuators`);
 * ``tau_passive`` ``(n, 6)``: the passive joint moments at ``time``;
 * ``grf`` ``(n, 4, 2)``: horizontal and vertical force (N) at each contact point
   (:data:`~pygait.model.CONTACT_POINTS` order), ``points`` ``(n, 4, 3)`` their positions;
@@ -51,14 +54,16 @@ from pygait.core.errors import ResultError
 __all__ = ["WalkResult", "ARRAY_FIELDS", "step_windows"]
 
 #: The array fields, in file order.
-ARRAY_FIELDS = ("time", "q", "v", "tau", "tau_passive", "grf", "points", "anchors",
+ARRAY_FIELDS = ("time", "q", "v", "tau", "tau_command", "tau_passive", "grf", "points", "anchors",
                 "phase_index", "solve_ms", "solve_ok", "predicted_end")
 #: Array fields in which NaN is a value (a point not in contact, a plan without a
 #: prediction), not a failure.
 _NAN_MEANS_NONE = ("anchors", "predicted_end")
+#: Array fields older files may lack (``None``: see :meth:`WalkResult.__post_init__`).
+_OPTIONAL = (*_NAN_MEANS_NONE, "tau_command")
 
 _FORMAT = "pygait-walk-result"
-_VERSION = 3  # 2: anchors; 3: predicted_end
+_VERSION = 4  # 2: anchors; 3: predicted_end; 4: tau_command
 
 
 
@@ -80,6 +85,7 @@ class WalkResult:
     urdf: str
     anchors: np.ndarray | None = None  # None: not recorded (NaN)
     predicted_end: np.ndarray | None = None  # None: not recorded (NaN)
+    tau_command: np.ndarray | None = None  # None: not recorded (the produced moments)
     phases: list[dict[str, Any]] = field(default_factory=list)
     references: list[dict[str, Any]] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
@@ -94,6 +100,8 @@ class WalkResult:
             self.anchors = np.full((len(self.time), 4), np.nan)
         if self.predicted_end is None:
             self.predicted_end = np.full(len(self.solve_ms), np.nan)
+        if self.tau_command is None:
+            self.tau_command = np.array(self.tau, copy=True)
 
     # ------------------------------------------------------------------ access
     @property
@@ -152,10 +160,10 @@ class WalkResult:
         try:
             with np.load(path, allow_pickle=False) as npz:
                 meta = json.loads(bytes(npz["meta"]).decode())
-                # version 1 did not record the anchors, versions 1-2 the predictions
-                # (None: NaN)
+                # version 1 did not record the anchors, versions 1-2 the predictions,
+                # versions 1-3 the commands
                 arrays = {name: npz[name] for name in ARRAY_FIELDS
-                          if name in npz.files or name not in _NAN_MEANS_NONE}
+                          if name in npz.files or name not in _OPTIONAL}
         except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
             raise ResultError(f"not a pygait walk result: {path} ({exc})") from None
         if meta.get("format") != _FORMAT:

@@ -199,7 +199,7 @@ class Walker:
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
         outcome = machine.run(run, plan, self.schedule(plan, steps), steps)
         # the final state, with the last moments held
-        run.record(run.rec["tau"][-1] if run.rec["tau"] else np.zeros(6))
+        run.record(run.rec["tau_command"][-1] if run.rec["tau_command"] else np.zeros(6))
         rec = run.rec
         ms = np.asarray(run.solve_ms, dtype=float)
         summary = {
