@@ -31,33 +31,14 @@ def main() -> None:
     args = parser.parse_args()
     warnings.filterwarnings("ignore", category=DeprecationWarning)
 
-    from pygait.model import HumanModel
-    from pygait.plant.parameters import walking_default
     from pygait.sim.walker import Walker
+    from pygait.studies.walk import prepare
 
-    params = walking_default()
-    if not args.default and (args.trial / "trial.toml").exists():
-        from pygait.data import Trial
-        from pygait.sim.initial_state import initial_state_from_trial
-        from pygait.sim.plans import plan_from_trial
-        from pygait.subject.from_trial import subject_from_trial
-
-        trial = Trial.load(args.trial)
-        subject = subject_from_trial(trial)
-        human = HumanModel(subject)
-        plan = plan_from_trial(trial, human, params)
-        q0, v0, _ = initial_state_from_trial(trial, human, params)
-        label = trial.name
-    else:
-        from pygait.model import default_subject
-        from pygait.sim.initial_state import initial_state_on_ground
-        from pygait.sim.plans import default_plan
-
-        subject = default_subject()
-        human = HumanModel(subject)
-        plan, coords, rates = default_plan(subject)
-        q0, v0 = initial_state_on_ground(human, coords, rates, params, plan.first_stance)
-        label = "default walker"
+    # what ``pygait walk`` runs: the subject, its carried-over parameters, plan and state
+    trial = None if args.default or not (args.trial / "trial.toml").exists() else args.trial
+    setup = prepare(trial)
+    subject, params, plan, q0, v0 = setup.subject, setup.params, setup.plan, setup.q0, setup.v0
+    label = setup.trial.name if setup.trial is not None else "default walker"
     from pygait.control.graphs import clear_shared_graphs
 
     def one_walk(label_run: str) -> tuple[float, dict]:

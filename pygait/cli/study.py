@@ -56,7 +56,8 @@ def register(sub) -> None:
     p.add_argument("study", choices=STUDIES, help="which study")
     p.add_argument("--trial", type=Path, help="trial folder or trial.toml (default: the "
                                               "embedded default walker)")
-    p.add_argument("--steps", type=int, default=2, help="steps per walk (default 2, a stride)")
+    p.add_argument("--steps", type=int,
+                   help="steps per walk (default 2, a stride; population: 10)")
     p.add_argument("--side", default="both", choices=("both", "right", "left"),
                    help="prosthesis study: the prosthetic side (default both, one after "
                         "the other)")
@@ -157,7 +158,8 @@ def _run_population(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
     settings = walk_settings_of(args).to_dict()
-    specs = population_specs(steps=args.steps, params=args.params, settings=settings)
+    specs = population_specs(steps=args.steps, params=args.params, settings=settings,
+                             prior=args.prior)
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -193,6 +195,8 @@ def _run_population(args) -> int:
 def run(args) -> int:
     from pygait.studies.walk import run_walk
 
+    if args.steps is None:
+        args.steps = 10 if args.study == "population" else 2
     if args.study == "population":
         if args.steps < 1:
             raise InputError(f"--steps must be >= 1, got {args.steps}")

@@ -118,7 +118,8 @@ def run(args) -> int:
         raise InputError(f"--speed: {exc}") from None
     trial = None if args.trial is None else str(Path(args.trial).resolve())
     specs = sweep_specs(stiffnesses, speeds, trial=trial, steps=args.steps, side=args.side,
-                        params=args.params, settings=settings, trunk=args.trunk)
+                        params=args.params, settings=settings, trunk=args.trunk,
+                        prior=args.prior)
     out = _out_dir(args.out)
     total = len(specs)
     done = [0]

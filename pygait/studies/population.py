@@ -26,14 +26,15 @@ BMIS = (19.0, 24.0, 29.0)
 
 def population_specs(heights: Sequence[float] = HEIGHTS, bmis: Sequence[float] = BMIS,
                      steps: int = 10, params: str = WALKING_DEFAULT,
-                     settings: dict[str, Any] | None = None) -> list[WalkSpec]:
+                     settings: dict[str, Any] | None = None,
+                     prior: str = "effort") -> list[WalkSpec]:
     """One walk per (height, BMI): keys ``h1.50-bmi19`` and so on."""
     specs = []
     for height in heights:
         for bmi in bmis:
             mass = round(bmi * height ** 2, 3)
             specs.append(WalkSpec(key=f"h{height:.2f}-bmi{bmi:g}", params=params, steps=steps,
-                                  mass=mass, height=float(height),
+                                  mass=mass, height=float(height), prior=prior,
                                   settings=dict(settings or {}),
                                   meta={"height_m": float(height), "mass_kg": mass,
                                         "bmi": float(bmi)}))

@@ -216,7 +216,7 @@ def spec_key(stiffness: float | None, speed: str) -> str:
 def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
                 trial: str | None = None, steps: int = 2, side: str = "right",
                 params: str = WALKING_DEFAULT, settings: dict[str, Any] | None = None,
-                trunk: str = "model") -> list[WalkSpec]:
+                trunk: str = "model", prior: str = "effort") -> list[WalkSpec]:
     """The grid ``stiffnesses x speeds`` as walk specifications.
 
     Parameters
@@ -226,7 +226,7 @@ def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
         no prosthesis (the intact walker, a baseline).
     speeds : sequence of SpeedReference
         The references of each speed (:func:`pygait.studies.speeds.parse_speeds`).
-    trial, steps, side, params, settings, trunk
+    trial, steps, side, params, settings, trunk, prior
         As :class:`WalkSpec`; ``side`` is the prosthetic side; ``settings`` (controller
         settings, plain values) are every run's.
     """
@@ -242,7 +242,7 @@ def sweep_specs(stiffnesses: Sequence[float | None], speeds: Sequence, *,
             out.append(WalkSpec(
                 key=spec_key(k, ref.name), trial=None if trial is None else str(trial),
                 params=params, steps=steps, step_length=ref.step_length,
-                com_velocity=ref.com_velocity, prosthesis=prosthesis, trunk=trunk,
+                com_velocity=ref.com_velocity, prosthesis=prosthesis, trunk=trunk, prior=prior,
                 meta={"speed": ref.name, "stiffness_nm_per_rad": k},
                 settings=dict(settings or {})))
     keys = [s.key for s in out]
