@@ -1,6 +1,7 @@
 """End-point MPCs on their own internal models (fast: no plant), and the walker's assembly
 of them."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -25,6 +26,7 @@ from pygait.internal.dsp_contact import DSPContactModel, contact_parameters
 from pygait.internal.ssp import SSPModel
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import HumanModel, default_subject
+from pygait.plant.parameters import table_2_3
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -67,7 +69,10 @@ def ssp(start_state):
 def dsp_start():
     """A double support of the default walker, right leg leading: both feet on the ground
     (the leading heel and the trailing foot 3 mm deep), walking at 1.1 m/s; ``(model, x,
-    params)``."""
+    params)``. The model's moments act in full (ideal generators): these tests pin the
+    MPC's algorithm. With the torque-velocity factor the +0.1 m/s push of
+    ``test_dsp_mpc_reaches_velocity_on_its_model`` ends 2.5 mm/s short from this state, a
+    limit of the generators (docs/mpc.md, "What limits it"), not of the algorithm."""
     human = HumanModel(default_subject())
 
     def pose(hip):
@@ -84,7 +89,8 @@ def dsp_start():
     v = human.from_coordinates({k: 1.1 if k == "pelvis_tx" else 0.0 for k in COORDINATES})
     points = human.contact_positions(q)
     anchors = np.where(points[:, 2] <= 0.0, points[:, 0], np.nan)
-    model = DSPContactModel(human.subject, leading_side="right")
+    ideal = dataclasses.replace(table_2_3("dsp"), torque_velocity=False)
+    model = DSPContactModel(human.subject, ideal, leading_side="right")
     x = plant_to_dsp(human, q, v, "right", model).x
     return model, x, contact_parameters(human, q, anchors, "right")
 

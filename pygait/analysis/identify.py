@@ -62,6 +62,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from pygait.analysis.openloop import OpenLoopResult, role_joint_indices, simulate_openloop
+from pygait.core.gravity import GRAVITY
 from pygait.data import Phase, Trial
 from pygait.model import HumanModel
 from pygait.plant.parameters import (
@@ -420,7 +421,7 @@ def identify(trial: Trial, human: HumanModel, ssp: Phase, dsp: Phase,
     """
     global _WORKER_PROBLEM
     wall = time.perf_counter()
-    lower = lower_bounds(start.load_dependent, human.total_mass * 9.81)
+    lower = lower_bounds(start.load_dependent, human.total_mass * GRAVITY)
     x_start = np.maximum(to_vector(start), lower)
     names = [name for name, _ in variables(start.load_dependent)]
     free = np.array([not (fix_contact and name.split(".")[0] in ("heel", "toe"))

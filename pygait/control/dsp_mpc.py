@@ -34,6 +34,7 @@ from pygait.control.terms import (
     TrailingHeelRise,
     WeightAcceptance,
 )
+from pygait.core.gravity import GRAVITY
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp_contact import DSP_INPUTS, DSPContactModel
 
@@ -70,7 +71,7 @@ class DSPController(EndPointMPC):
                  limits: tuple[MomentLimits, ...], effort_weight: float,
                  lead_knee_max_deg: float, min_lead_load: float, max_iter: int = 8) -> None:
         scale = np.array([lim.max_moment for lim in limits])
-        weight = model.total_mass * 9.81
+        weight = model.total_mass * GRAVITY
         terms = (ComVelocityAtEnd(),)
         constraints = (LeadingFootPushes(), TrailingHeelRise(), LeadingToeClear(),
                        LeadingFootFlat(), LeadingKneeBound(math.radians(lead_knee_max_deg)),

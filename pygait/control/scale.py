@@ -14,12 +14,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from pygait.core.gravity import GRAVITY
 from pygait.subject.anthropometry import Subject
 
-__all__ = ["BodyScale", "GRAVITY"]
-
-#: m/s^2, the plant's.
-GRAVITY = 9.81
+__all__ = ["BodyScale"]
 
 
 @dataclass(frozen=True)

@@ -1,2 +1,2 @@
 """The vocabulary every layer shares: sides and roles, errors, coordinate names and signs,
-and atomic file output."""
+gravity and atomic file output."""

@@ -31,6 +31,7 @@ from scipy.signal import butter, filtfilt
 
 from pygait.core.coordinates import COORDINATES, ColumnMap, resolve_mapping
 from pygait.core.errors import DataError
+from pygait.core.gravity import GRAVITY
 from pygait.core.sides import SIDES, Side, other_side
 from pygait.data.opensim_io import Table, read_table
 
@@ -387,7 +388,7 @@ class Trial:
         slopes = []
         for side in SIDES:
             g = self.grf[side]
-            loaded = g.force[:, 2] > LOADED_FRACTION * self.mass * 9.81
+            loaded = g.force[:, 2] > LOADED_FRACTION * self.mass * GRAVITY
             edges = np.flatnonzero(np.diff(loaded.astype(np.int8))) + 1
             for run in np.split(np.arange(g.time.size), edges):
                 if run.size < 3 or not loaded[run[0]]:

@@ -28,11 +28,13 @@ from typing import Protocol, runtime_checkable
 import casadi as cs
 import numpy as np
 
+from pygait.core.gravity import GRAVITY as G
+
 __all__ = ["SymbolicBackend", "AdamBackend", "BackendFactory", "GRAVITY"]
 
 #: Gravity as adam's 6-vector (linear, angular). Pinocchio's default is 9.81; adam's own
 #: default is 9.80665, so it is always passed explicitly.
-GRAVITY = np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0])
+GRAVITY = np.array([0.0, 0.0, -G, 0.0, 0.0, 0.0])
 
 
 def _adam_kindyn():

@@ -11,6 +11,7 @@ import numpy as np
 
 from pygait.core.coordinates import COORDINATES
 from pygait.core.errors import DataError
+from pygait.core.gravity import GRAVITY
 from pygait.core.sides import LETTER, other_side
 from pygait.data.trial import Trial
 from pygait.model import FOOT_POINTS, HumanModel, foot_points
@@ -129,5 +130,5 @@ def initial_state_on_ground(human: HumanModel, coordinates: dict, rates: dict,
         q[ankle] += np.radians(0.5)
     z = human.contact_positions(q)[:, 2]
     kz = params.contact_arrays()["kz"]
-    q[human.index("pelvis_ty")] += _static_offset(z, kz, human.total_mass * 9.81)
+    q[human.index("pelvis_ty")] += _static_offset(z, kz, human.total_mass * GRAVITY)
     return q, v
