@@ -20,16 +20,20 @@ def walk(tmp_path_factory):
 
 def test_energy_audit_balances(walk):
     """The actuators' and passive joints' work account for the plant's energy change up to
-    the contacts' share (a few J against the ~100 J each moves per phase), so the moment
-    and rate bookkeeping is consistent."""
+    the contacts' share (a few J per phase against the tens to ~150 J the joints move), so
+    the moment and rate bookkeeping is consistent. With the effort prior the single support
+    is nearly passive (measured: 4.5 J of active work); the double support's push-off drives
+    the step."""
     from pygait.diagnostics.energy import energy_audit
 
     rows = energy_audit(WalkResult.load(walk))
     assert [r["kind"] for r in rows] == ["ssp", "dsp"]
+    assert sum(r["active_work"] for r in rows) > 50.0  # the actuators drive the walk
+    assert rows[1]["active_work"] > 50.0  # mostly in the push-off
+    assert sum(r["passive_work"] for r in rows) < -50.0  # the dampers take most of it back
     for row in rows:
-        assert row["active_work"] > 50.0  # the actuators drive the walk
-        assert row["passive_work"] < -50.0  # the dampers take most of it back
-        assert abs(row["contact_and_error"]) < 0.1 * row["active_work"]
+        flow = abs(row["active_work"]) + abs(row["passive_work"])
+        assert abs(row["contact_and_error"]) < 0.1 * flow
 
 
 def test_model_mismatch(walk):

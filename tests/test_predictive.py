@@ -94,18 +94,20 @@ def test_the_measured_kinematics_reach_the_controller_only_as_state_and_referenc
     leave the walk as it was. Not bit for bit: the trial's 6 Hz zero-phase low-pass and its
     cubic spline have global support, so a change 1.1 s after the last value read still
     moves what is read (measured: the COM-velocity reference by 7e-8 m/s, the initial joint
-    rates by 8e-11 rad/s); the walk then stays within 1e-6 of itself."""
+    rates by 8e-11 rad/s), and the closed loop amplifies it (measured: 3e-6 rad at the
+    walk's end). A change that steered the walk would move it by the order of the 10 deg
+    added (0.17 rad); the walk stays within 1e-4 rad of itself."""
     reference, summary = walks["as measured"]
     other, other_summary = walks["late kinematics"]
     assert other.q.shape == reference.q.shape
-    assert np.max(np.abs(other.q - reference.q)) < 1e-6
+    assert np.max(np.abs(other.q - reference.q)) < 1e-4
     for step, other_step in zip(summary["steps"], other_summary["steps"], strict=True):
         for key in ("step_length", "com_velocity"):
             assert other_step[key]["achieved"] == pytest.approx(step[key]["achieved"],
-                                                                rel=1e-6)
+                                                                rel=1e-4)
     # the RMSE reads the changed kinematics only after the walk's end: unchanged too
     assert other_summary["rmse_deg"]["stance_knee"]["full"] == pytest.approx(
-        summary["rmse_deg"]["stance_knee"]["full"], rel=1e-6)
+        summary["rmse_deg"]["stance_knee"]["full"], rel=1e-4)
 
 
 def test_the_walk_json_says_what_the_controller_was_given(walks):

@@ -59,13 +59,15 @@ def test_step_lengths_and_com_velocity(trial_and_model):
 
 
 def test_plan_knee_pattern_is_the_measured_stance_knee(trial_and_model):
-    """The plan's habitual stance-knee pattern samples the measured stance knee over the
-    first single support, from its start to its end."""
+    """With the measured prior the plan's habitual stance-knee pattern samples the measured
+    stance knee over the first single support, from its start to its end; the predictive
+    default carries no pattern."""
     from pygait.core.coordinates import COORDINATES
     from pygait.sim.plans import KNEE_PATTERN_POINTS, plan_from_trial
 
     trial, human = trial_and_model
-    plan = plan_from_trial(trial, human)
+    assert plan_from_trial(trial, human).knee_pattern == ()
+    plan = plan_from_trial(trial, human, prior="measured")
     ssp = next(p for p in trial.phases() if p.kind == "ssp")
     column = COORDINATES.index(f"knee_angle_{ssp.stance_side[0]}")
     assert len(plan.knee_pattern) == KNEE_PATTERN_POINTS

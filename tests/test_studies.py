@@ -552,20 +552,22 @@ def test_sweep_on_an_existing_scheduler_records_failed_runs(tmp_path):
 def test_prosthesis_parameters_are_the_same_for_walk_study_and_sweep():
     """One assembly (``analysis.walk.prepare``): the prosthetic ankle gets the spring and
     keeps the subject's ankle damping, with one set or with per-phase sets."""
-    from pygait.plant.parameters import table_2_3, table_2_3_roles
     from pygait.studies.walk import prepare
 
-    damping = table_2_3().joints["ankle"].damping
+    # the sets as carried over to the walker, without a prosthesis
+    intact = prepare(None, "table2.3")
+    damping = intact.params.joint("ankle", "r").damping
     setup = prepare(None, "table2.3", "spring:300:right")
     ankle = setup.params.joint("ankle", "r")
     assert ankle.stiffness == 300.0 and ankle.damping == damping > 0
-    assert setup.params.joint("ankle", "l") == table_2_3().joint("ankle", "l")
+    assert setup.params.joint("ankle", "l") == intact.params.joint("ankle", "l")
     assert setup.phase_params is None
+    intact_phases = prepare(None, "table2.3-phases")
     phases = prepare(None, "table2.3-phases", "passive:left")
     for phase, stance in (("ssp", "left"), ("dsp", "right")):
         got = phases.phase_params(phase, stance).joint("ankle", "l")
-        want = table_2_3_roles(phase, stance).joint("ankle", "l")
-        assert got.stiffness == 0.0 and got.damping == want.damping
+        want = intact_phases.phase_params(phase, stance).joint("ankle", "l")
+        assert got.stiffness == 0.0 and got.damping == want.damping > 0
 
 
 def test_study_context_records_the_trunk_posture(shared_data):

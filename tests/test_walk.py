@@ -33,6 +33,17 @@ def default_walk(tmp_path_factory):
     return code, out
 
 
+@pytest.fixture(scope="module")
+def subject01_walk(shared_data, tmp_path_factory):
+    """subject01's first step: the predictive default meets both references in it
+    (measured: +0.17 / +0.04 %, its double support ended by the velocity trigger)."""
+    out = tmp_path_factory.mktemp("walk_s01")
+    code = main(["walk", "--trial", str(shared_data / "gait10dof18musc-subject01"),
+                 "--steps", "1", "--quiet", "--json", str(out / "w.json"),
+                 "--out", str(out / "w.npz")])
+    return code, out
+
+
 def test_default_walk_follows_the_contract(default_walk):
     code, out = default_walk
     payload = json.loads((out / "w.json").read_text())
@@ -73,9 +84,11 @@ def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
     ssp = result.phases[0]
     knee = result.coordinate(f"knee_angle_{ssp['stance_side'][0]}")
     late = (result.phase_index == 0) & (result.time >= ssp["start"] + 0.1)
-    # the knee pattern stretched over the planned phase
+    # the predictive default holds a constant stance-knee reference (a pattern, stretched
+    # over the planned phase, only with the measured prior)
+    assert ref["knee_pattern"] == []
     fraction = (result.time[late] - ssp["start"]) / result.references[0]["ssp_duration"]
-    pattern = np.asarray(ref["knee_pattern"])
+    pattern = np.full(2, ref["knee_reference"])
     target = np.interp(np.clip(fraction, 0, 1), np.linspace(0, 1, len(pattern)), pattern)
     assert row["stance_knee_max_error_deg"] == pytest.approx(
         np.degrees(np.abs(knee[late] - target).max()), rel=1e-9)
@@ -96,14 +109,15 @@ def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
         np.degrees(np.abs(knee[samples] - given)[settled].max()), rel=1e-9)
 
 
-def test_double_support_ends_when_the_com_velocity_is_reached(default_walk):
-    """The velocity trigger (the default): the default walker's double support ends inside
-    a sample, on one of its tenths, with the plant's COM velocity just past the reference
-    (measured: after 24.2 samples, +0.16 %); the velocity reported is the final state's."""
+def test_double_support_ends_when_the_com_velocity_is_reached(subject01_walk):
+    """The velocity trigger (the default): subject01's double support ends inside a
+    sample, on one of its tenths, with the plant's COM velocity just past the reference
+    (measured: after 21.6 samples, +0.04 %); the velocity reported is the final state's."""
     from pygait.internal.common import MPC_SAMPLE
     from pygait.model import HumanModel, default_subject
 
-    _, out = default_walk
+    code, out = subject01_walk
+    assert code == 0
     payload = json.loads((out / "w.json").read_text())
     result = WalkResult.load(out / "w.npz")
     assert payload["steps"][0]["dsp_duration"]["ended_by"] == "velocity"
@@ -197,11 +211,12 @@ def test_result_reloads_exactly(default_walk, tmp_path):
     assert kinds[0] == "ssp"
 
 
-def test_result_records_each_plans_prediction(default_walk, tmp_path):
+def test_result_records_each_plans_prediction(subject01_walk, tmp_path):
     """Every MPC sample records its kept plan's predicted end-point output: the step length
     in a single support, the COM velocity in a double support, each near its reference
-    while the plans reach it. A result written before the field existed loads with NaN."""
-    _, out = default_walk
+    where the plans reach it (subject01's first step). A result written before the field
+    existed loads with NaN."""
+    _, out = subject01_walk
     result = WalkResult.load(out / "w.npz")
     assert result.predicted_end.shape == result.solve_ms.shape
     assert np.all(np.isfinite(result.predicted_end))

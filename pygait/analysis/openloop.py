@@ -2,7 +2,8 @@
 
 The plant starts from the measured state at the start of a single support phase (SSP),
 is driven by the measured inverse-dynamics moments of the six joints (linear interpolation
-in time; the three base DOFs are unactuated) and runs through the double support phase (DSP)
+in time, applied as produced moments: no torque-velocity factor; the three base DOFs are
+unactuated) and runs through the double support phase (DSP)
 that follows, in one continuous simulation. Its joint angles are compared with the measured
 ones per joint *role* (Table 2.4): in the SSP ``stance`` is the supporting leg and ``swing``
 the other; in the DSP ``stance`` is the trailing leg (the SSP's stance leg, pushing off) and
@@ -29,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -227,7 +228,9 @@ def simulate_openloop(trial: Trial, human: HumanModel, params: PlantParameters,
     offset = floor_offset(human, trial, q0, t0, params)
     q0[human.index("pelvis_ty")] += offset
 
-    plant = Plant(human, params)
+    # inverse-dynamics moments are what the joints produced: applied as they are, not
+    # commands for the moment generators to reduce with speed
+    plant = Plant(human, replace(params, torque_velocity=False))
     sim = Simulator(plant)
     torque = _MomentInput(trial)
     state = sim.initial_state(q0, v0, t0)
