@@ -59,22 +59,7 @@ def floor_offset(human: HumanModel, trial: Trial, q: np.ndarray, t: float,
             load += fz
     if not loaded:
         raise DataError(f"{trial.name}: no foot is in contact at t = {t:g} s")
-    zi, ki = z[loaded], kz[loaded]
-
-    def carried(d: float) -> float:
-        return float(np.sum(ki * np.maximum(0.0, -(zi + d))))
-
-    # carried(d) is piecewise linear and decreasing in d; bisect between "just touching"
-    # (-min z: zero force) and a depth that surely carries the load
-    hi = -float(zi.min())
-    lo = hi - load / float(ki.min()) - 1e-3
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if carried(mid) > load:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    return _static_offset(z[loaded], kz[loaded], load)
 
 
 def initial_state_from_trial(trial: Trial, human: HumanModel, params: PlantParameters
