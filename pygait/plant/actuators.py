@@ -57,7 +57,9 @@ def fv_numeric(x, k=0.25, eccentric=1.3) -> np.ndarray:
     ``eccentric``."""
     x = np.asarray(x, dtype=float)
     concentric = np.clip(1.0 - x, 0.0, None) / (1.0 + np.clip(x, 0.0, None) / k)
-    lengthening = eccentric - (eccentric - 1.0) * ECCENTRIC_WIDTH / (ECCENTRIC_WIDTH - x)
+    # both branches are evaluated; the lengthening one's pole at x = 0.05 is never selected
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lengthening = eccentric - (eccentric - 1.0) * ECCENTRIC_WIDTH / (ECCENTRIC_WIDTH - x)
     return np.where(x >= 0.0, concentric, lengthening)
 
 
@@ -93,7 +95,8 @@ class TorqueVelocity:
         positive = np.asarray(moments) >= 0.0
         rates = np.asarray(rates, dtype=float)
         x = np.where(positive, rates / wf, -rates / we)
-        return np.where(positive, fv_numeric(x, kf, ef), fv_numeric(x, ke, ee))
+        # one evaluation with each joint's curve for its direction (the plant's hot path)
+        return fv_numeric(x, np.where(positive, kf, ke), np.where(positive, ef, ee))
 
     def apply(self, moments: np.ndarray, rates: np.ndarray) -> np.ndarray:
         """The moments the joints produce for the commands ``moments`` at ``rates``."""
