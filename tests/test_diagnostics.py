@@ -22,8 +22,8 @@ def test_energy_audit_balances(walk):
     """The actuators' and passive joints' work account for the plant's energy change up to
     the contacts' share (a few J per phase against the tens to ~150 J the joints move), so
     the moment and rate bookkeeping is consistent. With the effort prior the single support
-    is nearly passive (measured: 12 J of active work against 51 J the dampers take); the
-    double support's push-off drives the step."""
+    is nearly passive (measured: 4.5 J of active work); the double support's push-off drives
+    the step."""
     from pygait.diagnostics.energy import energy_audit
 
     rows = energy_audit(WalkResult.load(walk))

@@ -137,7 +137,7 @@ def test_coordinates_round_trip_through_opensim(walk, exported) -> None:
     table = exported["tables"]["mot"]
     assert table["inDegrees"] == "yes"
     assert table["labels"] == list(COORDINATES)
-    assert len(table["time"]) == len(result.time) == 173
+    assert len(table["time"]) == len(result.time) == 181
     np.testing.assert_allclose(table["time"], result.time, atol=1e-12)
     _check_coordinates(table, result, knee_sign=-1.0)  # gait10dof18musc: flexion negative
     # a flexed knee is negative in the file (pygait's knee flexion is positive)
@@ -146,7 +146,7 @@ def test_coordinates_round_trip_through_opensim(walk, exported) -> None:
     assert result.q[i, k] > math.radians(30)
     assert table["columns"]["knee_angle_r"][i] == pytest.approx(
         -math.degrees(result.q[i, k]), abs=1e-9)
-    assert table["storage"] == [173, True]
+    assert table["storage"] == [181, True]
 
 
 def test_model_with_a_positive_knee(walk, exported, positive_knee_model: Path) -> None:
@@ -180,7 +180,7 @@ def test_rajagopal_model_knee_positive(walk, exported) -> None:
 def test_moments_and_grf_through_opensim(walk, exported) -> None:
     result, _ = walk
     moments = exported["tables"]["sto"]
-    assert moments["inDegrees"] == "no" and moments["storage"] == [173, False]
+    assert moments["inDegrees"] == "no" and moments["storage"] == [181, False]
     labels = moments["labels"]
     assert labels[:3] == ["pelvis_tx_force", "pelvis_ty_force", "pelvis_tilt_moment"]
     assert labels[3:] == [f"{c}_moment" for c in ACTUATED_JOINTS]
@@ -230,7 +230,7 @@ def test_motion_plays_on_the_subjects_model(exported) -> None:
             errors.append(max(abs(p[0] - heel[0]), abs(p[1] - heel[2])))  # OpenSim y = z
             knees.append(math.degrees(result.q[i, COORDINATES.index(f"knee_angle_{side}")]))
     errors, knees = np.array(errors), np.array(knees)
-    assert errors.size == 66  # 33 frames, two heels
+    assert errors.size == 68  # 34 frames, two heels
     # the walk's stance knee holds about 6 deg, its swing knee flexes to about 44 deg
     straight = np.abs(knees) < 7.0
     assert straight.sum() >= 10 and knees.max() > 40.0

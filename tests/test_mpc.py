@@ -181,8 +181,7 @@ def test_dsp_leading_knee_bound_holds_on_its_model(dsp_start):
 def test_free_end_keeps_the_end_whose_prediction_is_closest(dsp_start):
     """``solve_end_time`` (the free double-support end): each candidate end is solved from
     the same warm start, the closest predicted COM velocity wins, and within the tolerance
-    the current end (the first candidate) is kept, whether its plan converged or reached
-    the iteration limit."""
+    the current end (the first candidate) is kept."""
     model, x, params = dsp_start
     v0 = _com_velocity(model, x, params)
     reference = v0 + 0.2  # out of reach in 6 samples: more time gets closer
@@ -212,19 +211,6 @@ def test_free_end_keeps_the_end_whose_prediction_is_closest(dsp_start):
                                            "com_velocity", 1e-3, params=params)
     assert kept.ok and abs(kept.predicted["com_velocity"] - v0 - 0.03) < 1e-3
     assert samples == 6 and ctrl.stats.solves == 1
-
-    # a plan at the iteration limit (the SQP's last iterate) that meets the reference stops
-    # the search as a converged one does; one that misses it does not
-    ctrl = dsp_controller(model)
-    ctrl.solver = dataclasses.replace(ctrl.solver, max_iter=1)
-    kept, samples, _ = ctrl.solve_end_time(x, candidates, reference, np.zeros(4),
-                                           "com_velocity", 1.0, params=params)
-    assert kept.status == "max_iter" and samples == 6 and ctrl.stats.solves == 1
-    ctrl = dsp_controller(model)
-    ctrl.solver = dataclasses.replace(ctrl.solver, max_iter=1)
-    ctrl.solve_end_time(x, candidates, reference, np.zeros(4), "com_velocity", 1e-4,
-                        params=params)
-    assert ctrl.stats.solves == 3
 
 
 def test_ssp_bounds_move_to_the_plants_ground(start_state, ssp):

@@ -36,7 +36,7 @@ def default_walk(tmp_path_factory):
 @pytest.fixture(scope="module")
 def subject01_walk(shared_data, tmp_path_factory):
     """subject01's first step: the predictive default meets both references in it
-    (measured: -0.04 / +0.01 %, its double support ended by the velocity trigger)."""
+    (measured: +0.17 / +0.04 %, its double support ended by the velocity trigger)."""
     out = tmp_path_factory.mktemp("walk_s01")
     code = main(["walk", "--trial", str(shared_data / "gait10dof18musc-subject01"),
                  "--steps", "1", "--quiet", "--json", str(out / "w.json"),
@@ -112,7 +112,7 @@ def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
 def test_double_support_ends_when_the_com_velocity_is_reached(subject01_walk):
     """The velocity trigger (the default): subject01's double support ends inside a
     sample, on one of its tenths, with the plant's COM velocity just past the reference
-    (measured: after 22.4 samples, +0.01 %); the velocity reported is the final state's."""
+    (measured: after 21.6 samples, +0.04 %); the velocity reported is the final state's."""
     from pygait.internal.common import MPC_SAMPLE
     from pygait.model import HumanModel, default_subject
 

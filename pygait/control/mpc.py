@@ -375,9 +375,8 @@ class EndPointMPC:
         The first candidate (the current end) is kept unless a converged plan for another
         end is closer by more than ``tolerance``; a plan that did not converge only wins
         when no candidate converged. Every candidate starts from the same warm start. When
-        the current end's plan is within ``tolerance`` of the reference, converged or at the
-        iteration limit (the SQP's last, improved iterate), the other candidates are not
-        solved: none could be closer by more than the tolerance.
+        the current end's converged plan is within ``tolerance`` of the reference, the other
+        candidates are not solved: none could win.
 
         Parameters
         ----------
@@ -404,7 +403,7 @@ class EndPointMPC:
             miss = abs(plan.predicted[output] - reference)
             if best is None:
                 best = (plan, samples, miss)
-                if (plan.ok or plan.status == "max_iter") and miss <= tolerance:
+                if plan.ok and miss <= tolerance:
                     break  # no other end can be closer by more than the tolerance
                 continue
             closer = miss < best[2] - tolerance
