@@ -11,7 +11,7 @@ INIT_EXAMPLES = """examples:
   pygait trial init my_trial/
   pygait trial init ../shared/data/opensim-gait2354-subject01-walk1 --treadmill-speed 1.08 \\
       --out gait2354/trial.toml
-  pygait trial init session/ --model scaled.osim --ik walk_ik.mot --id walk_id.sto \\
+  pygait trial init capture/ --model scaled.osim --ik walk_ik.mot --id walk_id.sto \\
       --grf walk_grf.mot --mass 70 --height 1.75
 
 Finds the folder's scaled model (.osim), inverse kinematics and inverse dynamics and GRF

@@ -1,5 +1,6 @@
 """Output files written atomically: a reader sees the old file or the complete new one,
-never a partial one (an interrupted run leaves nothing behind)."""
+never a partial one (an interrupted run leaves nothing behind); XML input files read with
+one-line errors."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import json
 import math
 import os
 import tempfile
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,7 +18,7 @@ import numpy as np
 from pygait.core.errors import InputError
 
 __all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic", "write_json",
-           "to_json_text"]
+           "to_json_text", "read_xml_element"]
 
 
 def _file_mode() -> int:
@@ -95,3 +97,25 @@ def to_json_text(payload: dict) -> str:
 def write_json(path: str | os.PathLike, payload: dict) -> Path:
     """Write ``payload`` to ``path`` as JSON, atomically, refusing NaN and infinities."""
     return write_text_atomic(path, to_json_text(payload))
+
+
+def read_xml_element(path: str | os.PathLike, tag: str, error: type[Exception],
+                     what: str) -> ET.Element:
+    """The ``<tag>`` element of an XML file (its root, or a child of the root).
+
+    Raises ``error`` with a one-line message naming the file: missing, unreadable, not
+    valid XML, or no ``<tag>`` element (``what`` names the kind of file expected).
+    """
+    src = str(path)
+    try:
+        root = ET.parse(path).getroot()
+    except FileNotFoundError:
+        raise error(f"{src}: file not found") from None
+    except OSError as exc:
+        raise error(f"{src}: cannot read file ({exc.strerror or exc})") from None
+    except ET.ParseError as exc:
+        raise error(f"{src}: not valid XML ({exc})") from None
+    element = root if root.tag == tag else root.find(tag)
+    if element is None:
+        raise error(f"{src}: no <{tag}> element (not {what})")
+    return element

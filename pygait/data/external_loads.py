@@ -15,13 +15,12 @@ as ``calcn_r``), or else from the force's own name (``right``, ``left``, ``..._r
 from __future__ import annotations
 
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 from pygait.core.errors import DataError
-from pygait.core.files import write_text_atomic
+from pygait.core.files import read_xml_element, write_text_atomic
 from pygait.core.sides import SIDES
 
 __all__ = ["ExternalForce", "read_external_loads", "foot_prefixes", "external_loads_xml",
@@ -93,18 +92,8 @@ def read_external_loads(path: str | os.PathLike[str]) -> tuple[list[ExternalForc
     DataError
         Missing file, XML that does not parse, or no ``ExternalLoads`` element.
     """
-    src = str(path)
-    try:
-        root = ET.parse(path).getroot()
-    except FileNotFoundError:
-        raise DataError(f"{src}: file not found") from None
-    except OSError as exc:
-        raise DataError(f"{src}: cannot read file ({exc.strerror or exc})") from None
-    except ET.ParseError as exc:
-        raise DataError(f"{src}: not valid XML ({exc})") from None
-    loads = root if root.tag == "ExternalLoads" else root.find("ExternalLoads")
-    if loads is None:
-        raise DataError(f"{src}: no <ExternalLoads> element (not an OpenSim external-loads file)")
+    loads = read_xml_element(path, "ExternalLoads", DataError,
+                             "an OpenSim external-loads file")
     forces = []
     for elem in loads.iter("ExternalForce"):
         if (elem.findtext("isDisabled") or "false").strip().lower() == "true":

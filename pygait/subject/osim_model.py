@@ -70,6 +70,7 @@ from pathlib import Path
 import numpy as np
 
 from pygait.core.errors import SubjectError
+from pygait.core.files import read_xml_element
 from pygait.subject.anthropometry import DEFAULT_ROM_DEG, Segment, Subject
 
 __all__ = [
@@ -566,17 +567,7 @@ def read_osim(path: str | os.PathLike[str],
         coordinate the model does not have or a non-finite ``pose`` value.
     """
     src = str(path)
-    try:
-        root = ET.parse(path).getroot()
-    except FileNotFoundError:
-        raise SubjectError(f"{src}: file not found") from None
-    except OSError as exc:
-        raise SubjectError(f"{src}: cannot read file ({exc.strerror or exc})") from None
-    except ET.ParseError as exc:
-        raise SubjectError(f"{src}: not valid XML ({exc})") from None
-    model = root if root.tag == "Model" else root.find("Model")
-    if model is None:
-        raise SubjectError(f"{src}: no <Model> element (not an OpenSim model file)")
+    model = read_xml_element(path, "Model", SubjectError, "an OpenSim model file")
     bodyset = model.find("BodySet/objects")
     if bodyset is None:
         raise SubjectError(f"{src}: the model has no BodySet")
