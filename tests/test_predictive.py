@@ -4,6 +4,7 @@ never tuned on."""
 from __future__ import annotations
 
 import json
+import pickle
 import shutil
 from pathlib import Path
 
@@ -57,13 +58,11 @@ def _late_kinematics(source: Path, target: Path) -> Path:
 @pytest.fixture(scope="module")
 def walks(shared_data, tmp_path_factory):
     """One-step predictive walks of subject01 from the trial as it is, with its moments
-    zeroed, with them tripled and with its kinematics changed where the walk does not read
-    them."""
+    zeroed and with them tripled."""
     out = tmp_path_factory.mktemp("blind")
     trials = {"as measured": shared_data / TRIAL,
               "zero moments": _copy_trial(shared_data / TRIAL, out / "zero", 0.0),
-              "moments x 3": _copy_trial(shared_data / TRIAL, out / "triple", 3.0),
-              "late kinematics": _late_kinematics(shared_data / TRIAL, out / "late")}
+              "moments x 3": _copy_trial(shared_data / TRIAL, out / "triple", 3.0)}
     results = {}
     for name, trial in trials.items():
         key = name.replace(" ", "_")
@@ -89,25 +88,44 @@ def test_the_measured_moments_never_reach_the_controller(walks):
         assert other_summary["moment_rmse_nm"] != summary["moment_rmse_nm"]
 
 
-def test_the_measured_kinematics_reach_the_controller_only_as_state_and_references(walks):
-    """Kinematics changed where the walk reads neither its initial state nor its references
-    leave the walk as it was. Not bit for bit: the trial's 6 Hz zero-phase low-pass and its
-    cubic spline have global support, so a change 1.1 s after the last value read still
-    moves what is read (measured: the COM-velocity reference by 7e-8 m/s, the initial joint
-    rates by 8e-11 rad/s), and the closed loop amplifies it (measured: 3e-6 rad at the
-    walk's end). A change that steered the walk would move it by the order of the 10 deg
-    added (0.17 rad); the walk stays within 1e-4 rad of itself."""
-    reference, summary = walks["as measured"]
-    other, other_summary = walks["late kinematics"]
-    assert other.q.shape == reference.q.shape
-    assert np.max(np.abs(other.q - reference.q)) < 1e-4
-    for step, other_step in zip(summary["steps"], other_summary["steps"], strict=True):
-        for key in ("step_length", "com_velocity"):
-            assert other_step[key]["achieved"] == pytest.approx(step[key]["achieved"],
-                                                                rel=1e-4)
-    # the RMSE reads the changed kinematics only after the walk's end: unchanged too
-    assert other_summary["rmse_deg"]["stance_knee"]["full"] == pytest.approx(
-        summary["rmse_deg"]["stance_knee"]["full"], rel=1e-4)
+def test_the_measured_kinematics_reach_the_controller_only_as_state_and_references(
+        walks, shared_data, tmp_path):
+    """Kinematics changed where a one-step walk reads neither its initial state nor its
+    references leave everything the walker is built from as it was, and the walker is built
+    from nothing else.
+
+    What is read moves a little: the trial's 6 Hz zero-phase low-pass and its cubic spline
+    have global support, so a change 1.1 s after the last value read still moves it
+    (measured: the COM-velocity reference by 7e-8 m/s, the initial joint rates by 8e-11
+    rad/s); a change that steered the walk would move it by the order of the 10 deg added.
+    The closed walk itself is not compared across the two trials: the MPC's discrete
+    choices (iteration limits, the free end's candidates) amplify a 7e-8 m/s difference to
+    1e-6-1e-2 rad, depending on the machine."""
+    from pygait.sim.walker import Walker
+    from pygait.studies.walk import prepare, walk_settings
+
+    measured = prepare(str(shared_data / TRIAL))
+    late = prepare(str(_late_kinematics(shared_data / TRIAL, tmp_path / "late")))
+    assert late.params == measured.params
+    assert pickle.dumps(late.subject) == pickle.dumps(measured.subject)
+    first, other = measured.plan.step(0), late.plan.step(0)
+    assert (other.stance_side, other.ssp_duration, other.dsp_duration) == (
+        first.stance_side, first.ssp_duration, first.dsp_duration)
+    assert other.step_length == pytest.approx(first.step_length, rel=1e-6)
+    assert other.com_velocity == pytest.approx(first.com_velocity, rel=1e-6)
+    assert (late.plan.hat_reference, late.plan.knee_reference, late.plan.knee_pattern) == (
+        measured.plan.hat_reference, measured.plan.knee_reference, measured.plan.knee_pattern)
+    np.testing.assert_allclose(late.q0, measured.q0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(late.v0, measured.v0, rtol=0, atol=1e-8)
+    # the walker of the changed trial, given the first trial's plan and state, walks the
+    # first trial's walk bit for bit: nothing else of the trial reaches it
+    walker = Walker(late.subject, late.params, walk_settings(None))
+    other_walk = walker.walk(measured.q0, measured.v0, measured.plan, steps=1)
+    reference, _ = walks["as measured"]
+    for field in ARRAY_FIELDS:
+        if field != "solve_ms":
+            assert np.array_equal(getattr(reference, field), getattr(other_walk, field),
+                                  equal_nan=True), field
 
 
 def test_the_walk_json_says_what_the_controller_was_given(walks):
