@@ -127,6 +127,25 @@ def test_ssp_mpc_closes_the_loop_on_its_model(start_state, ssp):
     assert ctrl.stats.solves == n
 
 
+def test_solve_statistics_say_where_the_time_went(ssp):
+    """A controller's statistics split its wall time: building its NLPs, and within its
+    solves the model evaluations and the QPs; a controller on another's built NLPs builds
+    nothing."""
+    model, x = ssp
+    ctrl = ssp_controller(model)
+    for samples in (12, 11):
+        ctrl.solve_sample(x, samples, 0.62, np.zeros(4), ctrl.context(x))
+    times = ctrl.stats.times()
+    assert times["build"] > 0.0
+    assert times["solve"] == pytest.approx(sum(ctrl.stats.solve_ms) / 1e3)
+    assert 0.0 < times["evaluation"] and 0.0 < times["qp"]
+    assert times["evaluation"] + times["qp"] <= times["solve"]
+    again = ssp_controller(model)
+    again.use_solvers(ctrl.solvers)
+    again.solve_sample(x, 12, 0.62, np.zeros(4), again.context(x))
+    assert again.stats.times()["build"] == 0.0 and again.stats.times()["solve"] > 0.0
+
+
 def test_bounds_hold_for_an_unreachable_reference(ssp):
     model, x = ssp
     ctrl = ssp_controller(model)

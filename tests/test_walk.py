@@ -67,6 +67,18 @@ def test_default_walk_follows_the_contract(default_walk):
     assert WalkSettings.from_dict(payload["settings"]) == WalkSettings()
 
 
+def test_the_walk_says_where_its_wall_time_went(default_walk):
+    _, out = default_walk
+    payload = json.loads((out / "w.json").read_text())
+    split = payload["time_split_s"]
+    assert list(split) == ["build", "model_evaluation", "qp", "sqp_other", "plant", "other"]
+    assert all(value >= 0.0 for value in split.values())
+    assert split["model_evaluation"] > 0.0 and split["qp"] > 0.0 and split["plant"] > 0.0
+    assert sum(split.values()) == pytest.approx(payload["wall_time_s"], rel=1e-9)
+    assert payload["real_time_factor"] == pytest.approx(
+        payload["simulated_time_s"] / payload["wall_time_s"])
+
+
 def test_pd_tracking_is_reported_and_recomputes_from_the_result(default_walk):
     """``pd_tracking``: per step the largest HAT error and the stance knee's after 0.1 s,
     the same as recomputed from the saved trajectory."""

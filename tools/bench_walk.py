@@ -1,12 +1,19 @@
 """Benchmark: wall time of a full walking step (SSP + DSP) and its MPC solves.
 
     python tools/bench_walk.py [--runs 3] [--steps 1] [--trial DIR | --default]
+    python tools/bench_walk.py --report [--runs 3] [--steps 1]
 
 Runs ``--runs`` walks (subject01 from its first single support when the shared data is
 there, else the embedded default walker) and prints, per run and as median / spread: wall
 time per simulated step, median and max MPC solve time, solves and failures, plant steps.
 Each run is a cold walk (no NLP built yet in the process) followed by a warm one (the NLPs
 reused, as a study's or sweep worker's later walks do).
+
+``--report`` walks subject01 (when the shared data is there) and the embedded default
+walker, cold and warm, and prints a Markdown table of where the milliseconds of an MPC
+sample go (the walk's ``time_split_s`` per sample: building the NLPs, the internal models'
+evaluations, the QPs, the rest of the SQP, the plant, everything else) and the real-time
+factor (simulated over wall time), medians over the runs.
 The machines are shared and noisy: one run means nothing.
 """
 
@@ -18,6 +25,7 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 from _paths import default_trial
 
 
@@ -28,8 +36,13 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1)
     parser.add_argument("--trial", type=Path, default=default)
     parser.add_argument("--default", action="store_true", help="the embedded default walker")
+    parser.add_argument("--report", action="store_true",
+                        help="where a sample's time goes, subject01 and the default walker")
     args = parser.parse_args()
     warnings.filterwarnings("ignore", category=DeprecationWarning)
+    if args.report:
+        report(args.runs, args.steps, args.trial)
+        return
 
     from pygait.sim.walker import Walker
     from pygait.studies.walk import prepare
@@ -74,6 +87,76 @@ def main() -> None:
     print(f"{label}: wall per step, cold (building the NLPs) {spread(cold)}, warm (NLPs "
           f"reused) {spread(warm)} over {args.runs} runs; MPC solve median "
           f"{statistics.median(medians):.1f} ms, max {max(maxima):.1f} ms")
+
+
+#: the report's columns: ``time_split_s`` keys and their headings
+COLUMNS = (("build", "build"), ("model_evaluation", "model evaluation"), ("qp", "QP"),
+           ("sqp_other", "rest of SQP"), ("plant", "plant"), ("other", "other"))
+
+
+def report(runs: int, steps: int, trial: Path) -> None:
+    """Print the time-split table (see the module docstring)."""
+    from pygait.control.graphs import clear_shared_graphs
+    from pygait.sim.walker import Walker
+    from pygait.studies.walk import prepare
+
+    walkers = [(None, "embedded default walker")]
+    if (trial / "trial.toml").exists():
+        walkers.insert(0, (trial, trial.name))
+    rows, evaluations = [], []
+    for source, label in walkers:
+        setup = prepare(source)
+        split = {"cold": [], "warm": []}
+        for run in range(runs):
+            clear_shared_graphs()
+            for kind in ("cold", "warm"):
+                summary = Walker(setup.subject, setup.params).walk(
+                    setup.q0, setup.v0, setup.plan, steps=steps).summary
+                samples = max(1, summary["mpc"]["solves"])
+                split[kind].append({**{k: 1e3 * v / samples
+                                       for k, v in summary["time_split_s"].items()},
+                                    "wall": 1e3 * summary["wall_time_s"] / samples,
+                                    "factor": summary["real_time_factor"],
+                                    "samples": samples, "status": summary["status"]})
+                print(f"{label}, run {run + 1} {kind}: {summary['wall_time_s']:.1f} s wall, "
+                      f"{samples} samples, {summary['real_time_factor']:.3f} x real time, "
+                      f"status {summary['status']}", flush=True)
+        for kind, values in split.items():
+            rows.append((label, kind, {k: statistics.median(v[k] for v in values)
+                                       for k in values[0] if k != "status"}))
+        walker = Walker(setup.subject, setup.params)
+        for phase in (walker.single_support(setup.plan.first_stance),
+                      walker.double_support(setup.plan.step(0).swing_side)):
+            for bucket, nlp in sorted(phase.mpc.solvers.items()):
+                evaluations.append((label, phase.kind.upper(), bucket,
+                                    nlp["terms"].n_instructions(), _evaluation_ms(nlp)))
+    print(f"\nms per MPC sample (1/120 s of walking), medians of {runs} runs of {steps} "
+          "step(s):\n")
+    print("| walker | start | " + " | ".join(h for _, h in COLUMNS)
+          + " | wall | real-time factor |")
+    print("|---|---|" + "---:|" * (len(COLUMNS) + 2))
+    for label, kind, m in rows:
+        print(f"| {label} | {kind} | " + " | ".join(f"{m[k]:.1f}" for k, _ in COLUMNS)
+              + f" | {m['wall']:.1f} | {m['factor']:.3f} |")
+    print("\nOne evaluation of an NLP's residuals, constraints and Jacobians (the SQP's "
+          "per-iteration model evaluation), by horizon bucket, median of 20:\n")
+    print("| walker | phase | horizon (samples) | instructions | ms |")
+    print("|---|---|---:|---:|---:|")
+    for label, kind, bucket, instructions, ms in evaluations:
+        print(f"| {label} | {kind} | {bucket} | {instructions:,} | {ms:.2f} |")
+
+
+def _evaluation_ms(nlp: dict, calls: int = 20) -> float:
+    """The median wall time of one call of ``nlp["terms"]`` (ms); the SX virtual machine's
+    cost does not depend on the input's values."""
+    terms = nlp["terms"]
+    c, p = np.full(terms.size1_in(0), 0.01), np.full(terms.size1_in(1), 0.01)
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        terms(c, p)
+        times.append(1e3 * (time.perf_counter() - start))
+    return statistics.median(times)
 
 
 if __name__ == "__main__":

@@ -193,6 +193,11 @@ def format_summary(summary: dict) -> str:
     lines.append(f"MPC: {mpc['solves']} solves{nlp}, median {mpc['median_solve_ms']:.1f} ms, "
                  f"max {mpc['max_solve_ms']:.1f} ms, {mpc['failures']} failures; wall "
                  f"{summary['wall_time_s']:.1f} s for {summary['simulated_time_s']:.3f} s")
+    split = summary.get("time_split_s")
+    if split:
+        lines.append("wall time s: " + ", ".join(f"{name.replace('_', ' ')} {value:.1f}"
+                                                 for name, value in split.items())
+                     + f"; {summary['real_time_factor']:.3f} x real time")
     durations = []
     for k, step in enumerate(summary["steps"], start=1):
         parts = [f"{name} {d['planned']:.3f} / {d['achieved']:.3f}"

@@ -97,18 +97,33 @@ class Plan:
 
 @dataclass
 class SolveStats:
-    """Counts over all solves of a controller."""
+    """Counts over all solves of a controller, and where their wall time went (s): building
+    its NLPs, and within the solves, evaluating the model (residuals, constraints,
+    Jacobians) and solving the QPs."""
 
     solves: int = 0
     failures: int = 0
     solve_ms: list = field(default_factory=list)
     ok: list = field(default_factory=list)
+    build_s: float = 0.0
+    solve_s: float = 0.0
+    evaluation_s: float = 0.0
+    qp_s: float = 0.0
 
-    def add(self, plan: Plan) -> None:
+    def add(self, plan: Plan, evaluation_s: float = 0.0, qp_s: float = 0.0) -> None:
         self.solves += 1
         self.failures += int(not plan.ok)
         self.solve_ms.append(plan.solve_ms)
         self.ok.append(plan.ok)
+        self.solve_s += plan.solve_ms / 1e3
+        self.evaluation_s += evaluation_s
+        self.qp_s += qp_s
+
+    def times(self) -> dict[str, float]:
+        """The wall times so far (s): ``build``, ``solve`` and, within it, ``evaluation``
+        and ``qp``."""
+        return {"build": self.build_s, "solve": self.solve_s,
+                "evaluation": self.evaluation_s, "qp": self.qp_s}
 
 
 BUCKETS = (8, 16, 32, 64, 128)
@@ -277,7 +292,9 @@ class EndPointMPC:
         if bucket is None:
             raise ValueError(f"horizon of {samples} samples is longer than {BUCKETS[-1]}")
         if bucket not in self._solvers:
+            start = time.perf_counter()
             self._solvers[bucket] = self._build(bucket)
+            self.stats.build_s += time.perf_counter() - start
         return self._solvers[bucket]
 
     # --------------------------------------------------------------- warm start
@@ -361,7 +378,7 @@ class EndPointMPC:
                                  for k, v in predicted.items()},
                     ok, elapsed, iterations, status, result.violation)
         self._previous = c
-        self.stats.add(plan)
+        self.stats.add(plan, result.evaluation_s, result.qp_s)
         return plan
 
     def solve_end_time(self, x0: np.ndarray, candidates: list[int], reference: float,

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pygait.control.dsp_mpc import DSPController
+from pygait.control.mpc import EndPointMPC
 from pygait.control.pd import (
     LOOP_LIMIT,
     DoubleSupportTorque,
@@ -69,6 +70,8 @@ class Phase(ABC):
 
     #: ``"ssp"`` or ``"dsp"`` (the phase records' kind).
     kind = ""
+    #: The phase's end-point MPC (its statistics say where the solves' time went).
+    mpc: EndPointMPC
 
     @abstractmethod
     def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:

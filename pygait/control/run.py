@@ -5,6 +5,7 @@ statistics."""
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -70,6 +71,9 @@ class WalkRun:
         self.violations: list[float] = []  # per sample: its path-constraint violation
         self.predicted_end: list[float] = []  # per sample: the kept plan's end-point output
         self.nlp_solves = 0
+        self.plant_s = 0.0  # wall time integrating the plant (s)
+        self._wall0 = time.perf_counter()
+        self._t0 = state.t
 
     # ------------------------------------------------------------------ the plant
     def use_plant(self, plant: Plant) -> None:
@@ -95,10 +99,13 @@ class WalkRun:
     def advance(self, torque: Callable, duration: float = MPC_SAMPLE) -> None:
         """Integrate the plant over ``duration`` under ``torque``; a fall raises
         :class:`Fell`."""
+        start = time.perf_counter()
         try:
             new = self.sim.advance(self.state, duration, torque)
         except FloatingPointError as exc:
             raise Fell(f"plant state became non-finite ({exc})") from None
+        finally:
+            self.plant_s += time.perf_counter() - start
         self.fall_check(new)
         self.state = new
 
@@ -128,7 +135,9 @@ class WalkRun:
         free double-support end): 100 % only when the walk is over."""
         if self.progress is not None:
             fraction = 1.0 if done else min(0.99, self.state.t / self.planned)
-            self.progress(fraction, f"t = {self.state.t:.3f} s")
+            wall = time.perf_counter() - self._wall0
+            factor = (self.state.t - self._t0) / wall if wall > 0 else 0.0
+            self.progress(fraction, f"t = {self.state.t:.3f} s, {factor:.2f} x real time")
 
     def count(self, plan: Plan, nlp_solves: int, output: str) -> None:
         """Add one MPC sample's solve to the statistics."""

@@ -20,6 +20,7 @@ path constraints.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import casadi as cs
@@ -42,14 +43,17 @@ def converged(merit_before: float, merit_after: float, step: np.ndarray, c: np.n
 @dataclass(frozen=True)
 class SQPResult:
     """One solve: the coefficients, whether it converged, its iterations, its status
-    (``"converged"``, ``"max_iter"``, ``"line search failed"``, ...) and its plan's summed
-    path-constraint violation (the blocks' largest row violations)."""
+    (``"converged"``, ``"max_iter"``, ``"line search failed"``, ...), its plan's summed
+    path-constraint violation (the blocks' largest row violations), and the wall time its
+    model evaluations (residuals, constraints, Jacobians) and its QPs took (s)."""
 
     c: np.ndarray
     ok: bool
     iterations: int
     status: str
     violation: float
+    evaluation_s: float = 0.0
+    qp_s: float = 0.0
 
 
 def _block_violation(lo: np.ndarray, g: np.ndarray, starts: np.ndarray) -> float:
@@ -129,7 +133,10 @@ class GaussNewtonSQP:
         n_s = len(sizes)
         starts = np.cumsum([0] + sizes[:-1]).astype(int)
         status, ok, iterations = "max_iter", False, 0
+        clock = time.perf_counter
+        tic = clock()
         cost, viol = self.merit(nlp["values"], c, p, lo_g, E, c_prior, starts)
+        evaluation_s, qp_s = clock() - tic, 0.0
         # what does not change between iterations: the linear rows, the slacks' columns,
         # the effort Hessian and which rows/coefficients belong to unactuated joints
         A = np.zeros((n_g + B.shape[0] + R.shape[0], n + n_s))
@@ -142,7 +149,9 @@ class GaussNewtonSQP:
         lbx = np.concatenate([np.full(n, -np.inf), np.zeros(n_s)])
         ubx = np.full(n + n_s, np.inf)
         for iterations in range(1, self.max_iter + 1):
+            tic = clock()
             r, g, Jr, Jg = (np.asarray(v) for v in nlp["terms"](c, p))
+            evaluation_s += clock() - tic
             r, g = r.ravel(), g.ravel()
             # a prediction that diverges over the horizon overflows the Gauss-Newton terms
             with np.errstate(over="ignore", invalid="ignore"):
@@ -151,18 +160,21 @@ class GaussNewtonSQP:
                                        np.full(n_s, rho)])
             if not (np.all(np.isfinite(H)) and np.all(np.isfinite(grad))
                     and np.all(np.isfinite(Jg)) and np.all(np.isfinite(g))):
-                return SQPResult(c, False, iterations, "non-finite model evaluation", viol)
+                return SQPResult(c, False, iterations, "non-finite model evaluation", viol,
+                                 evaluation_s, qp_s)
             A[:n_g, :n] = Jg
             Bc, Rc = B @ c, R @ c - rate_offset
             lba = np.concatenate([lo_g - g, -hi_u - Bc, -du - Rc])
             uba = np.concatenate([np.full(n_g, np.inf), hi_u - Bc, du - Rc])
             lbx[:n][fixed] = ubx[:n][fixed] = -c[fixed]
             lba[unbounded_rows], uba[unbounded_rows] = -np.inf, np.inf
+            tic = clock()
             sol = qp(h=H, g=grad, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+            qp_s += clock() - tic
             x_qp = np.asarray(sol["x"]).ravel()
             step, slack = x_qp[:n], x_qp[n:]
             if not np.all(np.isfinite(x_qp)):
-                return SQPResult(c, False, iterations, "QP failed", viol)
+                return SQPResult(c, False, iterations, "QP failed", viol, evaluation_s, qp_s)
             # the merit's decrease the linearisation predicts: the cost's first order and the
             # violation the slacks leave
             merit0 = cost + rho * viol
@@ -170,8 +182,10 @@ class GaussNewtonSQP:
             alpha, accepted = 1.0, False
             for _ in range(self.backtracks):
                 trial = c + alpha * step
+                tic = clock()
                 t_cost, t_viol = self.merit(nlp["values"], trial, p, lo_g, E, c_prior,
                                             starts)
+                evaluation_s += clock() - tic
                 if np.isfinite(t_cost) and \
                         t_cost + rho * t_viol <= merit0 - 1e-4 * alpha * predicted:
                     accepted = True
@@ -188,4 +202,4 @@ class GaussNewtonSQP:
             if converged(merit0, cost + rho * viol, alpha * step, c, self.step_tolerance):
                 status, ok = "converged", True
                 break
-        return SQPResult(c, ok, iterations, status, viol)
+        return SQPResult(c, ok, iterations, status, viol, evaluation_s, qp_s)

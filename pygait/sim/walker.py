@@ -160,6 +160,26 @@ class Walker:
             self._plants[key] = Plant(self.human, self._params(kind, stance))
         return self._plants[key]
 
+    def _time_split(self, before: dict[tuple[str, str], dict[str, float]], plant_s: float,
+                    wall: float) -> dict[str, float]:
+        """Where a walk's wall time went (s): building the NLPs (``build``), in the solves
+        evaluating the internal models' residuals, constraints and Jacobians
+        (``model_evaluation``), solving the QPs (``qp``) and the rest of the SQP
+        (``sqp_other``), integrating the plant (``plant``), and everything else
+        (``other``: the phases' bookkeeping, state maps, PD loops, recording). ``before``
+        holds the phases' solver times (:meth:`SolveStats.times
+        <pygait.control.mpc.SolveStats.times>`) at the walk's start."""
+        solver = dict.fromkeys(("build", "solve", "evaluation", "qp"), 0.0)
+        for key, phase in self._phases.items():
+            start = before.get(key, {})
+            for name, value in phase.mpc.stats.times().items():
+                solver[name] += value - start.get(name, 0.0)
+        return {"build": solver["build"], "model_evaluation": solver["evaluation"],
+                "qp": solver["qp"],
+                "sqp_other": solver["solve"] - solver["evaluation"] - solver["qp"],
+                "plant": plant_s,
+                "other": wall - solver["build"] - solver["solve"] - plant_s}
+
     def _params_record(self) -> dict:
         if self.phase_params is None:
             return self.params.to_dict()
@@ -192,6 +212,8 @@ class Walker:
         if steps < 1:
             raise InputError(f"steps must be >= 1, got {steps}")
         wall0 = time.perf_counter()
+        # the phases are kept between walks: their solvers' times so far are not this walk's
+        before = {key: phase.mpc.stats.times() for key, phase in self._phases.items()}
         s = self.settings
         sim = Simulator(self.plant, tolerance=s.simulation.tolerance)
         run = WalkRun(self.human, sim, sim.initial_state(q0, v0), self.fall_detector,
@@ -202,11 +224,14 @@ class Walker:
         run.record(run.rec["tau_command"][-1] if run.rec["tau_command"] else np.zeros(6))
         rec = run.rec
         ms = np.asarray(run.solve_ms, dtype=float)
+        wall = time.perf_counter() - wall0
+        simulated = float(run.state.t - float(rec["time"][0]))
         summary = {
             "status": outcome.status, "message": outcome.message,
             "steps": [r.to_dict() for r in run.step_reports],
-            "wall_time_s": time.perf_counter() - wall0,
-            "simulated_time_s": float(run.state.t - float(rec["time"][0])),
+            "wall_time_s": wall,
+            "simulated_time_s": simulated,
+            "real_time_factor": simulated / wall,
             "mpc": {"solves": len(run.solve_ms), "nlp_solves": run.nlp_solves,
                     "median_solve_ms": float(np.median(ms)) if ms.size else 0.0,
                     "max_solve_ms": float(ms.max()) if ms.size else 0.0,
@@ -220,6 +245,7 @@ class Walker:
                      "knee_pattern": list(plan.knee_pattern)},
             "pd_tracking": pd_tracking(rec, run.phases, plan, s.pd.knee_ramp),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
+            "time_split_s": self._time_split(before, run.plant_s, wall),
         }
         arrays = {k: np.asarray(v) for k, v in rec.items()}
         arrays["phase_index"] = arrays["phase_index"].astype(np.int64)
