@@ -19,6 +19,7 @@ EXAMPLES = """examples:
       --json s01.json
   pygait walk --step-length 0.75 --com-velocity 1.4 --steps 2
   pygait walk --prosthesis spring:300:left --steps 2
+  pygait walk --steps 4 --push 0.3:150 --push 1.6:-100:0:0.2
   pygait walk --config s01.json --trial ../shared/data/gait10dof18musc-subject01
 
 Without --trial the walker is the default subject (Winter's tables, 72.6 kg, 1.8034 m)
@@ -54,6 +55,9 @@ def register(sub) -> None:
                    help="none | passive[:SIDE] | spring[:K_NM_PER_RAD[:SIDE]] | spring::SIDE "
                         "(SIDE right|left, default right; K default 540 N m/rad): a "
                         "transtibial prosthesis on that side's ankle")
+    p.add_argument("--push", action="append", default=[], metavar="T:FX[:FZ[:DURATION]]",
+                   help="push the pelvis, unknown to the controller (s from the start, N "
+                        "forward, N up: 0, s: 0.1); repeatable")
     walk_arguments(p)
     p.add_argument("--out", type=Path, help="write the result (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
@@ -81,12 +85,9 @@ def walk_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--params", default=WALKING_DEFAULT,
                    help="passive parameters: 'table2.3-ankle11' (default: Table 2.3's SSP "
-                        "column, stance and swing averaged, with an ankle damping of 11 N m "
-                        "s/rad), 'table2.3' (the column as printed), 'table2.3-phases' (Table "
-                        "2.3 per phase and leg role, as the dissertation used it), "
-                        "'table2.3-load' (joint values following the foot load), "
-                        "'subject01' (identified on subject01) or a JSON file from "
-                        "'pygait identify'")
+                        "column averaged over the roles, ankle damping 11 N m s/rad), "
+                        "'table2.3', 'table2.3-phases', 'table2.3-load', 'subject01' or a "
+                        "JSON file from 'pygait identify' (docs/cli.md)")
     p.add_argument("--trunk", default="model", choices=TRUNK_POSTURES,
                    help="with --trial: fold the scaled model's HAT with its trunk joints at "
                         "the model's defaults ('model', default) or at their mean over the "
@@ -145,6 +146,7 @@ def _one_or_list(values: tuple[float, ...] | None):
 
 
 def run(args) -> int:
+    from pygait.plant.disturbances import parse_push
     from pygait.studies.walk import WalkSpec, run_walk
 
     if args.steps < 1:
@@ -153,6 +155,7 @@ def run(args) -> int:
         if path is not None and not path.parent.exists():
             raise InputError(f"{flag}: output folder does not exist: {path.parent}")
     settings = walk_settings_of(args)
+    pushes = [parse_push(text).to_dict() for text in args.push]
     # one assembly for the command line, the studies and the sweeps (studies.walk)
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps,
@@ -160,7 +163,7 @@ def run(args) -> int:
                     com_velocity=_one_or_list(args.com_velocity), prosthesis=args.prosthesis,
                     trunk=args.trunk, prior=args.prior,
                     osim=None if args.osim is None else str(args.osim), mass=args.mass,
-                    height=args.height)
+                    height=args.height, pushes=pushes)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()

@@ -14,6 +14,7 @@ from pygait.control.mpc import Plan
 from pygait.control.reports import StepReport
 from pygait.internal.common import MPC_SAMPLE
 from pygait.model import HumanModel, joint_values
+from pygait.plant.disturbances import Push
 from pygait.plant.dynamics import Plant
 from pygait.plant.integrator import PlantState, Simulator
 
@@ -48,6 +49,9 @@ class WalkRun:
         ``progress(fraction, message)`` after every sample, or ``None``.
     planned
         The walk's planned duration (s), for the progress fraction.
+    pushes
+        Forces on the plant's bodies (:class:`~pygait.plant.disturbances.Push`, their times
+        from ``state.t``); the plant is integrated up to each one's start and end.
     """
 
     RECORDED = ("time", "q", "v", "tau", "tau_command", "tau_passive", "grf", "points",
@@ -55,8 +59,12 @@ class WalkRun:
 
     def __init__(self, human: HumanModel, sim: Simulator, state: PlantState,
                  fall_check: Callable[[PlantState], None],
-                 progress: Callable[[float, str], None] | None, planned: float) -> None:
+                 progress: Callable[[float, str], None] | None, planned: float,
+                 pushes: tuple[Push, ...] = ()) -> None:
         self.human = human
+        #: the pushes as ``(start, end, frame, fx, fz)`` in the plant's time
+        self._pushes = [(state.t + push.time, state.t + push.end, push.frame, push.force_x,
+                         push.force_z) for push in pushes]
         self.sim = sim
         self.state = state
         self.fall_check = fall_check
@@ -97,8 +105,20 @@ class WalkRun:
         rec["phase_index"].append(max(len(self.phases) - 1, 0))
 
     def advance(self, torque: Callable, duration: float = MPC_SAMPLE) -> None:
-        """Integrate the plant over ``duration`` under ``torque``; a fall raises
-        :class:`Fell`."""
+        """Integrate the plant over ``duration`` under ``torque``, with the pushes that act
+        in it (up to each one's start and end); a fall raises :class:`Fell`."""
+        if not self._pushes:
+            self._integrate(torque, duration)
+            return
+        t, end = self.state.t, self.state.t + duration
+        edges = sorted({e for p in self._pushes for e in p[:2] if t + 1e-12 < e < end - 1e-12})
+        for stop in [*edges, end]:
+            middle = 0.5 * (self.state.t + stop)
+            self.sim.plant.set_external_forces([(frame, fx, fz) for start, finish, frame, fx, fz
+                                                in self._pushes if start <= middle < finish])
+            self._integrate(torque, stop - self.state.t)
+
+    def _integrate(self, torque: Callable, duration: float) -> None:
         start = time.perf_counter()
         try:
             new = self.sim.advance(self.state, duration, torque)

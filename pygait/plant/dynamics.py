@@ -1,12 +1,13 @@
 """Forward dynamics of the plant: Pinocchio ABA under joint moments, passive joint
 moments and penalty ground reaction forces.
 
-``M(q) a + h(q, v) = S^T (tau_active + tau_passive) + sum_i J_i(q)^T F_i``
+``M(q) a + h(q, v) = S^T (tau_active + tau_passive) + sum_i J_i(q)^T F_i + sum_k J_k(q)^T P_k``
 
 with ``S`` selecting the six actuated joints, ``tau_active`` the moments the joints produce
 for the commanded ``tau`` at their rates (:mod:`pygait.plant.actuators`), ``J_i`` the
 (x, z) rows of the world-aligned Jacobian of contact point ``i`` and ``F_i`` its ground
-force. Pinocchio's ABA solves for
+force, and ``P_k`` the external forces held on bodies (pushes, :meth:`Plant.set_external_forces`,
+at the origin ``k`` of the body's frame). Pinocchio's ABA solves for
 ``a`` in O(n); the contact Jacobians come from one ``computeJointJacobians`` call per
 evaluation. At this size the Pinocchio calls take a few microseconds and the Python around
 them dominates, so the hot path (:meth:`Plant.acceleration`, called at every integrator
@@ -91,8 +92,27 @@ class Plant:
         self._actuators = (TorqueVelocity(ACTUATED_JOINTS) if params.torque_velocity
                            else None)
         self.evaluations = 0
+        self._external: list[tuple[int, float, float]] = []
 
     # ------------------------------------------------------------------ pieces
+    def set_external_forces(self, forces: list[tuple[str, float, float]]) -> None:
+        """Hold world-frame forces ``(frame, fx, fz)`` (N) on the origins of the named
+        frames until the next call (an empty list removes them); the integrator must not
+        step across a change (the walk integrates up to each push's start and end)."""
+        for frame, _, _ in forces:
+            if not self.model.existFrame(frame):
+                raise ValueError(f"the plant has no frame {frame!r}")
+        self._external = [(self.model.getFrameId(frame), float(fx), float(fz))
+                          for frame, fx, fz in forces]
+
+    def _external_force(self, q: np.ndarray) -> np.ndarray:
+        """The generalised force of the held external forces at ``q``."""
+        gen = np.zeros(self.model.nv)
+        for fid, fx, fz in self._external:
+            J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            gen += fx * J[0] + fz * J[2]
+        return gen
+
     def joint_impedance(self, fz: np.ndarray | list | None = None
                         ) -> tuple[np.ndarray, np.ndarray]:
         """Linear joint stiffness and damping (ACTUATED_JOINTS order) under the vertical
@@ -181,6 +201,8 @@ class Plant:
         # the vertical forces only matter to a load-dependent impedance (a hot path)
         fz = force[1::2] if force is not None and self._load_dependent else None
         gen[self.actuated] += self.active_torque(tau, v) + self.passive_torque(q, v, fz)
+        if self._external:
+            gen += self._external_force(q)
         return pin.aba(model, data, q, v, gen).copy()
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
@@ -200,6 +222,8 @@ class Plant:
         tau_passive = self.passive_torque(q, v, fz)
         tau_active = self.active_torque(tau, v)
         gen[self.actuated] += tau_active + tau_passive
+        if self._external:
+            gen += self._external_force(q)
         a = pin.aba(model, data, q, v, gen).copy()
         vel = np.zeros((len(points), 3))
         vel[:, 0] = vxz[0::2]

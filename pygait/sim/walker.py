@@ -12,7 +12,7 @@ leg of each double support becoming the next stance leg.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -31,10 +31,12 @@ from pygait.core.sides import check_side, letter, other_side
 from pygait.internal.dsp_contact import DSPContactModel
 from pygait.internal.ssp import SSPModel
 from pygait.model import HumanModel
+from pygait.plant.disturbances import Push
 from pygait.plant.dynamics import Plant
 from pygait.plant.integrator import Simulator
 from pygait.plant.parameters import PlantParameters, walking_default
 from pygait.sim.metrics import pd_tracking
+from pygait.sim.recovery import push_responses
 from pygait.sim.result import WalkResult
 from pygait.subject.anthropometry import Subject
 from pygait.urdf import plant_urdf
@@ -188,7 +190,8 @@ class Walker:
 
     # ------------------------------------------------------------------ the walk
     def walk(self, q0: np.ndarray, v0: np.ndarray, plan: GaitPlan, steps: int = 2,
-             progress: Callable[[float, str], None] | None = None) -> WalkResult:
+             progress: Callable[[float, str], None] | None = None,
+             pushes: Sequence[Push] = ()) -> WalkResult:
         """Walk ``steps`` steps (a single and a double support each) from the plant state
         ``(q0, v0)``.
 
@@ -202,6 +205,11 @@ class Walker:
             Number of steps (>= 1; 2 = a stride).
         progress
             Called as ``progress(fraction, message)`` after every sample.
+        pushes
+            Forces on the plant's bodies (:class:`~pygait.plant.disturbances.Push`, times
+            from the walk's start, within its planned duration); the controller is not told
+            of them. ``summary["pushes"]`` records each with its response
+            (:func:`~pygait.sim.recovery.push_responses`).
 
         Returns
         -------
@@ -211,15 +219,25 @@ class Walker:
         """
         if steps < 1:
             raise InputError(f"steps must be >= 1, got {steps}")
+        planned = plan.duration(steps)
+        for push in pushes:
+            if push.time >= planned:
+                raise InputError(f"a push at {push.time:g} s starts after the walk's planned "
+                                 f"{planned:.3f} s ({steps} step(s))")
         wall0 = time.perf_counter()
         # the phases are kept between walks: their solvers' times so far are not this walk's
         before = {key: phase.mpc.stats.times() for key, phase in self._phases.items()}
         s = self.settings
         sim = Simulator(self.plant, tolerance=s.simulation.tolerance)
         run = WalkRun(self.human, sim, sim.initial_state(q0, v0), self.fall_detector,
-                      progress, plan.duration(steps))
+                      progress, planned, tuple(pushes))
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
-        outcome = machine.run(run, plan, self.schedule(plan, steps), steps)
+        try:
+            outcome = machine.run(run, plan, self.schedule(plan, steps), steps)
+        finally:
+            # a push that outlasts the walk must not reach the next walk of these plants
+            for plant in (self.plant, *self._plants.values()):
+                plant.set_external_forces([])
         # the final state, with the last moments held
         run.record(run.rec["tau_command"][-1] if run.rec["tau_command"] else np.zeros(6))
         rec = run.rec
@@ -247,6 +265,9 @@ class Walker:
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
             "time_split_s": self._time_split(before, run.plant_s, wall),
         }
+        if pushes:
+            summary["pushes"] = push_responses(pushes, float(rec["time"][0]), run.phases,
+                                               summary["steps"], outcome.status)
         arrays = {k: np.asarray(v) for k, v in rec.items()}
         arrays["phase_index"] = arrays["phase_index"].astype(np.int64)
         return WalkResult(**arrays, solve_ms=ms,

@@ -52,6 +52,10 @@ class WalkSpec:
         Without a trial: a scaled OpenSim model whose folded subject walks the embedded gait.
     mass, height : float or None
         Without a trial or model: Winter's tables at this mass (kg) and height (m).
+    pushes : list of dict
+        Forces on the plant's bodies, each in the plain form of
+        :meth:`Push.to_dict <pygait.plant.disturbances.Push.to_dict>` (as ``pygait walk
+        --push``).
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
@@ -71,6 +75,7 @@ class WalkSpec:
     osim: str | None = None
     mass: float | None = None
     height: float | None = None
+    pushes: list[dict] = field(default_factory=list)
     meta: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
 
@@ -249,11 +254,13 @@ def run_walk(spec: WalkSpec, settings=None,
         ``prosthesis``, ``subject`` and, with a trial, the RMSE tables and ``trial``).
     """
     from pygait.core.errors import InputError
+    from pygait.plant.disturbances import Push
     from pygait.sim.plans import controller_inputs
     from pygait.sim.walker import Walker
 
     if spec.steps < 1:
         raise InputError(f"steps must be >= 1, got {spec.steps}")
+    pushes = [Push.from_dict(push) for push in spec.pushes]
     if settings is None:
         settings = walk_settings(spec.settings)
     setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk, spec.prior,
@@ -262,7 +269,8 @@ def run_walk(spec: WalkSpec, settings=None,
     walker = Walker(setup.subject, setup.params, settings,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
                     phase_params=setup.phase_params)
-    result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress)
+    result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress,
+                         pushes=pushes)
     summary = dict(result.summary)
     summary["params_source"] = setup.params_source
     summary["prosthesis"] = spec.prosthesis
