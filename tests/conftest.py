@@ -41,6 +41,17 @@ def shared_data() -> Path:
     return d
 
 
+def contract_schema(name: str) -> dict:
+    """The contract's JSON schema ``name`` (``walk``, ``openloop``, ...) from
+    ``../shared/contract`` (skips, or fails on CI, if absent)."""
+    path = REPO.parent / "shared" / "contract" / f"{name}.schema.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    if os.environ.get("CI", "").lower() == "true":  # on CI the contract must be there
+        pytest.fail(f"contract schema not found: {path}")
+    pytest.skip(f"contract schema not found: {path}")
+
+
 def require(module: str):
     """Import an optional dependency of the ``[opensim]`` extra (``ezc3d``).
 

@@ -3,18 +3,16 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 
 import jsonschema
 import numpy as np
 import pytest
+from conftest import contract_schema
 
 from pygait.cli import main
 
-REPO = Path(__file__).resolve().parents[1]
-SCHEMA = REPO.parent / "shared" / "contract" / "openloop.schema.json"
 TRIAL = "gait10dof18musc-subject01"
 
 #: Measured RMSE (deg) of the committed subject01 parameters, one continuous SSP + DSP run.
@@ -31,13 +29,6 @@ MEASURED_IDENTIFIED = {  # the packaged load-dependent set (docs/openloop.md)
 MARGIN_DEG = 0.5
 TARGET_DEG = 5.0
 
-
-def _schema() -> dict:
-    if SCHEMA.is_file():
-        return json.loads(SCHEMA.read_text())
-    if os.environ.get("CI", "").lower() == "true":  # on CI the contract must be there
-        pytest.fail(f"contract schema not found: {SCHEMA}")
-    pytest.skip(f"contract schema not found: {SCHEMA}")
 
 
 def test_select_window_and_roles(shared_data):
@@ -92,7 +83,7 @@ def test_openloop_identified_params(shared_data, tmp_path):
                "--plot", str(png)])
     assert rc == 0
     payload = json.loads(out.read_text())
-    jsonschema.validate(payload, _schema())
+    jsonschema.validate(payload, contract_schema("openloop"))
     assert png.stat().st_size > 10_000
     rmse = payload["rmse_deg"]
     assert set(rmse) == {"stance_ankle", "stance_knee", "stance_hip", "swing_ankle",
@@ -123,7 +114,7 @@ def test_openloop_meets_target(shared_data, tmp_path, params, per_phase):
                "--phase", "each", "--json", str(out)])
     assert rc == 0
     payload = json.loads(out.read_text())
-    jsonschema.validate(payload, _schema())
+    jsonschema.validate(payload, contract_schema("openloop"))
     assert payload["per_phase_params"] is per_phase
     values = {f"{k}.{p}": v for k, per in payload["rmse_deg"].items() for p, v in per.items()}
     assert len(values) == 12
@@ -138,7 +129,7 @@ def test_openloop_table_2_3_start_values(shared_data, tmp_path):
                "--json", str(out)])
     assert rc == 0
     payload = json.loads(out.read_text())
-    jsonschema.validate(payload, _schema())
+    jsonschema.validate(payload, contract_schema("openloop"))
     assert payload["params_source"].startswith("Table 2.3")
     worst = payload["max_rmse_deg"]
     assert worst > max(v for per in MEASURED_IDENTIFIED.values() for v in per.values())
@@ -150,7 +141,7 @@ def test_openloop_single_phase_json(shared_data, tmp_path):
                "--json", str(out)])
     assert rc == 0
     payload = json.loads(out.read_text())
-    jsonschema.validate(payload, _schema())
+    jsonschema.validate(payload, contract_schema("openloop"))
     assert all(set(per) == {"dsp"} for per in payload["rmse_deg"].values())
     assert payload["roles"]["dsp"] == {"stance": "left", "swing": "right"}
 

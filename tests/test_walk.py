@@ -1,28 +1,16 @@
 """``pygait walk``: the contract (JSON schema, exit codes, result file), on real runs."""
 
 import json
-from pathlib import Path
 
 import jsonschema
 import numpy as np
 import pytest
+from conftest import contract_schema
 
 from pygait.cli import main
 from pygait.sim.result import ARRAY_FIELDS, WalkResult
 
-SCHEMA = Path(__file__).resolve().parents[2] / "shared" / "contract" / "walk.schema.json"
-
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
-
-
-def _schema():
-    if not SCHEMA.is_file():
-        import os
-
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(f"contract schema missing: {SCHEMA}")
-        pytest.skip(f"contract schema missing: {SCHEMA}")
-    return json.loads(SCHEMA.read_text())
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +35,7 @@ def subject01_walk(shared_data, tmp_path_factory):
 def test_default_walk_follows_the_contract(default_walk):
     code, out = default_walk
     payload = json.loads((out / "w.json").read_text())
-    jsonschema.validate(payload, _schema())
+    jsonschema.validate(payload, contract_schema("walk"))
     assert (code == 0) == (payload["status"] == "ok")
     assert code in (0, 3)
     assert len(payload["steps"]) == 1
@@ -253,7 +241,7 @@ def test_impossible_step_length_exits_3_with_json(tmp_path, capsys):
                  str(tmp_path / "imp.json")])
     assert code == 3
     payload = json.loads((tmp_path / "imp.json").read_text())
-    jsonschema.validate(payload, _schema())
+    jsonschema.validate(payload, contract_schema("walk"))
     assert payload["status"] in ("infeasible", "fell")
     if "did not touch down" in payload["message"]:
         # no double support: the COM velocity reported is where the walk stopped, marked
