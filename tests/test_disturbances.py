@@ -99,6 +99,12 @@ def test_recovery_counts_the_steps_until_the_references_hold():
     assert records[0]["force_x_n"] == 100.0 and records[0]["body"] == "pelvis"
     fell = push_responses([late], 0.0, phases, steps, "fell")
     assert fell[0]["recovered_after_steps"] is None
+    # a walk that missed a reference by more than its tolerance still recovers
+    infeasible = push_responses([in_dsp], 0.0, phases, steps, "infeasible")
+    assert infeasible[0]["recovered_after_steps"] == 2
+    unfinished = [*phases[:-1], {k: v for k, v in phases[-1].items() if k != "end"}]
+    assert push_responses([late], 0.0, unfinished, steps, "infeasible")[0][
+        "recovered_after_steps"] is None
 
 
 def test_the_controller_meets_a_push_only_through_the_plant():

@@ -32,7 +32,8 @@ def push_responses(pushes: Sequence[Push], start: float, phases: list[dict],
     ``recovered_after_steps`` counts the steps from the pushed one (0: the pushed step
     itself) to the first from which on every step meets its references within
     :data:`RECOVERED_PCT` (only the checks measured after the push count in the pushed
-    step); ``None`` when the walk did not end "ok" or ended before that.
+    step); ``None`` when the walker fell or the walk ended before that (a walk that missed
+    a reference by more than its tolerance, status ``"infeasible"``, may still recover).
 
     Parameters
     ----------
@@ -52,7 +53,7 @@ def push_responses(pushes: Sequence[Push], start: float, phases: list[dict],
         pushed = next((phase["step"] for phase in phases
                        if phase["start"] <= t < phase.get("end", float("inf"))), None)
         recovered = None
-        if pushed is not None and status == "ok":
+        if pushed is not None and status != "fell":
             for first in range(pushed, len(steps)):
                 checks = [_checks_after(steps[k], phases, k, t) for k in range(first,
                                                                               len(steps))]
