@@ -167,8 +167,9 @@ class Walker:
         """Where a walk's wall time went (s): building the NLPs (``build``), in the solves
         evaluating the internal models' residuals, constraints and Jacobians
         (``model_evaluation``), solving the QPs (``qp``) and the rest of the SQP
-        (``sqp_other``), integrating the plant (``plant``), and everything else
-        (``other``: the phases' bookkeeping, state maps, PD loops, recording). ``before``
+        (``sqp_other``), integrating the plant (``plant``, with the PD loops' moments the
+        integrator evaluates at its stages), and everything else (``other``: the phases'
+        bookkeeping, state maps, recording). ``before``
         holds the phases' solver times (:meth:`SolveStats.times
         <pygait.control.mpc.SolveStats.times>`) at the walk's start."""
         solver = dict.fromkeys(("build", "solve", "evaluation", "qp"), 0.0)
