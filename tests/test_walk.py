@@ -356,3 +356,13 @@ def test_a_walk_repeats_from_its_json(default_walk, tmp_path):
             assert np.array_equal(getattr(first, name), getattr(second, name),
                                   equal_nan=True), name
     assert second.settings == first.settings
+
+
+def test_walk_help_stays_short(capsys, monkeypatch):
+    """A user reads ``pygait walk --help`` whole: it stays under 70 lines (at 80 columns)."""
+    monkeypatch.setenv("COLUMNS", "80")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["walk", "--help"])
+    assert exit_info.value.code == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert 20 < len(lines) < 70

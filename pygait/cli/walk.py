@@ -22,13 +22,10 @@ EXAMPLES = """examples:
   pygait walk --steps 4 --push 0.3:150 --push 1.6:-100:0:0.2
   pygait walk --config s01.json --trial ../shared/data/gait10dof18musc-subject01
 
-Without --trial the walker is the default subject (Winter's tables, 72.6 kg, 1.8034 m)
-starting from the embedded gait state. With --trial the subject, references, phase timing,
-posture references and initial state come from the trial, and the result is compared with
-its kinematics and moments (rmse_deg, moment_rmse_nm). --config takes a TOML file of
-settings ([ssp], [dsp], [pd], [solver], [simulation]; docs/cli.md) or a walk JSON, whose
-settings it repeats. Exit codes: 0 ok, 2 bad input, 3 the walk fell or missed its
-references (the JSON and the --out result are still written).
+Without --trial: the default subject (Winter's tables, 72.6 kg, 1.8034 m) from the embedded
+gait. With --trial: subject, references, timing, posture references and initial state from
+the trial, and the RMSE against it. --config: a settings TOML (docs/cli.md) or a walk JSON.
+Exit codes: 0 ok, 2 bad input, 3 fell or missed a reference (JSON and --out still written).
 """
 
 
@@ -52,12 +49,15 @@ def register(sub) -> None:
                    help="reference COM velocity(ies) at each double support's end, m/s")
     p.add_argument("--steps", type=int, default=2, help="number of steps (default 2, a stride)")
     p.add_argument("--prosthesis", default="none",
-                   help="none | passive[:SIDE] | spring[:K_NM_PER_RAD[:SIDE]] | spring::SIDE "
-                        "(SIDE right|left, default right; K default 540 N m/rad): a "
-                        "transtibial prosthesis on that side's ankle")
+                   help="a transtibial prosthesis: none | passive[:SIDE] | "
+                        "spring[:K_NM_PER_RAD[:SIDE]] (SIDE right|left, default right; K "
+                        "default 540)")
     p.add_argument("--push", action="append", default=[], metavar="T:FX[:FZ[:DURATION]]",
                    help="push the pelvis, unknown to the controller (s from the start, N "
                         "forward, N up: 0, s: 0.1); repeatable")
+    p.add_argument("--plant-mismatch", metavar="FRACTION[:SEED]",
+                   help="scale the plant's segments and passive parameters by U(1-f, 1+f), "
+                        "unknown to the controller")
     walk_arguments(p)
     p.add_argument("--out", type=Path, help="write the result (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
@@ -147,6 +147,7 @@ def _one_or_list(values: tuple[float, ...] | None):
 
 def run(args) -> int:
     from pygait.plant.disturbances import parse_push
+    from pygait.plant.mismatch import parse_mismatch
     from pygait.studies.walk import WalkSpec, run_walk
 
     if args.steps < 1:
@@ -156,6 +157,8 @@ def run(args) -> int:
             raise InputError(f"{flag}: output folder does not exist: {path.parent}")
     settings = walk_settings_of(args)
     pushes = [parse_push(text).to_dict() for text in args.push]
+    mismatch = (None if args.plant_mismatch is None
+                else parse_mismatch(args.plant_mismatch).to_dict())
     # one assembly for the command line, the studies and the sweeps (studies.walk)
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps,
@@ -163,7 +166,7 @@ def run(args) -> int:
                     com_velocity=_one_or_list(args.com_velocity), prosthesis=args.prosthesis,
                     trunk=args.trunk, prior=args.prior,
                     osim=None if args.osim is None else str(args.osim), mass=args.mass,
-                    height=args.height, pushes=pushes)
+                    height=args.height, pushes=pushes, plant_mismatch=mismatch)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()

@@ -102,7 +102,7 @@ class PhaseMachine:
             last = run.step_reports[-1] if run.step_reports else None
             if last is not None and last.com_velocity is None and step is not None:
                 # it fell in a double support: the COM velocity where the walk stopped
-                last.com_velocity = ReferenceCheck(step.com_velocity, run.com_velocity(),
+                last.com_velocity = ReferenceCheck(step.com_velocity, run.achieved_com_velocity(),
                                                    at="fall")
         run.report(done=True)
         if outcome.status != "ok":

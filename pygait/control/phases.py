@@ -215,7 +215,8 @@ class SingleSupport(Phase):
         if self.touched:
             return PhaseEnd()
         # no double support follows: the report's COM velocity is where the walk stopped
-        report.com_velocity = ReferenceCheck(self.step.com_velocity, run.com_velocity(),
+        report.com_velocity = ReferenceCheck(self.step.com_velocity,
+                                             run.achieved_com_velocity(),
                                              at="single_support_end")
         return PhaseEnd(False, f"step {self.step.step + 1}: the swing foot did not touch "
                                f"down within {self.overrun:g} x the planned single support")
@@ -322,7 +323,8 @@ class DoubleSupport(Phase):
     def end(self, run: WalkRun) -> PhaseEnd:
         duration = run.end_phase()
         report = run.step_reports[-1]
-        report.com_velocity = ReferenceCheck(self.step.com_velocity, run.com_velocity(),
+        report.com_velocity = ReferenceCheck(self.step.com_velocity,
+                                             run.achieved_com_velocity(),
                                              at="double_support_end")
         report.dsp_duration = PhaseDuration(self.step.dsp_duration, duration, self.ended_by)
         return PhaseEnd()

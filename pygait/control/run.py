@@ -52,6 +52,11 @@ class WalkRun:
     pushes
         Forces on the plant's bodies (:class:`~pygait.plant.disturbances.Push`, their times
         from ``state.t``); the plant is integrated up to each one's start and end.
+    plant_human
+        The plant's own model where it differs from the controller's ``human`` (a plant
+        mismatch): the reference checks read the COM velocity the plant achieved through
+        it (:meth:`achieved_com_velocity`), the controller the one it measures through
+        ``human`` (:meth:`com_velocity`).
     """
 
     RECORDED = ("time", "q", "v", "tau", "tau_command", "tau_passive", "grf", "points",
@@ -60,8 +65,10 @@ class WalkRun:
     def __init__(self, human: HumanModel, sim: Simulator, state: PlantState,
                  fall_check: Callable[[PlantState], None],
                  progress: Callable[[float, str], None] | None, planned: float,
-                 pushes: tuple[Push, ...] = ()) -> None:
+                 pushes: tuple[Push, ...] = (), plant_human: HumanModel | None = None
+                 ) -> None:
         self.human = human
+        self.plant_human = plant_human or human
         #: the pushes as ``(start, end, frame, fx, fz)`` in the plant's time
         self._pushes = [(state.t + push.time, state.t + push.end, push.frame, push.force_x,
                          push.force_z) for push in pushes]
@@ -139,8 +146,15 @@ class WalkRun:
         return False
 
     def com_velocity(self) -> float:
-        """The plant's horizontal whole-body COM velocity (m/s)."""
+        """The horizontal whole-body COM velocity (m/s) the controller measures: the
+        plant's state through the controller's model."""
         return float(self.human.com(self.state.q, self.state.v)[1][0])
+
+    def achieved_com_velocity(self) -> float:
+        """The plant's own horizontal whole-body COM velocity (m/s), for the reference
+        checks (:meth:`com_velocity` unless the plant differs from the controller's
+        model)."""
+        return float(self.plant_human.com(self.state.q, self.state.v)[1][0])
 
     def last_moments(self, joints: tuple[str, ...]) -> np.ndarray:
         """The moments last applied at the named plant joints (zero before the first

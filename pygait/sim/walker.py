@@ -34,6 +34,7 @@ from pygait.model import HumanModel
 from pygait.plant.disturbances import Push
 from pygait.plant.dynamics import Plant
 from pygait.plant.integrator import Simulator
+from pygait.plant.mismatch import PlantMismatch
 from pygait.plant.parameters import PlantParameters, walking_default
 from pygait.sim.metrics import pd_tracking
 from pygait.sim.recovery import push_responses
@@ -71,12 +72,16 @@ class Walker:
         (:func:`~pygait.plant.parameters.table_2_3_roles`); the plant switches at every
         phase change and each phase's internal model uses that phase's set. ``params`` is
         then only the initial set.
+    plant_mismatch
+        Optional :class:`~pygait.plant.mismatch.PlantMismatch`: the plant's segments and
+        passive parameters scaled by its factors, the internal models nominal.
     """
 
     def __init__(self, subject: Subject, params: PlantParameters | None = None,
                  settings: WalkSettings | None = None,
                  prosthesis_side: str | None = None,
-                 phase_params: Callable[[str, str], PlantParameters] | None = None) -> None:
+                 phase_params: Callable[[str, str], PlantParameters] | None = None,
+                 plant_mismatch: PlantMismatch | None = None) -> None:
         if prosthesis_side is not None:
             try:
                 check_side(prosthesis_side)
@@ -89,7 +94,11 @@ class Walker:
         self.prosthesis_side = prosthesis_side
         self.phase_params = phase_params
         self.human = HumanModel(subject)
-        self.plant = Plant(self.human, self.params)
+        self.plant_mismatch = plant_mismatch
+        #: the plant's model: the subject's, or its segments scaled by the mismatch
+        self.plant_human = self.human if plant_mismatch is None else HumanModel(
+            subject, urdf=plant_mismatch.urdf(self.human.urdf))
+        self.plant = Plant(self.plant_human, self._plant_params(self.params))
         self.fall_detector = FallDetector(self.human, self.settings.simulation.fall_height)
         #: the subject's units of the settings' moments, rates and gains
         self.scale = BodyScale.of(subject)
@@ -159,8 +168,13 @@ class Walker:
             return self.plant
         key = (kind, stance)
         if key not in self._plants:
-            self._plants[key] = Plant(self.human, self._params(kind, stance))
+            self._plants[key] = Plant(self.plant_human,
+                                      self._plant_params(self._params(kind, stance)))
         return self._plants[key]
+
+    def _plant_params(self, params: PlantParameters) -> PlantParameters:
+        """The plant's passive parameters for the controller's ``params``."""
+        return params if self.plant_mismatch is None else self.plant_mismatch.params(params)
 
     def _time_split(self, before: dict[tuple[str, str], dict[str, float]], plant_s: float,
                     wall: float) -> dict[str, float]:
@@ -231,7 +245,7 @@ class Walker:
         s = self.settings
         sim = Simulator(self.plant, tolerance=s.simulation.tolerance)
         run = WalkRun(self.human, sim, sim.initial_state(q0, v0), self.fall_detector,
-                      progress, planned, tuple(pushes))
+                      progress, planned, tuple(pushes), self.plant_human)
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
         try:
             outcome = machine.run(run, plan, self.schedule(plan, steps), steps)
@@ -266,6 +280,8 @@ class Walker:
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
             "time_split_s": self._time_split(before, run.plant_s, wall),
         }
+        if self.plant_mismatch is not None:
+            summary["plant_mismatch"] = self.plant_mismatch.to_dict()
         if pushes:
             summary["pushes"] = push_responses(pushes, float(rec["time"][0]), run.phases,
                                                summary["steps"], outcome.status)

@@ -56,6 +56,10 @@ class WalkSpec:
         Forces on the plant's bodies, each in the plain form of
         :meth:`Push.to_dict <pygait.plant.disturbances.Push.to_dict>` (as ``pygait walk
         --push``).
+    plant_mismatch : dict or None
+        The plant's segments and passive parameters scaled (the plain form of
+        :meth:`PlantMismatch.to_dict <pygait.plant.mismatch.PlantMismatch.to_dict>`, as
+        ``pygait walk --plant-mismatch``).
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
@@ -76,6 +80,7 @@ class WalkSpec:
     mass: float | None = None
     height: float | None = None
     pushes: list[dict] = field(default_factory=list)
+    plant_mismatch: dict | None = None
     meta: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
 
@@ -255,12 +260,14 @@ def run_walk(spec: WalkSpec, settings=None,
     """
     from pygait.core.errors import InputError
     from pygait.plant.disturbances import Push
+    from pygait.plant.mismatch import PlantMismatch
     from pygait.sim.plans import controller_inputs
     from pygait.sim.walker import Walker
 
     if spec.steps < 1:
         raise InputError(f"steps must be >= 1, got {spec.steps}")
     pushes = [Push.from_dict(push) for push in spec.pushes]
+    mismatch = None if spec.plant_mismatch is None else PlantMismatch(**spec.plant_mismatch)
     if settings is None:
         settings = walk_settings(spec.settings)
     setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk, spec.prior,
@@ -268,7 +275,7 @@ def run_walk(spec: WalkSpec, settings=None,
     plan = setup.plan.with_references(spec.step_length, spec.com_velocity)
     walker = Walker(setup.subject, setup.params, settings,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
-                    phase_params=setup.phase_params)
+                    phase_params=setup.phase_params, plant_mismatch=mismatch)
     result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress,
                          pushes=pushes)
     summary = dict(result.summary)
