@@ -64,6 +64,14 @@ def test_malformed_mismatches_are_input_errors(text, message):
         parse_mismatch(text)
 
 
+def test_a_mismatch_reads_back_its_plain_form():
+    mismatch = PlantMismatch(0.05, 3)
+    assert PlantMismatch.from_dict(mismatch.to_dict()) == mismatch
+    assert PlantMismatch.from_dict({"fraction": 0.1}) == PlantMismatch(0.1, 0)
+    with pytest.raises(InputError, match="takes 'fraction' and 'seed'"):
+        PlantMismatch.from_dict({"fraction": 0.1, "sead": 2})
+
+
 def test_a_bad_mismatch_exits_2_with_one_line(capsys):
     assert main(["walk", "--steps", "1", "--quiet", "--plant-mismatch", "0.05:x"]) == 2
     err = capsys.readouterr().err.strip()

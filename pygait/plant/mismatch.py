@@ -104,8 +104,23 @@ class PlantMismatch:
         return replace(out, **contact)
 
     def to_dict(self) -> dict:
-        """The plain form a walk's JSON records."""
+        """The plain form a walk's JSON records (:meth:`from_dict` reads it back)."""
         return {"fraction": self.fraction, "seed": self.seed}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlantMismatch:
+        """Inverse of :meth:`to_dict` (``seed`` may be left out).
+
+        Raises
+        ------
+        InputError
+            No ``fraction``, a key other than ``fraction`` and ``seed``, or values
+            :class:`PlantMismatch` rejects.
+        """
+        unknown = set(data) - {"fraction", "seed"}
+        if "fraction" not in data or unknown:
+            raise InputError(f"a plant mismatch takes 'fraction' and 'seed', got {data!r}")
+        return cls(data["fraction"], data.get("seed", 0))
 
 
 def parse_mismatch(text: str) -> PlantMismatch:

@@ -267,7 +267,8 @@ def run_walk(spec: WalkSpec, settings=None,
     if spec.steps < 1:
         raise InputError(f"steps must be >= 1, got {spec.steps}")
     pushes = [Push.from_dict(push) for push in spec.pushes]
-    mismatch = None if spec.plant_mismatch is None else PlantMismatch(**spec.plant_mismatch)
+    mismatch = (None if spec.plant_mismatch is None
+                else PlantMismatch.from_dict(spec.plant_mismatch))
     if settings is None:
         settings = walk_settings(spec.settings)
     setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk, spec.prior,
