@@ -53,11 +53,12 @@ def register(sub) -> None:
                         "spring[:K_NM_PER_RAD[:SIDE]] (SIDE right|left, default right; K "
                         "default 540)")
     p.add_argument("--push", action="append", default=[], metavar="T:FX[:FZ[:DURATION]]",
-                   help="push the pelvis, unknown to the controller (s from the start, N "
-                        "forward, N up: 0, s: 0.1); repeatable")
+                   help="push the pelvis (s from the start, N forward, N up: 0, s: 0.1); "
+                        "repeatable")
     p.add_argument("--plant-mismatch", metavar="FRACTION[:SEED]",
-                   help="scale the plant's segments and passive parameters by U(1-f, 1+f), "
-                        "unknown to the controller")
+                   help="plant segments and passive parameters x U(1-f, 1+f)")
+    p.add_argument("--state-noise", metavar="DEG[:SEED]",
+                   help="N(0, DEG) errors on the angles the controller measures")
     walk_arguments(p)
     p.add_argument("--out", type=Path, help="write the result (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
@@ -95,9 +96,8 @@ def walk_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, metavar="FILE",
                    help="settings: a TOML file or a walk JSON (its settings)")
     p.add_argument("--prior", default="effort", choices=PRIORS,
-                   help="what the MPCs' regularisation pulls towards: 'effort' (default, "
-                        "predictive: the controller is told no measured motion) or "
-                        "'measured' (the trial's moments and stance knee: tracking)")
+                   help="the MPCs' regularisation's target: 'effort' (default, predictive: "
+                        "no measured motion) or 'measured' (the trial's moments and knee)")
     p.add_argument("--max-iter", type=int, default=None,
                    help="SQP iterations per MPC solve (default 8)")
 
@@ -146,6 +146,7 @@ def _one_or_list(values: tuple[float, ...] | None):
 
 
 def run(args) -> int:
+    from pygait.control.state_noise import parse_state_noise
     from pygait.plant.disturbances import parse_push
     from pygait.plant.mismatch import parse_mismatch
     from pygait.studies.walk import WalkSpec, run_walk
@@ -159,6 +160,8 @@ def run(args) -> int:
     pushes = [parse_push(text).to_dict() for text in args.push]
     mismatch = (None if args.plant_mismatch is None
                 else parse_mismatch(args.plant_mismatch).to_dict())
+    noise = (None if args.state_noise is None
+             else parse_state_noise(args.state_noise).to_dict())
     # one assembly for the command line, the studies and the sweeps (studies.walk)
     spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
                     params=args.params, steps=args.steps,
@@ -166,7 +169,8 @@ def run(args) -> int:
                     com_velocity=_one_or_list(args.com_velocity), prosthesis=args.prosthesis,
                     trunk=args.trunk, prior=args.prior,
                     osim=None if args.osim is None else str(args.osim), mass=args.mass,
-                    height=args.height, pushes=pushes, plant_mismatch=mismatch)
+                    height=args.height, pushes=pushes, plant_mismatch=mismatch,
+                    state_noise=noise)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()

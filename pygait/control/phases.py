@@ -148,7 +148,7 @@ class SingleSupport(Phase):
         self.plan = plan
         # the knee's reference starts at the knee the double support left and moves to its
         # target with the ramp's time constant
-        knee = run.state.q[run.human.index(f"knee_angle_{LETTER[self.stance]}")]
+        knee = run.measured().q[run.human.index(f"knee_angle_{LETTER[self.stance]}")]
         self.knee_offset = float(knee) - plan.knee_target(0.0)
 
     def knee_reference(self, j: int, elapsed: float) -> float:
@@ -159,7 +159,7 @@ class SingleSupport(Phase):
     def sample(self, run: WalkRun) -> bool:
         if self.j >= self.n_max:
             return True
-        human, state = run.human, run.state
+        human, state = run.human, run.measured()
         x = plant_to_ssp(human, state.q, state.v, self.stance, self.model).x
         # the plant's ground in the model's frame: as high as the stance foot has sunk
         # into the penalty ground
@@ -188,7 +188,7 @@ class SingleSupport(Phase):
                                      self.knee_reference(j, state.t - self.start),
                                      self.scale.torque(LOOP_LIMIT))
         run.record(torque(state.t, state.q, state.v))
-        run.advance(torque)
+        run.advance(run.sensed(torque))
         run.report()
         self.j += 1
         heel_down, toe_down = np.isfinite(run.state.anchors[foot_points(self.swing)])
@@ -288,7 +288,7 @@ class DoubleSupport(Phase):
         if j > 0 and j + 1 >= self.n_end and run.com_velocity() >= target:
             self.ended_by = "velocity"
             return True
-        human, state = run.human, run.state
+        human, state = run.human, run.measured()
         x = plant_to_dsp(human, state.q, state.v, self.leading, self.model).x
         params = contact_parameters(human, state.q, state.anchors, self.leading)
         ends = [self.n_end] + [n for n in (self.n_end + 1, self.n_end - 1)
@@ -308,9 +308,9 @@ class DoubleSupport(Phase):
         armed = j >= self.n_end  # the planned end's sample, or one more
         before = run.com_velocity() if armed else 0.0
         if armed:
-            reached = run.advance_to(torque, target)
+            reached = run.advance_to(run.sensed(torque), target)
         else:
-            run.advance(torque)
+            run.advance(run.sensed(torque))
             reached = False
         run.report()
         if reached:

@@ -12,6 +12,7 @@ import numpy as np
 
 from pygait.control.mpc import Plan
 from pygait.control.reports import StepReport
+from pygait.control.state_noise import NoiseSampler
 from pygait.internal.common import MPC_SAMPLE
 from pygait.model import HumanModel, joint_values
 from pygait.plant.disturbances import Push
@@ -57,6 +58,9 @@ class WalkRun:
         mismatch): the reference checks read the COM velocity the plant achieved through
         it (:meth:`achieved_com_velocity`), the controller the one it measures through
         ``human`` (:meth:`com_velocity`).
+    noise
+        Errors on what the controller measures (:meth:`measured`, :meth:`sensed`), or
+        ``None``: it measures the plant's state.
     """
 
     RECORDED = ("time", "q", "v", "tau", "tau_command", "tau_passive", "grf", "points",
@@ -65,8 +69,8 @@ class WalkRun:
     def __init__(self, human: HumanModel, sim: Simulator, state: PlantState,
                  fall_check: Callable[[PlantState], None],
                  progress: Callable[[float, str], None] | None, planned: float,
-                 pushes: tuple[Push, ...] = (), plant_human: HumanModel | None = None
-                 ) -> None:
+                 pushes: tuple[Push, ...] = (), plant_human: HumanModel | None = None,
+                 noise: NoiseSampler | None = None) -> None:
         self.human = human
         self.plant_human = plant_human or human
         #: the pushes as ``(start, end, frame, fx, fz)`` in the plant's time
@@ -74,6 +78,8 @@ class WalkRun:
                          push.force_z) for push in pushes]
         self.sim = sim
         self.state = state
+        self.noise = noise
+        self._errors: tuple[int, np.ndarray, np.ndarray] | None = None
         self.fall_check = fall_check
         self.progress = progress
         self.planned = planned
@@ -89,6 +95,31 @@ class WalkRun:
         self.plant_s = 0.0  # wall time integrating the plant (s)
         self._wall0 = time.perf_counter()
         self._t0 = state.t
+
+    # ------------------------------------------------------------------ measurement
+    def _sample_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """This sample's measurement errors (drawn once per recorded sample)."""
+        sample = len(self.rec["time"])
+        if self._errors is None or self._errors[0] != sample:
+            self._errors = (sample, *self.noise.draw(len(self.state.v)))
+        return self._errors[1], self._errors[2]
+
+    def measured(self) -> PlantState:
+        """The plant state as the controller measures it in the current sample: the
+        plant's, or with this sample's errors on its angles and rates (its time and
+        contact anchors are the plant's)."""
+        if self.noise is None:
+            return self.state
+        dq, dv = self._sample_errors()
+        st = self.state
+        return PlantState(st.t, st.q + dq, st.v + dv, st.anchors)
+
+    def sensed(self, torque: Callable) -> Callable:
+        """``torque`` (a feedback law of the plant state) fed the measured state: the
+        plant's state plus this sample's errors, held while the plant is integrated."""
+        if self.noise is None:
+            return torque
+        return _Sensed(torque, *self._sample_errors())
 
     # ------------------------------------------------------------------ the plant
     def use_plant(self, plant: Plant) -> None:
@@ -147,8 +178,9 @@ class WalkRun:
 
     def com_velocity(self) -> float:
         """The horizontal whole-body COM velocity (m/s) the controller measures: the
-        plant's state through the controller's model."""
-        return float(self.human.com(self.state.q, self.state.v)[1][0])
+        measured state (:meth:`measured`) through the controller's model."""
+        st = self.measured()
+        return float(self.human.com(st.q, st.v)[1][0])
 
     def achieved_com_velocity(self) -> float:
         """The plant's own horizontal whole-body COM velocity (m/s), for the reference
@@ -196,3 +228,18 @@ class WalkRun:
     def phase_open(self) -> bool:
         """Whether the last phase record is not closed yet."""
         return bool(self.phases) and "end" not in self.phases[-1]
+
+
+class _Sensed:
+    """A feedback law evaluated at the plant's state plus fixed measurement errors; its
+    gains (for the integrator's implicit stage) are the law's."""
+
+    def __init__(self, torque: Callable, dq: np.ndarray, dv: np.ndarray) -> None:
+        self.torque = torque
+        self.dq, self.dv = dq, dv
+        gains = getattr(torque, "feedback_gains", None)
+        if gains is not None:
+            self.feedback_gains = gains
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.torque(t, q + self.dq, v + self.dv)

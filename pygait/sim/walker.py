@@ -25,6 +25,7 @@ from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.run import WalkRun
 from pygait.control.scale import BodyScale
 from pygait.control.settings import WalkSettings
+from pygait.control.state_noise import StateNoise, rotational_coordinates
 from pygait.control.ssp_mpc import SSP_MAX_RATES, SSPController
 from pygait.core.errors import InputError
 from pygait.core.sides import check_side, letter, other_side
@@ -206,7 +207,8 @@ class Walker:
     # ------------------------------------------------------------------ the walk
     def walk(self, q0: np.ndarray, v0: np.ndarray, plan: GaitPlan, steps: int = 2,
              progress: Callable[[float, str], None] | None = None,
-             pushes: Sequence[Push] = ()) -> WalkResult:
+             pushes: Sequence[Push] = (), state_noise: StateNoise | None = None
+             ) -> WalkResult:
         """Walk ``steps`` steps (a single and a double support each) from the plant state
         ``(q0, v0)``.
 
@@ -225,6 +227,9 @@ class Walker:
             from the walk's start, within its planned duration); the controller is not told
             of them. ``summary["pushes"]`` records each with its response
             (:func:`~pygait.sim.recovery.push_responses`).
+        state_noise
+            Errors on the angles and rates the controller measures
+            (:class:`~pygait.control.state_noise.StateNoise`), or ``None``.
 
         Returns
         -------
@@ -244,8 +249,14 @@ class Walker:
         before = {key: phase.mpc.stats.times() for key, phase in self._phases.items()}
         s = self.settings
         sim = Simulator(self.plant, tolerance=s.simulation.tolerance)
+        noise = None
+        if state_noise is not None:
+            first = plan.step(0)
+            noise = state_noise.sampler(
+                np.array([self.human.index(name) for name in rotational_coordinates()]),
+                2.0 * (first.ssp_duration + first.dsp_duration))
         run = WalkRun(self.human, sim, sim.initial_state(q0, v0), self.fall_detector,
-                      progress, planned, tuple(pushes), self.plant_human)
+                      progress, planned, tuple(pushes), self.plant_human, noise)
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
         try:
             outcome = machine.run(run, plan, self.schedule(plan, steps), steps)
@@ -282,6 +293,8 @@ class Walker:
         }
         if self.plant_mismatch is not None:
             summary["plant_mismatch"] = self.plant_mismatch.to_dict()
+        if state_noise is not None:
+            summary["state_noise"] = state_noise.to_dict()
         if pushes:
             summary["pushes"] = push_responses(pushes, float(rec["time"][0]), run.phases,
                                                summary["steps"], outcome.status)

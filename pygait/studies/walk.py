@@ -60,6 +60,10 @@ class WalkSpec:
         The plant's segments and passive parameters scaled (the plain form of
         :meth:`PlantMismatch.to_dict <pygait.plant.mismatch.PlantMismatch.to_dict>`, as
         ``pygait walk --plant-mismatch``).
+    state_noise : dict or None
+        Errors on what the controller measures (the plain form of
+        :meth:`StateNoise.to_dict <pygait.control.state_noise.StateNoise.to_dict>`, as
+        ``pygait walk --state-noise``).
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
@@ -81,6 +85,7 @@ class WalkSpec:
     height: float | None = None
     pushes: list[dict] = field(default_factory=list)
     plant_mismatch: dict | None = None
+    state_noise: dict | None = None
     meta: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
 
@@ -258,6 +263,7 @@ def run_walk(spec: WalkSpec, settings=None,
         Its summary is the ``pygait walk --json`` object (with ``params_source``,
         ``prosthesis``, ``subject`` and, with a trial, the RMSE tables and ``trial``).
     """
+    from pygait.control.state_noise import StateNoise
     from pygait.core.errors import InputError
     from pygait.plant.disturbances import Push
     from pygait.plant.mismatch import PlantMismatch
@@ -269,6 +275,7 @@ def run_walk(spec: WalkSpec, settings=None,
     pushes = [Push.from_dict(push) for push in spec.pushes]
     mismatch = (None if spec.plant_mismatch is None
                 else PlantMismatch.from_dict(spec.plant_mismatch))
+    noise = None if spec.state_noise is None else StateNoise.from_dict(spec.state_noise)
     if settings is None:
         settings = walk_settings(spec.settings)
     setup = prepare(spec.trial, spec.params, spec.prosthesis, spec.trunk, spec.prior,
@@ -278,7 +285,7 @@ def run_walk(spec: WalkSpec, settings=None,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
                     phase_params=setup.phase_params, plant_mismatch=mismatch)
     result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress,
-                         pushes=pushes)
+                         pushes=pushes, state_noise=noise)
     summary = dict(result.summary)
     summary["params_source"] = setup.params_source
     summary["prosthesis"] = spec.prosthesis
