@@ -25,8 +25,8 @@ from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.run import WalkRun
 from pygait.control.scale import BodyScale
 from pygait.control.settings import WalkSettings
-from pygait.control.state_noise import StateNoise, rotational_coordinates
 from pygait.control.ssp_mpc import SSP_MAX_RATES, SSPController
+from pygait.control.state_noise import StateNoise, rotational_coordinates
 from pygait.core.errors import InputError
 from pygait.core.sides import check_side, letter, other_side
 from pygait.internal.dsp_contact import DSPContactModel
