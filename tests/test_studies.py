@@ -518,9 +518,9 @@ def test_sweep_local_cluster_keeps_walks_where_they_were_placed():
     """The sweep's own LocalCluster runs without work stealing: a loose placement
     (``allow_other_workers``) does not stop a thief, which would build a group's NLPs a
     second time; without the stealing extension a walk waits for its preferred worker."""
-    from pygait.studies.sweep import _client
+    from pygait.studies.sweep import dask_client
 
-    client, cluster = _client(None, 1)
+    client, cluster = dask_client(None, 1)
     try:
         assert "stealing" not in cluster.scheduler.extensions
     finally:

@@ -39,17 +39,24 @@ first as above and the others with one reference at a time scaled by 1 -+ 0.0001
 each variant's per-step error mean, SD, min and max over its N walks. Compare variants
 against it.
 
+robustness: walks that survive (complete every step, fallen or not) with --plant-mismatch
+FRACTION and/or --state-noise DEG over seeds 1..--seeds, with 0.1 s pelvis pushes of
+--push-fractions x body weight forward and backward at the planned middle of step 2's single
+and double support, and with --bisect the largest push survived in those four cases
+(bisection to 0.02 x body weight). Writes table.md/table.json (survival rates, largest
+pushes) and runs/<key>.json; runs on Dask like population.
+
 Outputs in --out: table.md, table.json, <study>_angles.png, <study>_moments.png (the
 variants' mean step overlaid, Figs. 7.1-7.12) and runs/<variant>.npz + .json (each walk;
 repeats runs/<variant>~K.json). Exit codes: 0 every run ok (repeats included), 2 bad input,
 3 some run was not ok (the tables are written).
 """
 
-STUDIES = ("speeds", "prosthesis", "population")
+STUDIES = ("speeds", "prosthesis", "population", "robustness")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("study", help="Ch. 7 studies: speeds, prosthesis",
+    p = sub.add_parser("study", help="Ch. 7 studies (speeds, prosthesis), population, robustness",
                        description="Run a predictive study (a set of walks), write its "
                                    "table (Markdown + JSON) and comparison figures.",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -65,10 +72,23 @@ def register(sub) -> None:
     p.add_argument("--repeats", type=int, default=1,
                    help="walks per variant, the references nudged by 0.01 %% in the "
                         "repeats (default 1); the spread table summarises them")
+    p.add_argument("--plant-mismatch", type=float, metavar="FRACTION",
+                   help="robustness: a plant mismatch per seed")
+    p.add_argument("--state-noise", type=float, metavar="DEG",
+                   help="robustness: a state noise per seed")
+    p.add_argument("--seeds", type=int, default=10,
+                   help="robustness: seeds 1..N of the mismatch or noise (default 10)")
+    p.add_argument("--push-fractions", metavar="F[,F...]",
+                   help="robustness: push magnitudes as fractions of the body weight")
+    p.add_argument("--bisect", action="store_true",
+                   help="robustness: find the largest survived push in each case")
     p.add_argument("--workers", type=int,
-                   help="population: LocalCluster worker processes (default: one per core)")
-    p.add_argument("--scheduler", help="population: address of an existing Dask scheduler")
-    p.add_argument("--json", type=Path, help="population: write the rows as JSON here")
+                   help="population, robustness: LocalCluster worker processes (default: "
+                        "one per core)")
+    p.add_argument("--scheduler",
+                   help="population, robustness: address of an existing Dask scheduler")
+    p.add_argument("--json", type=Path,
+                   help="population, robustness: write the table JSON here too")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(run=run)
@@ -192,15 +212,115 @@ def _run_population(args) -> int:
     return 0
 
 
+def _fractions(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if not values or not all(0.0 < v < 10.0 for v in values):
+        raise InputError(f"--push-fractions takes fractions of the body weight in (0, 10), "
+                         f"comma-separated, got {text!r}")
+    return values
+
+
+def _run_robustness(args) -> int:
+    """``pygait study robustness``: survival over seeds and pushes, and the largest push
+    survived, on Dask."""
+    from pygait.control.state_noise import StateNoise
+    from pygait.plant.mismatch import PlantMismatch
+    from pygait.studies import robustness as rb
+    from pygait.studies.sweep import dask_client, run_sweep
+    from pygait.studies.walk import WalkSpec, prepare
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
+    if args.seeds < 1:
+        raise InputError(f"--seeds must be >= 1, got {args.seeds}")
+    fractions = None if args.push_fractions is None else _fractions(args.push_fractions)
+    if args.plant_mismatch is not None:
+        PlantMismatch(args.plant_mismatch)  # a bad fraction: one line, exit 2
+    if args.state_noise is not None:
+        StateNoise(args.state_noise)
+    if (args.plant_mismatch is None and args.state_noise is None and fractions is None
+            and not args.bisect):
+        raise InputError("the robustness study needs --plant-mismatch, --state-noise, "
+                         "--push-fractions or --bisect")
+    t0 = time.perf_counter()
+    settings = walk_settings_of(args).to_dict()
+    trial = None if args.trial is None else str(Path(args.trial).resolve())
+    setup = prepare(trial, args.params, trunk=args.trunk, prior=args.prior)
+    weight = rb.body_weight(setup.subject.mass)
+    base = WalkSpec(key="base", trial=trial, params=args.params, steps=args.steps,
+                    trunk=args.trunk, prior=args.prior, settings=settings)
+    specs = []
+    if args.plant_mismatch is not None or args.state_noise is not None:
+        specs += rb.seed_specs(base, range(1, args.seeds + 1), args.plant_mismatch,
+                               args.state_noise)
+    if fractions is not None:
+        specs += rb.push_specs(base, fractions, weight, setup.plan)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create {args.out}: {exc.strerror or exc}") from None
+
+    def on_row(row: dict, skipped: bool) -> None:
+        if not args.quiet:
+            what = "done before" if skipped else f"{row['wall_time_s']:.1f} s"
+            alive = "survived" if rb.survived(row) else "did not survive"
+            print(f"{row['key']}: {row['status']}, {alive}, {what}", flush=True)
+
+    client, cluster = dask_client(args.scheduler, args.workers)
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+        rows = []
+        if specs:
+            rows = run_sweep(specs, args.out, on_row=on_row, client=client)["rows"]
+        largest = None
+        if args.bisect:
+            def walk(batch):
+                return run_sweep(batch, args.out, on_row=on_row, client=client)["rows"]
+
+            def on_round(k: int, last: dict) -> None:
+                if not args.quiet:
+                    print(f"bisection round {k}: " + ", ".join(
+                        f"{name} {w['fraction_of_weight']:g} "
+                        f"{'survived' if w['survived'] else 'not survived'}"
+                        for name, w in last.items()), flush=True)
+
+            largest = rb.bisect_pushes(base, weight, setup.plan, walk, on_round=on_round)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    payload = {"study": "robustness", "subject": setup.subject.name,
+               "trial": None if setup.trial is None else setup.trial.name,
+               "steps": args.steps, "params": args.params, "prior": args.prior,
+               "settings": settings, "body_weight_n": weight,
+               "push": {"step": rb.PUSH_STEP, "duration_s": rb.PUSH_DURATION,
+                        "times_s": {phase: rb.push_time(setup.plan, phase)
+                                    for phase in ("ssp", "dsp")}},
+               "survival": rb.survival_table(rows), "rows": rows,
+               "largest_push": largest, "tolerance": rb.BISECT_TOLERANCE,
+               "wall_time_s": time.perf_counter() - t0, "workers": workers}
+    write_json(args.out / "table.json", payload)
+    text = rb.format_robustness(payload)
+    write_text_atomic(args.out / "table.md", text)
+    if args.json is not None:
+        write_json(args.json, payload)
+    print(text)
+    return 0
+
+
 def run(args) -> int:
     from pygait.studies.walk import run_walk
 
     if args.steps is None:
-        args.steps = 10 if args.study == "population" else 2
-    if args.study == "population":
+        args.steps = 10 if args.study in ("population", "robustness") else 2
+    if args.study in ("population", "robustness"):
         if args.steps < 1:
             raise InputError(f"--steps must be >= 1, got {args.steps}")
-        return _run_population(args)
+        return _run_population(args) if args.study == "population" else \
+            _run_robustness(args)
 
     t0 = time.perf_counter()
     if args.steps < 1:

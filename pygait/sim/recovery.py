@@ -26,8 +26,8 @@ def _checks_after(step: dict, phases: list[dict], index: int, t: float) -> list[
 
 def push_responses(pushes: Sequence[Push], start: float, phases: list[dict],
                    steps: list[dict], status: str) -> list[dict]:
-    """Each push's record for the walk JSON: the push, the step it began in (``step``,
-    1-based) and ``recovered_after_steps``.
+    """Each push's record for the walk JSON: the push, the step and the phase kind it began
+    in (``step``, 1-based; ``phase``, ``"ssp"`` or ``"dsp"``) and ``recovered_after_steps``.
 
     ``recovered_after_steps`` counts the steps from the pushed one (0: the pushed step
     itself) to the first from which on every step meets its references within
@@ -50,8 +50,9 @@ def push_responses(pushes: Sequence[Push], start: float, phases: list[dict],
     out = []
     for push in pushes:
         t = start + push.time
-        pushed = next((phase["step"] for phase in phases
+        during = next((phase for phase in phases
                        if phase["start"] <= t < phase.get("end", float("inf"))), None)
+        pushed = None if during is None else during["step"]
         recovered = None
         if pushed is not None and status != "fell":
             for first in range(pushed, len(steps)):
@@ -62,5 +63,6 @@ def push_responses(pushes: Sequence[Push], start: float, phases: list[dict],
                     recovered = first - pushed
                     break
         out.append({**push.to_dict(), "step": None if pushed is None else pushed + 1,
+                    "phase": None if during is None else during["kind"],
                     "recovered_after_steps": recovered})
     return out

@@ -38,7 +38,7 @@ from pygait.studies.walk import WalkSpec, run_walk
 
 __all__ = ["result_row", "error_row", "run_fingerprint", "run_point", "sweep_specs",
            "run_sweep", "write_sweep", "plot_shortfall", "CSV_COLUMNS", "spec_key",
-           "graph_group", "assign_workers"]
+           "graph_group", "assign_workers", "walk_completed", "dask_client"]
 
 #: Columns of ``sweep.csv`` before the per-step columns.
 CSV_COLUMNS = ("key", "stiffness_nm_per_rad", "prosthesis", "side", "speed",
@@ -111,11 +111,23 @@ def result_row(spec: WalkSpec, summary: dict[str, Any]) -> dict[str, Any]:
             "com_velocity_error_pct": {"prosthesis_stance": mean["stance"],
                                        "intact_stance": mean["swing"]},
             "status": summary.get("status", "error"), "message": summary.get("message", ""),
+            "completed": walk_completed(summary, spec.steps),
+            **({"pushes": summary["pushes"]} if summary.get("pushes") else {}),
             "wall_time_s": float(summary.get("wall_time_s", 0.0)),
             "simulated_time_s": float(summary.get("simulated_time_s", 0.0)),
             "mpc": {k: mpc[k] for k in ("solves", "median_solve_ms", "max_solve_ms",
                                         "failures") if k in mpc},
             "fingerprint": run_fingerprint(spec)}
+
+
+def walk_completed(summary: dict[str, Any], steps: int) -> bool:
+    """Whether a walk took all its ``steps`` steps: it did not fall, every swing foot
+    touched down and every double support ended."""
+    done = summary.get("steps", [])
+    return (summary.get("status") in ("ok", "infeasible") and len(done) == steps
+            and all(step.get("touched_down") and
+                    step.get("com_velocity", {}).get("at") == "double_support_end"
+                    for step in done))
 
 
 def error_row(spec: WalkSpec, message: str, wall_time_s: float = 0.0) -> dict[str, Any]:
@@ -132,7 +144,8 @@ def error_row(spec: WalkSpec, message: str, wall_time_s: float = 0.0) -> dict[st
                            "com_velocity": spec.com_velocity},
             "steps": [], "com_velocity_error_pct": {"prosthesis_stance": None,
                                                      "intact_stance": None},
-            "status": "error", "message": message, "wall_time_s": float(wall_time_s),
+            "status": "error", "message": message, "completed": False,
+            "wall_time_s": float(wall_time_s),
             "simulated_time_s": 0.0, "mpc": {}, "fingerprint": run_fingerprint(spec)}
 
 
@@ -259,7 +272,7 @@ def _read_row(path: Path) -> dict[str, Any] | None:
     return row if isinstance(row, dict) and "status" in row else None
 
 
-def _client(scheduler: str | None, workers: int | None):
+def dask_client(scheduler: str | None, workers: int | None):
     """``(client, cluster or None)``: a client of ``scheduler`` or of a new LocalCluster."""
     import dask
     from distributed import Client, LocalCluster
@@ -337,8 +350,8 @@ def assign_workers(specs: Sequence[WalkSpec], addresses: Sequence[str]
 
 def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
               scheduler: str | None = None, workers: int | None = None,
-              on_row: Callable[[dict[str, Any], bool], None] | None = None
-              ) -> dict[str, Any]:
+              on_row: Callable[[dict[str, Any], bool], None] | None = None,
+              client=None) -> dict[str, Any]:
     """Run the walks on Dask, each finished row written to ``out_dir/runs/<key>.json``.
 
     Parameters
@@ -356,6 +369,9 @@ def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
     on_row : callable, optional
         ``on_row(row, skipped)`` after each row is available (``skipped``: read back from
         an earlier run).
+    client : distributed.Client, optional
+        A client to run on (:func:`dask_client`; left open), instead of ``scheduler`` or
+        ``workers``: successive sweeps keep its workers warm.
 
     Returns
     -------
@@ -385,7 +401,9 @@ def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
     if todo:
         from distributed import as_completed
 
-        client, cluster = _client(scheduler, workers)
+        own = client is None
+        if own:
+            client, cluster = dask_client(scheduler, workers)
         try:
             addresses = sorted(client.scheduler_info().get("workers", {}))
             n_workers = len(addresses)
@@ -407,9 +425,10 @@ def run_sweep(specs: Sequence[WalkSpec], out_dir: str | os.PathLike, *,
                 if on_row is not None:
                     on_row(row, False)
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            if own:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
     return {"rows": [rows[s.key] for s in specs], "ran": [s.key for s in todo],
             "skipped": skipped, "workers": n_workers, "scheduler": where,
             "wall_time_s": time.perf_counter() - t0}
