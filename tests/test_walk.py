@@ -366,3 +366,45 @@ def test_walk_help_stays_short(capsys, monkeypatch):
     assert exit_info.value.code == 0
     lines = capsys.readouterr().out.splitlines()
     assert 20 < len(lines) < 70
+
+
+def test_a_decimated_record_keeps_every_nth_sample_and_the_last():
+    """``simulation.record_every``: the record keeps samples 0, n, 2n, ... and the walk's
+    end, while the moments the next phase starts from are the last commanded ones."""
+    from pygait.control.run import WalkRun
+    from pygait.model import HumanModel, default_subject
+    from pygait.plant.dynamics import Plant
+    from pygait.plant.integrator import Simulator
+    from pygait.plant.parameters import walking_default
+
+    human = HumanModel(default_subject())
+    sim = Simulator(Plant(human, walking_default()))
+    state = sim.initial_state(human.standing_configuration(), np.zeros(9))
+    run = WalkRun(human, sim, state, lambda s: None, None, 1.0, record_every=3)
+    for k in range(7):
+        run.state = type(state)(float(k), state.q, state.v, state.anchors)
+        run.record(np.full(6, float(k)))
+    run.record(run.last_tau(), last=True)
+    assert run.rec["time"] == [0.0, 3.0, 6.0, 6.0]
+    assert run.samples == 7
+    np.testing.assert_array_equal(run.last_moments(("hip_flexion_r",)), [6.0])
+
+
+def test_record_every_is_checked_and_a_decimated_result_is_refused_by_diagnose(tmp_path,
+                                                                              capsys):
+    from pygait.control.settings import WalkSettings
+    from pygait.core.errors import InputError
+
+    with pytest.raises(InputError, match="record_every must be an integer >= 1"):
+        WalkSettings.from_dict({"simulation": {"record_every": 0}})
+    config = tmp_path / "s.toml"
+    config.write_text("[simulation]\nrecord_every = 4\n")
+    out = tmp_path / "w.npz"
+    main(["walk", "--steps", "1", "--quiet", "--config", str(config), "--out", str(out)])
+    result = WalkResult.load(out)
+    assert result.settings["simulation"]["record_every"] == 4
+    solves = len(result.solve_ms)
+    assert len(result.time) == (solves + 3) // 4 + 1  # samples 0, 4, ... and the end
+    assert main(["diagnose", "energy", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "record_every = 1" in err[0]

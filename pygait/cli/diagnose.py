@@ -53,6 +53,10 @@ def run(args) -> int:
     from pygait.sim.result import WalkResult
 
     result = WalkResult.load(args.result)
+    every = (result.settings or {}).get("simulation", {}).get("record_every", 1)
+    if every != 1:
+        raise InputError(f"{args.result}: recorded every {every} samples; the diagnostics "
+                         f"need every sample (simulation.record_every = 1)")
     if args.trial is None and args.diagnostic == "angles":
         raise InputError("angles needs --trial (the data to compare with)")
     with warnings.catch_warnings():

@@ -59,6 +59,8 @@ def register(sub) -> None:
                    help="plant segments and passive parameters x U(1-f, 1+f)")
     p.add_argument("--state-noise", metavar="DEG[:SEED]",
                    help="N(0, DEG) errors on the angles the controller measures")
+    p.add_argument("--stop", action="store_true",
+                   help="the last step ends in quiet standing")
     walk_arguments(p)
     p.add_argument("--out", type=Path, help="write the result (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
@@ -85,10 +87,9 @@ def walk_arguments(p: argparse.ArgumentParser) -> None:
     from pygait.subject.from_trial import TRUNK_POSTURES
 
     p.add_argument("--params", default=WALKING_DEFAULT,
-                   help="passive parameters: 'table2.3-ankle11' (default: Table 2.3's SSP "
-                        "column averaged over the roles, ankle damping 11 N m s/rad), "
-                        "'table2.3', 'table2.3-phases', 'table2.3-load', 'subject01' or a "
-                        "JSON file from 'pygait identify' (docs/cli.md)")
+                   help="passive parameters: 'table2.3-ankle11' (default), 'table2.3', "
+                        "'table2.3-phases', 'table2.3-load', 'subject01' or a JSON file "
+                        "from 'pygait identify' (docs/cli.md)")
     p.add_argument("--trunk", default="model", choices=TRUNK_POSTURES,
                    help="with --trial: fold the scaled model's HAT with its trunk joints at "
                         "the model's defaults ('model', default) or at their mean over the "
@@ -170,7 +171,7 @@ def run(args) -> int:
                     trunk=args.trunk, prior=args.prior,
                     osim=None if args.osim is None else str(args.osim), mass=args.mass,
                     height=args.height, pushes=pushes, plant_mismatch=mismatch,
-                    state_noise=noise)
+                    state_noise=noise, stop=args.stop)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     result = run_walk(spec, settings, progress=progress)
     progress.done()
@@ -197,6 +198,12 @@ def format_summary(summary: dict) -> str:
                 c = step[key]
                 lines.append(f"{k:<6}{step['side']:<7}{label:<16}{c['reference']:11.4f}"
                              f"{c['achieved']:11.4f}{c['error_pct']:9.2f}")
+    stop = summary.get("stop")
+    if stop:
+        lines.append(f"stop: COM velocity {stop['com_velocity']:.4f} m/s after "
+                     f"{stop['braking_s']:.3f} s of braking and {stop['standing_s']:.3f} s "
+                     f"standing; " + ("at rest" if stop["at_rest"] else "not at rest")
+                     + ("" if stop["both_feet_down"] else ", a foot off the ground"))
     mpc = summary["mpc"]
     nlp = mpc.get("nlp_solves")
     nlp = "" if nlp is None or nlp == mpc["solves"] else f" ({nlp} NLPs)"

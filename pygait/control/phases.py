@@ -11,13 +11,15 @@ plan's first sample with the PD loops for one sample. The phase machine
   length at touch-down; the HAT loop on the stance hip, the knee loop on the stance knee.
 * :class:`DoubleSupport` (Eq. 5.6): the MPC drives the COM velocity to its reference at the
   phase's end, which it also chooses; the HAT loop on both hips.
+* :class:`Stop`: the walk's last double support brings the walker to quiet standing: its
+  MPC drives the COM velocity to zero, then joint PD loops hold the posture.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,14 +38,16 @@ from pygait.control.run import WalkRun
 from pygait.control.scale import BodyScale
 from pygait.control.settings import DoubleSupportSettings, PDSettings
 from pygait.control.ssp_mpc import SSPController
+from pygait.core.gravity import GRAVITY
 from pygait.core.sides import LETTER, other_side
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp_contact import contact_parameters
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import actuated_values, foot_points
 from pygait.plant.dynamics import Plant
+from pygait.plant.feedback import JointPD
 
-__all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport"]
+__all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport", "Stop", "STANDING_SPEED"]
 
 #: A free double-support end moves only when another end's predicted COM velocity is closer
 #: to the reference by more than this (m/s), so that the end does not chatter.
@@ -51,6 +55,15 @@ END_TOLERANCE = 0.002
 #: A single support's plan end moves only when another end's predicted step length is closer
 #: to the reference by more than this (m).
 SSP_END_TOLERANCE = 0.001
+#: A stop brakes the COM at about this fraction of g: its double support is planned to last
+#: the COM velocity over this deceleration.
+STOP_DECELERATION = 0.3
+#: Quiet standing: the COM speed (m/s) stays below this ...
+STANDING_SPEED = 0.05
+#: ... for this long (s).
+STANDING_TIME = 0.1
+#: A stop that has not come to rest this long (s) after its braking is ``"infeasible"``.
+STANDING_LIMIT = 3.0
 
 
 @dataclass(frozen=True)
@@ -245,14 +258,18 @@ class DoubleSupport(Phase):
         The subject's units.
     settings
         The double support's settings (its end range).
+    velocity_trigger
+        End at the velocity trigger and lengthen a phase still speeding up (else the phase
+        ends where its MPC chose: a stop's).
     """
 
     kind = "dsp"
 
     def __init__(self, plant: Plant, mpc: DSPController, pd: PDSettings, scale: BodyScale,
-                 settings: DoubleSupportSettings) -> None:
+                 settings: DoubleSupportSettings, velocity_trigger: bool = True) -> None:
         self.plant = plant
         self.mpc = mpc
+        self.velocity_trigger = velocity_trigger
         self.model = mpc.model
         self.pd = pd
         self.scale = scale
@@ -285,7 +302,8 @@ class DoubleSupport(Phase):
         if j >= self.n_end:
             return True
         # reached a sample before the planned end (a phase lasts one sample at least)
-        if j > 0 and j + 1 >= self.n_end and run.com_velocity() >= target:
+        if self.velocity_trigger and j > 0 and j + 1 >= self.n_end and \
+                run.com_velocity() >= target:
             self.ended_by = "velocity"
             return True
         human, state = run.human, run.measured()
@@ -305,7 +323,8 @@ class DoubleSupport(Phase):
         torque = DoubleSupportTorque(human, actuated_values(self.model.plant_joints, self.u_prev),
                                      self.hat, self.scale.torque(LOOP_LIMIT))
         run.record(torque(state.t, state.q, state.v))
-        armed = j >= self.n_end  # the planned end's sample, or one more
+        # the planned end's sample, or one more
+        armed = self.velocity_trigger and j >= self.n_end
         before = run.com_velocity() if armed else 0.0
         if armed:
             reached = run.advance_to(run.sensed(torque), target)
@@ -327,4 +346,93 @@ class DoubleSupport(Phase):
                                              run.achieved_com_velocity(),
                                              at="double_support_end")
         report.dsp_duration = PhaseDuration(self.step.dsp_duration, duration, self.ended_by)
+        return PhaseEnd()
+
+
+class Stop(Phase):
+    """The walk's last double support, which brings the walker to quiet standing.
+
+    Its end-point MPC (a :class:`DoubleSupport` without the velocity trigger) drives the COM
+    velocity to zero at its end, planned :data:`STOP_DECELERATION` g of braking away; then
+    joint PD loops (the stance knee loop's gains on all six joints, the last moments held as
+    their feed-forward) hold the posture the braking left, both feet down, until the COM
+    speed has stayed below :data:`STANDING_SPEED` for :data:`STANDING_TIME`. Not at rest
+    within :data:`STANDING_LIMIT`, or a foot off the ground, the walk is ``"infeasible"``.
+
+    Parameters
+    ----------
+    braking
+        The double support that brakes (``velocity_trigger=False``).
+    pd
+        The PD loops' gains (in the subject's units).
+    scale
+        The subject's units.
+    """
+
+    kind = "stop"
+
+    def __init__(self, braking: DoubleSupport, pd: PDSettings, scale: BodyScale) -> None:
+        if braking.velocity_trigger:
+            raise ValueError("a stop brakes with a double support without velocity trigger")
+        self.braking = braking
+        self.mpc = braking.mpc
+        self.model = braking.model
+        self.plant = braking.plant
+        self.pd = pd
+        self.scale = scale
+        self.leading = braking.leading
+
+    def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:
+        speed = abs(run.com_velocity())
+        self.planned = max(MPC_SAMPLE, speed / (STOP_DECELERATION * GRAVITY))
+        self.step = step
+        self.braking.begin(run, plan, replace(step, com_velocity=0.0,
+                                              dsp_duration=self.planned))
+        run.phases[-1]["stop"] = True
+        self.hold: JointPD | None = None
+        self.calm = 0
+        self.braked = 0.0
+
+    def sample(self, run: WalkRun) -> bool:
+        if self.hold is None:
+            if not self.braking.sample(run):
+                return False
+            self.braked = run.end_phase()
+            run.begin_phase({"kind": "stand", "step": self.step.step,
+                             "leading_side": self.leading,
+                             "trailing_side": self.braking.trailing})
+            measured = run.measured()
+            self.hold = JointPD(run.human.actuated, self.scale.stiffness(self.pd.knee_kp),
+                                self.scale.damping(self.pd.knee_kd),
+                                target=measured.q[run.human.actuated].copy(),
+                                feedforward=run.last_tau())
+        elif self.calm * MPC_SAMPLE >= STANDING_TIME - 1e-9 or \
+                run.state.t - run.phases[-1]["start"] >= STANDING_LIMIT:
+            return True
+        state = run.measured()
+        run.record(self.hold(state.t, state.q, state.v))
+        run.advance(run.sensed(self.hold))
+        run.report()
+        self.calm = self.calm + 1 if abs(run.com_velocity()) < STANDING_SPEED else 0
+        return False
+
+    def end(self, run: WalkRun) -> PhaseEnd:
+        standing = run.end_phase() if run.phase_open() else 0.0
+        report = run.step_reports[-1]
+        report.dsp_duration = PhaseDuration(self.planned, self.braked, "stop")
+        at_rest = self.calm * MPC_SAMPLE >= STANDING_TIME - 1e-9
+        anchored = np.isfinite(run.state.anchors)
+        feet = all(anchored[foot_points(side)].any() for side in (self.leading,
+                                                                   self.braking.trailing))
+        velocity = run.achieved_com_velocity()
+        # the error in per cent of the walking velocity the stop brought to rest
+        report.com_velocity = ReferenceCheck(0.0, velocity, at="stop",
+                                             scale=self.step.com_velocity)
+        run.stop = {"com_velocity": velocity, "braking_s": self.braked,
+                    "standing_s": standing, "at_rest": at_rest, "both_feet_down": feet}
+        if not at_rest:
+            return PhaseEnd(False, f"the stop did not come to rest within {STANDING_LIMIT:g} "
+                                   f"s (COM velocity {velocity:.3f} m/s)")
+        if not feet:
+            return PhaseEnd(False, "the stop ended with a foot off the ground")
         return PhaseEnd()

@@ -20,25 +20,34 @@ class ReferenceCheck:
     at : str
         Where the value was taken, when that is not where the reference applies
         (``"double_support_end"``, ``"single_support_end"``: the walk stopped before its
-        double support, ``"fall"``); empty for a step length.
+        double support, ``"fall"``, ``"stop"``: a stop's quiet standing); empty for a step
+        length.
+    scale : float or None
+        The error's denominator where the reference is zero (a stop's: the walking COM
+        velocity it brings to rest); ``None``: the reference.
     """
 
     reference: float
     achieved: float
     at: str = ""
+    scale: float | None = None
 
     @property
     def error_pct(self) -> float:
-        """``100 (achieved - reference) / reference`` (NaN for a zero reference)."""
-        if not self.reference:
+        """``100 (achieved - reference) / scale`` (``scale`` the reference unless given;
+        NaN for a zero one)."""
+        scale = self.reference if self.scale is None else self.scale
+        if not scale:
             return math.nan
-        return 100.0 * (self.achieved - self.reference) / self.reference
+        return 100.0 * (self.achieved - self.reference) / scale
 
     def to_dict(self) -> dict:
         out = {"reference": float(self.reference), "achieved": float(self.achieved),
                "error_pct": float(self.error_pct)}
         if self.at:
             out["at"] = self.at
+        if self.scale is not None:
+            out["scale"] = float(self.scale)
         return out
 
 

@@ -61,6 +61,8 @@ class WalkRun:
     noise
         Errors on what the controller measures (:meth:`measured`, :meth:`sensed`), or
         ``None``: it measures the plant's state.
+    record_every
+        :meth:`record` keeps every this-many-th sample (the walk's end is always kept).
     """
 
     RECORDED = ("time", "q", "v", "tau", "tau_command", "tau_passive", "grf", "points",
@@ -70,7 +72,7 @@ class WalkRun:
                  fall_check: Callable[[PlantState], None],
                  progress: Callable[[float, str], None] | None, planned: float,
                  pushes: tuple[Push, ...] = (), plant_human: HumanModel | None = None,
-                 noise: NoiseSampler | None = None) -> None:
+                 noise: NoiseSampler | None = None, record_every: int = 1) -> None:
         self.human = human
         self.plant_human = plant_human or human
         #: the pushes as ``(start, end, frame, fx, fz)`` in the plant's time
@@ -79,6 +81,9 @@ class WalkRun:
         self.sim = sim
         self.state = state
         self.noise = noise
+        self.record_every = record_every
+        self.samples = 0  # MPC samples so far (recorded or not)
+        self._last_tau: np.ndarray | None = None
         self._errors: tuple[int, np.ndarray, np.ndarray] | None = None
         self.fall_check = fall_check
         self.progress = progress
@@ -86,6 +91,8 @@ class WalkRun:
         self.rec: dict[str, list] = {k: [] for k in self.RECORDED}
         self.phases: list[dict] = []
         self.step_reports: list[StepReport] = []
+        #: a stop's outcome (``Stop.end``), or ``None``
+        self.stop: dict | None = None
         self.solve_ms: list[float] = []  # per MPC sample (a free end solves several NLPs)
         self.solve_ok: list[bool] = []
         self.solve_status: list[str] = []  # per sample: the kept plan's SQP status
@@ -99,7 +106,7 @@ class WalkRun:
     # ------------------------------------------------------------------ measurement
     def _sample_errors(self) -> tuple[np.ndarray, np.ndarray]:
         """This sample's measurement errors (drawn once per recorded sample)."""
-        sample = len(self.rec["time"])
+        sample = self.samples
         if self._errors is None or self._errors[0] != sample:
             self._errors = (sample, *self.noise.draw(len(self.state.v)))
         return self._errors[1], self._errors[2]
@@ -126,9 +133,16 @@ class WalkRun:
         """Integrate with ``plant`` from now on (a phase's passive parameters)."""
         self.sim.plant = plant
 
-    def record(self, tau: np.ndarray) -> None:
+    def record(self, tau: np.ndarray, last: bool = False) -> None:
         """Record the current state with the moments ``tau`` about to be commanded (and those
-        the joints produce for them)."""
+        the joints produce for them): every :attr:`record_every`-th sample, and the walk's
+        ``last`` state."""
+        self._last_tau = tau.copy()
+        keep = last or self.samples % self.record_every == 0
+        if not last:
+            self.samples += 1
+        if not keep:
+            return
         st, rec = self.state, self.rec
         ev = self.sim.plant.evaluate(st.q, st.v, tau, st.anchors)
         rec["time"].append(st.t)
@@ -188,12 +202,17 @@ class WalkRun:
         model)."""
         return float(self.plant_human.com(self.state.q, self.state.v)[1][0])
 
+    def last_tau(self) -> np.ndarray:
+        """The six moments last commanded (ACTUATED_JOINTS order; zero before the first
+        sample)."""
+        return np.zeros(6) if self._last_tau is None else self._last_tau.copy()
+
     def last_moments(self, joints: tuple[str, ...]) -> np.ndarray:
         """The moments last applied at the named plant joints (zero before the first
         sample): where the moment-rate bound (Eq. 5.4) starts."""
-        if not self.rec["tau_command"]:
+        if self._last_tau is None:
             return np.zeros(len(joints))
-        return joint_values(self.rec["tau_command"][-1], joints)
+        return joint_values(self._last_tau, joints)
 
     # ------------------------------------------------------------------ bookkeeping
     def report(self, done: bool = False) -> None:

@@ -208,12 +208,17 @@ class SimulationSettings:
         The plant integrator's error tolerance.
     reference_tolerance_pct : float
         A completed walk that misses a reference by more than this (%) is ``"infeasible"``.
+    record_every : int
+        The walk's result keeps every this-many-th MPC sample (and the last): 1 keeps them
+        all; a long walk bounds its memory with more. The step reports, the MPC statistics
+        and the per-sample solve records are complete either way.
     """
 
     overrun: float = 1.3
     fall_height: float = 0.7
     tolerance: float = 1e-6
     reference_tolerance_pct: float = 5.0
+    record_every: int = 1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrun", _number("simulation", "overrun", self.overrun,
@@ -225,6 +230,10 @@ class SimulationSettings:
         object.__setattr__(self, "reference_tolerance_pct", _number(
             "simulation", "reference_tolerance_pct", self.reference_tolerance_pct, 0.0,
             low_open=True))
+        every = self.record_every
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise InputError(f"simulation.record_every must be an integer >= 1, got "
+                             f"{every!r}")
 
 
 _PARTS = {"ssp": SingleSupportSettings, "dsp": DoubleSupportSettings, "pd": PDSettings,

@@ -20,7 +20,7 @@ from pygait.control.dsp_mpc import DSP_MAX_RATES, DSPController
 from pygait.control.graphs import share_graphs
 from pygait.control.machine import FallDetector, PhaseMachine
 from pygait.control.mpc import MomentLimits
-from pygait.control.phases import DoubleSupport, Phase, SingleSupport
+from pygait.control.phases import DoubleSupport, Phase, SingleSupport, Stop
 from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.run import WalkRun
 from pygait.control.scale import BodyScale
@@ -139,12 +139,36 @@ class Walker:
                                               self.scale, s.dsp)
         return self._phases[key]
 
-    def schedule(self, plan: GaitPlan, steps: int) -> Iterator[tuple[Phase, StepReference]]:
-        """The phases of ``steps`` steps, each with its step's references."""
+    def stop(self, leading: str) -> Stop:
+        """The (cached) stop with ``leading`` as leading leg: a double support of its own
+        MPC without the velocity trigger, then the posture held."""
+        key = ("stop", leading)
+        if key not in self._phases:
+            s = self.settings
+            trailing = other_side(leading)
+            model = DSPContactModel(self.subject, self._params("dsp", trailing),
+                                    leading_side=leading)
+            mpc = DSPController(model, s.dsp.basis,
+                                self._limits(s.dsp.max_moments, DSP_MAX_RATES, model),
+                                s.solver.effort_weight, s.dsp.lead_knee_max_deg,
+                                s.dsp.min_lead_load, s.solver.max_iter)
+            share_graphs(mpc)
+            braking = DoubleSupport(self._plant_for("dsp", trailing), mpc, s.pd, self.scale,
+                                    s.dsp, velocity_trigger=False)
+            self._phases[key] = Stop(braking, s.pd, self.scale)
+        return self._phases[key]
+
+    def schedule(self, plan: GaitPlan, steps: int, stop: bool = False
+                 ) -> Iterator[tuple[Phase, StepReference]]:
+        """The phases of ``steps`` steps, each with its step's references; with ``stop`` the
+        last step's double support is a :class:`~pygait.control.phases.Stop`."""
         for k in range(steps):
             step = plan.step(k)
             yield self.single_support(step.stance_side), step
-            yield self.double_support(step.swing_side), step
+            if stop and k == steps - 1:
+                yield self.stop(step.swing_side), step
+            else:
+                yield self.double_support(step.swing_side), step
 
     def _limits(self, moments: tuple[float, ...], rates: tuple[float, ...], model
                 ) -> tuple[MomentLimits, ...]:
@@ -207,8 +231,8 @@ class Walker:
     # ------------------------------------------------------------------ the walk
     def walk(self, q0: np.ndarray, v0: np.ndarray, plan: GaitPlan, steps: int = 2,
              progress: Callable[[float, str], None] | None = None,
-             pushes: Sequence[Push] = (), state_noise: StateNoise | None = None
-             ) -> WalkResult:
+             pushes: Sequence[Push] = (), state_noise: StateNoise | None = None,
+             stop: bool = False) -> WalkResult:
         """Walk ``steps`` steps (a single and a double support each) from the plant state
         ``(q0, v0)``.
 
@@ -230,6 +254,9 @@ class Walker:
         state_noise
             Errors on the angles and rates the controller measures
             (:class:`~pygait.control.state_noise.StateNoise`), or ``None``.
+        stop
+            End in quiet standing: the last step's double support is a
+            :class:`~pygait.control.phases.Stop`; ``summary["stop"]`` records its outcome.
 
         Returns
         -------
@@ -256,16 +283,17 @@ class Walker:
                 np.array([self.human.index(name) for name in rotational_coordinates()]),
                 2.0 * (first.ssp_duration + first.dsp_duration))
         run = WalkRun(self.human, sim, sim.initial_state(q0, v0), self.fall_detector,
-                      progress, planned, tuple(pushes), self.plant_human, noise)
+                      progress, planned, tuple(pushes), self.plant_human, noise,
+                      s.simulation.record_every)
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
         try:
-            outcome = machine.run(run, plan, self.schedule(plan, steps), steps)
+            outcome = machine.run(run, plan, self.schedule(plan, steps, stop), steps)
         finally:
             # a push that outlasts the walk must not reach the next walk of these plants
             for plant in (self.plant, *self._plants.values()):
                 plant.set_external_forces([])
         # the final state, with the last moments held
-        run.record(run.rec["tau_command"][-1] if run.rec["tau_command"] else np.zeros(6))
+        run.record(run.last_tau(), last=True)
         rec = run.rec
         ms = np.asarray(run.solve_ms, dtype=float)
         wall = time.perf_counter() - wall0
@@ -293,6 +321,8 @@ class Walker:
         }
         if self.plant_mismatch is not None:
             summary["plant_mismatch"] = self.plant_mismatch.to_dict()
+        if stop:
+            summary["stop"] = run.stop
         if state_noise is not None:
             summary["state_noise"] = state_noise.to_dict()
         if pushes:

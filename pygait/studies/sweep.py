@@ -122,12 +122,15 @@ def result_row(spec: WalkSpec, summary: dict[str, Any]) -> dict[str, Any]:
 
 def walk_completed(summary: dict[str, Any], steps: int) -> bool:
     """Whether a walk took all its ``steps`` steps: it did not fall, every swing foot
-    touched down and every double support ended."""
+    touched down and every double support ended (the last one in quiet standing, with a
+    stop)."""
     done = summary.get("steps", [])
+    stopped = (summary.get("stop") or {}).get("at_rest", False)
+    ends = ["double_support_end"] * (steps - 1) + ["stop" if stopped else
+                                                   "double_support_end"]
     return (summary.get("status") in ("ok", "infeasible") and len(done) == steps
-            and all(step.get("touched_down") and
-                    step.get("com_velocity", {}).get("at") == "double_support_end"
-                    for step in done))
+            and all(step.get("touched_down") and step.get("com_velocity", {}).get("at") == end
+                    for step, end in zip(done, ends, strict=False)))
 
 
 def error_row(spec: WalkSpec, message: str, wall_time_s: float = 0.0) -> dict[str, Any]:

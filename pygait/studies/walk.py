@@ -64,6 +64,8 @@ class WalkSpec:
         Errors on what the controller measures (the plain form of
         :meth:`StateNoise.to_dict <pygait.control.state_noise.StateNoise.to_dict>`, as
         ``pygait walk --state-noise``).
+    stop : bool
+        End in quiet standing (``pygait walk --stop``).
     meta : dict
         Labels copied into the row (e.g. ``speed``, ``stiffness_nm_per_rad``).
     settings : dict
@@ -86,6 +88,7 @@ class WalkSpec:
     pushes: list[dict] = field(default_factory=list)
     plant_mismatch: dict | None = None
     state_noise: dict | None = None
+    stop: bool = False
     meta: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
 
@@ -285,7 +288,7 @@ def run_walk(spec: WalkSpec, settings=None,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
                     phase_params=setup.phase_params, plant_mismatch=mismatch)
     result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress,
-                         pushes=pushes, state_noise=noise)
+                         pushes=pushes, state_noise=noise, stop=spec.stop)
     summary = dict(result.summary)
     summary["params_source"] = setup.params_source
     summary["prosthesis"] = spec.prosthesis
