@@ -262,3 +262,50 @@ def test_live_server_serves_the_scene(replay):
     finally:
         proc.kill()
         proc.wait(timeout=10)
+
+
+def test_a_live_view_follows_the_walk_at_most_at_real_time():
+    """``pygait walk --live``'s view: it waits when the walk runs ahead of the walker's
+    clock, redraws at most :data:`MAX_FPS` times a wall second, and moves the scene with
+    the pelvis."""
+    from meshcat.servers.tree import find_node
+
+    from pygait.model import HumanModel, default_subject
+    from pygait.viz.animation import ROOT, RecordingWindow
+    from pygait.viz.live import MAX_FPS, LiveView
+
+    human = HumanModel(default_subject())
+    wall = [0.0]
+    waits = []
+
+    def sleep(seconds):
+        waits.append(seconds)
+        wall[0] += seconds
+
+    window = RecordingWindow()
+    view = LiveView(human.urdf, window=window, clock=lambda: wall[0], sleep=sleep)
+    q = human.standing_configuration()
+    view(1.0, q)
+    wall[0] += 0.1  # computed 0.5 s of walking in 0.1 s: wait 0.4 s
+    q2 = q.copy()
+    q2[human.index("pelvis_tx")] = 0.3
+    view(1.5, q2)
+    assert waits == [pytest.approx(0.4)] and view.frames == 2
+    wall[0] += 5.0  # slower than real time: no wait, redrawn at once
+    view(1.6, q2)
+    view(1.6 + 0.1 / MAX_FPS, q2)  # within one frame: not redrawn
+    assert len(waits) == 1 and view.frames == 3
+    assert "visuals" in find_node(window.tree, ["meshcat", ROOT, "walker"])
+    assert find_node(window.tree, ["meshcat", ROOT]).transform is not None
+
+
+def test_a_walk_hands_every_sample_to_its_watch():
+    from pygait.sim.walker import Walker
+    from pygait.studies.walk import prepare
+
+    setup = prepare(None)
+    seen = []
+    result = Walker(setup.subject, setup.params).walk(
+        setup.q0, setup.v0, setup.plan, steps=1, watch=lambda t, q: seen.append((t, q[0])))
+    assert len(seen) == len(result.time)  # every sample and the walk's end
+    assert [t for t, _ in seen] == pytest.approx(list(result.time[1:]) + [result.time[-1]])

@@ -39,7 +39,7 @@ def register(sub) -> None:
     subject = p.add_mutually_exclusive_group()
     subject.add_argument("--trial", type=Path, help="trial folder or trial.toml")
     subject.add_argument("--osim", type=Path,
-                         help="a scaled OpenSim model: its subject walks the embedded gait")
+                         help="a scaled OpenSim model (walks the embedded gait)")
     p.add_argument("--mass", type=float, help="with --height: Winter's tables (kg)")
     p.add_argument("--height", type=float, help="body height (m)")
     p.add_argument("--step-length", type=_references, metavar="M[,M...]",
@@ -61,6 +61,8 @@ def register(sub) -> None:
                    help="N(0, DEG) errors on the angles the controller measures")
     p.add_argument("--stop", action="store_true",
                    help="the last step ends in quiet standing")
+    p.add_argument("--live", action="store_true",
+                   help="show the walker in meshcat as it walks (<= real time)")
     walk_arguments(p)
     p.add_argument("--out", type=Path, help="write the result (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
@@ -91,9 +93,8 @@ def walk_arguments(p: argparse.ArgumentParser) -> None:
                         "'table2.3-phases', 'table2.3-load', 'subject01' or a JSON file "
                         "from 'pygait identify' (docs/cli.md)")
     p.add_argument("--trunk", default="model", choices=TRUNK_POSTURES,
-                   help="with --trial: fold the scaled model's HAT with its trunk joints at "
-                        "the model's defaults ('model', default) or at their mean over the "
-                        "trial ('trial')")
+                   help="with --trial: fold the HAT with the trunk joints at the model's "
+                        "defaults (default) or their trial mean")
     p.add_argument("--config", type=Path, metavar="FILE",
                    help="settings: a TOML file or a walk JSON (its settings)")
     p.add_argument("--prior", default="effort", choices=PRIORS,
@@ -173,7 +174,12 @@ def run(args) -> int:
                     height=args.height, pushes=pushes, plant_mismatch=mismatch,
                     state_noise=noise, stop=args.stop)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
-    result = run_walk(spec, settings, progress=progress)
+    viewer = None
+    if args.live:
+        from pygait.viz.live import LiveView
+
+        viewer = LiveView
+    result = run_walk(spec, settings, progress=progress, viewer=viewer)
     progress.done()
     summary = result.summary
     if args.out is not None:

@@ -63,6 +63,9 @@ class WalkRun:
         ``None``: it measures the plant's state.
     record_every
         :meth:`record` keeps every this-many-th sample (the walk's end is always kept).
+    watch
+        ``watch(t, q)`` after every sample with the plant's time and configuration (a live
+        view), or ``None``.
     """
 
     RECORDED = ("time", "q", "v", "tau", "tau_command", "tau_passive", "grf", "points",
@@ -72,7 +75,8 @@ class WalkRun:
                  fall_check: Callable[[PlantState], None],
                  progress: Callable[[float, str], None] | None, planned: float,
                  pushes: tuple[Push, ...] = (), plant_human: HumanModel | None = None,
-                 noise: NoiseSampler | None = None, record_every: int = 1) -> None:
+                 noise: NoiseSampler | None = None, record_every: int = 1,
+                 watch: Callable[[float, np.ndarray], None] | None = None) -> None:
         self.human = human
         self.plant_human = plant_human or human
         #: the pushes as ``(start, end, frame, fx, fz)`` in the plant's time
@@ -82,6 +86,7 @@ class WalkRun:
         self.state = state
         self.noise = noise
         self.record_every = record_every
+        self.watch = watch
         self.samples = 0  # MPC samples so far (recorded or not)
         self._last_tau: np.ndarray | None = None
         self._errors: tuple[int, np.ndarray, np.ndarray] | None = None
@@ -218,6 +223,8 @@ class WalkRun:
     def report(self, done: bool = False) -> None:
         """Progress after a sample. Phases may outlast their plan (a late touch-down, a
         free double-support end): 100 % only when the walk is over."""
+        if self.watch is not None:
+            self.watch(self.state.t, self.state.q)
         if self.progress is not None:
             fraction = 1.0 if done else min(0.99, self.state.t / self.planned)
             wall = time.perf_counter() - self._wall0

@@ -232,7 +232,8 @@ class Walker:
     def walk(self, q0: np.ndarray, v0: np.ndarray, plan: GaitPlan, steps: int = 2,
              progress: Callable[[float, str], None] | None = None,
              pushes: Sequence[Push] = (), state_noise: StateNoise | None = None,
-             stop: bool = False) -> WalkResult:
+             stop: bool = False,
+             watch: Callable[[float, np.ndarray], None] | None = None) -> WalkResult:
         """Walk ``steps`` steps (a single and a double support each) from the plant state
         ``(q0, v0)``.
 
@@ -257,6 +258,9 @@ class Walker:
         stop
             End in quiet standing: the last step's double support is a
             :class:`~pygait.control.phases.Stop`; ``summary["stop"]`` records its outcome.
+        watch
+            ``watch(t, q)`` after every sample with the plant's time and configuration
+            (:class:`~pygait.viz.live.LiveView`), or ``None``.
 
         Returns
         -------
@@ -284,7 +288,7 @@ class Walker:
                 2.0 * (first.ssp_duration + first.dsp_duration))
         run = WalkRun(self.human, sim, sim.initial_state(q0, v0), self.fall_detector,
                       progress, planned, tuple(pushes), self.plant_human, noise,
-                      s.simulation.record_every)
+                      s.simulation.record_every, watch)
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
         try:
             outcome = machine.run(run, plan, self.schedule(plan, steps, stop), steps)

@@ -248,7 +248,8 @@ def self_selected_references(trial: str | os.PathLike | None = None, trunk: str 
 
 
 def run_walk(spec: WalkSpec, settings=None,
-             progress: Callable[[float, str], None] | None = None):
+             progress: Callable[[float, str], None] | None = None,
+             viewer: Callable[[str], Callable] | None = None):
     """Walk one specification (as ``pygait walk``); returns the :class:`WalkResult`.
 
     Parameters
@@ -259,6 +260,10 @@ def run_walk(spec: WalkSpec, settings=None,
         The walk's settings (default: :func:`walk_settings` of ``spec.settings``).
     progress : callable, optional
         ``progress(fraction, message)`` as :meth:`pygait.sim.walker.Walker.walk`.
+    viewer : callable, optional
+        ``viewer(urdf)`` with the plant's URDF returns the walk's ``watch``
+        (:meth:`pygait.sim.walker.Walker.walk`; ``pygait walk --live`` passes
+        :class:`~pygait.viz.live.LiveView`).
 
     Returns
     -------
@@ -288,7 +293,8 @@ def run_walk(spec: WalkSpec, settings=None,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
                     phase_params=setup.phase_params, plant_mismatch=mismatch)
     result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress,
-                         pushes=pushes, state_noise=noise, stop=spec.stop)
+                         pushes=pushes, state_noise=noise, stop=spec.stop,
+                         watch=None if viewer is None else viewer(walker.plant_human.urdf))
     summary = dict(result.summary)
     summary["params_source"] = setup.params_source
     summary["prosthesis"] = spec.prosthesis

@@ -34,7 +34,7 @@ import numpy as np
 from pygait.core.coordinates import COORDINATES
 
 __all__ = ["animate_result", "build_scene", "RecordingWindow", "static_html", "GRF_SCALE",
-           "pinocchio_permutation"]
+           "pinocchio_permutation", "visual_models", "ROOT", "VIEW_HEIGHT"]
 
 #: Length of a GRF bar per newton (1 m per 1000 N).
 GRF_SCALE = 1e-3
@@ -201,7 +201,8 @@ def _to_pinocchio(q_coord: np.ndarray, perm: np.ndarray) -> np.ndarray:
     return out
 
 
-def _build_models(urdf: str):
+def visual_models(urdf: str):
+    """``(model, visual geometry)`` of a pygait URDF, as Pinocchio builds them."""
     import pinocchio as pin
 
     model = pin.buildModelFromXML(urdf)
@@ -290,7 +291,7 @@ def build_scene(vis, result, trial=None, *, fps: float = 30.0, grf_scale: float 
     sample = np.clip(np.searchsorted(t, tf_ + 1e-9, side="right") - 1, 0, t.size - 1)
     phase_idx = np.asarray(result.phase_index)[sample] if result.phases else None
 
-    model, visual = _build_models(result.urdf)
+    model, visual = visual_models(result.urdf)
     perm = pinocchio_permutation(model)
     qp = _to_pinocchio(q_frames, perm)
     data = model.createData()
@@ -318,7 +319,7 @@ def build_scene(vis, result, trial=None, *, fps: float = 30.0, grf_scale: float 
 
         replay = result_from_trial(trial)
         dt, dx = align_to_trial(result, trial)
-        g_model, g_visual = _build_models(replay.urdf)
+        g_model, g_visual = visual_models(replay.urdf)
         t_tr = np.clip(tf_ + dt, replay.time[0], replay.time[-1])
         g_q = _interp(t_tr, replay.time, replay.q)
         g_q[:, 0] += dx
