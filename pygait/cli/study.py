@@ -18,6 +18,8 @@ EXAMPLES = """examples:
   pygait study prosthesis --trial ../shared/data/gait10dof18musc-subject01 --out amputee/
   pygait study speeds --steps 1 --out quick/        # the embedded default walker
   pygait study prosthesis --side right --repeats 5 --out amputee5/   # with the spread
+  pygait study robustness --state-noise 0.5 --seeds 20 --out noise/
+  pygait study robustness --bisect --steps 4 --out pushes/
 
 speeds: slow, self-selected (ssws) and fast walking (Sec. 7.1), only the references
 changed: the self-selected ones from the trial (mean of its steps) or the default walker,
@@ -39,12 +41,12 @@ first as above and the others with one reference at a time scaled by 1 -+ 0.0001
 each variant's per-step error mean, SD, min and max over its N walks. Compare variants
 against it.
 
-robustness: walks that survive (complete every step, fallen or not) with --plant-mismatch
-FRACTION and/or --state-noise DEG over seeds 1..--seeds, with 0.1 s pelvis pushes of
+robustness: how many walks survive (take every step, whatever their reference errors) with
+--plant-mismatch FRACTION and/or --state-noise DEG over seeds 1..--seeds, with 0.1 s pelvis pushes of
 --push-fractions x body weight forward and backward at the planned middle of step 2's single
 and double support, and with --bisect the largest push survived in those four cases
 (bisection to 0.02 x body weight). Writes table.md/table.json (survival rates, largest
-pushes) and runs/<key>.json; runs on Dask like population.
+pushes) and runs/<key>.json; runs on Dask like population; exit code 0 when it ran.
 
 Outputs in --out: table.md, table.json, <study>_angles.png, <study>_moments.png (the
 variants' mean step overlaid, Figs. 7.1-7.12) and runs/<variant>.npz + .json (each walk;
