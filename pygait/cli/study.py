@@ -41,11 +41,11 @@ first as above and the others with one reference at a time scaled by 1 -+ 0.0001
 each variant's per-step error mean, SD, min and max over its N walks. Compare variants
 against it.
 
-robustness: how many walks survive (take every step, whatever their reference errors) with
---plant-mismatch FRACTION and/or --state-noise DEG over seeds 1..--seeds, with 0.1 s pelvis pushes of
---push-fractions x body weight forward and backward at the planned middle of step 2's single
-and double support, and with --bisect the largest push survived in those four cases
-(bisection to 0.02 x body weight). Writes table.md/table.json (survival rates, largest
+robustness: how many walks survive (take every step, whatever their reference errors)
+with --plant-mismatch FRACTION and/or --state-noise DEG over seeds 1..--seeds, with 0.1 s
+pelvis pushes of --push-fractions x body weight forward and backward at the planned middle
+of step 2's single and double support, and with --bisect the largest push survived in
+those four cases (bisection to 0.02 x body weight). Writes table.md/table.json (survival rates, largest
 pushes) and runs/<key>.json; runs on Dask like population; exit code 0 when it ran.
 
 Outputs in --out: table.md, table.json, <study>_angles.png, <study>_moments.png (the
