@@ -128,7 +128,7 @@ def test_the_controller_meets_a_push_only_through_the_plant():
                               equal_nan=True), field
     assert np.max(np.abs(plain.q[n:n + 30] - pushed.q[n:n + 30])) > 1e-4
     (record,) = pushed.summary["pushes"]
-    assert {**record, "step": 1} == {**push.to_dict(), "step": 1,
+    assert {**record, "step": 1} == {**push.to_dict(), "step": 1, "phase": "ssp",
                                      "recovered_after_steps": record["recovered_after_steps"]}
     assert "pushes" not in plain.summary
     again = walker.walk(setup.q0, setup.v0, setup.plan, steps=1)
@@ -147,7 +147,7 @@ def test_the_walk_json_lists_each_push_with_its_response(tmp_path):
     assert (code == 0) == (payload["status"] == "ok")
     first, second = payload["pushes"]
     assert first == {"time_s": 0.2, "force_x_n": 100.0, "force_z_n": 0.0, "duration_s": 0.1,
-                     "body": "pelvis", "step": 1,
+                     "body": "pelvis", "step": 1, "phase": "ssp",
                      "recovered_after_steps": first["recovered_after_steps"]}
     assert (second["force_z_n"], second["duration_s"]) == (20.0, 0.05)
     for record in payload["pushes"]:

@@ -57,3 +57,19 @@ def test_the_last_step_ends_in_quiet_standing(tmp_path):
     assert step["com_velocity"]["reference"] == 0.0
     assert step["dsp_duration"]["ended_by"] == "stop"
     assert stop["braking_s"] > 0 and stop["standing_s"] > 0
+
+
+def test_only_the_stops_braking_keeps_the_trailing_toe_loaded():
+    """The walking double support's NLP is unchanged; the stop's has the trailing toe's
+    constraint and so NLPs of its own."""
+    from pygait.control.terms import TrailingToePushes
+    from pygait.model import default_subject
+    from pygait.sim.walker import Walker
+
+    walker = Walker(default_subject())
+    walking = walker.double_support("left").mpc
+    braking = walker.stop("left").mpc
+    assert not any(isinstance(c, TrailingToePushes) for c in walking.constraints)
+    assert isinstance(braking.constraints[-1], TrailingToePushes)
+    assert walking.graph_key() != braking.graph_key()
+    assert not walker.stop("left").braking.velocity_trigger

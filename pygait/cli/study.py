@@ -45,8 +45,9 @@ robustness: how many walks survive (take every step, whatever their reference er
 with --plant-mismatch FRACTION and/or --state-noise DEG over seeds 1..--seeds, with 0.1 s
 pelvis pushes of --push-fractions x body weight forward and backward at the planned middle
 of step 2's single and double support, and with --bisect the largest push survived in
-those four cases (bisection to 0.02 x body weight). Writes table.md/table.json (survival rates, largest
-pushes) and runs/<key>.json; runs on Dask like population; exit code 0 when it ran.
+those four cases (bisection to 0.02 x body weight). Writes table.md/table.json (survival
+rates, largest pushes) and runs/<key>.json; runs on Dask like population; exit code 0 when
+it ran.
 
 Outputs in --out: table.md, table.json, <study>_angles.png, <study>_moments.png (the
 variants' mean step overlaid, Figs. 7.1-7.12) and runs/<variant>.npz + .json (each walk;

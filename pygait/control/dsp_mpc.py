@@ -32,6 +32,7 @@ from pygait.control.terms import (
     LeadingKneeBound,
     LeadingToeClear,
     TrailingHeelRise,
+    TrailingToePushes,
     WeightAcceptance,
 )
 from pygait.core.gravity import GRAVITY
@@ -65,17 +66,23 @@ class DSPController(EndPointMPC):
         Weight acceptance: the fraction of the body weight on the leading foot at the end.
     max_iter
         SQP iterations per solve.
+    trailing_toe_pushes
+        Also keep the trailing toe loaded (:class:`~pygait.control.terms.TrailingToePushes`;
+        a stop's braking).
     """
 
     def __init__(self, model: DSPContactModel, basis: Laguerre,
                  limits: tuple[MomentLimits, ...], effort_weight: float,
-                 lead_knee_max_deg: float, min_lead_load: float, max_iter: int = 8) -> None:
+                 lead_knee_max_deg: float, min_lead_load: float, max_iter: int = 8,
+                 trailing_toe_pushes: bool = False) -> None:
         scale = np.array([lim.max_moment for lim in limits])
         weight = model.total_mass * GRAVITY
         terms = (ComVelocityAtEnd(),)
         constraints = (LeadingFootPushes(), TrailingHeelRise(), LeadingToeClear(),
                        LeadingFootFlat(), LeadingKneeBound(math.radians(lead_knee_max_deg)),
                        WeightAcceptance(float(min_lead_load), weight))
+        if trailing_toe_pushes:
+            constraints += (TrailingToePushes(),)
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
                          terms, constraints, max_iter)
         self.model = model
@@ -102,6 +109,15 @@ class DSPController(EndPointMPC):
         # the force on the leading leg at the start of each sample
         h.quantities.update(com_velocity_end=vcom[0], lead_force=h.aux[0],
                             lead_toe_path=toe, lead_knee_path=knee)
+        if any(isinstance(c, TrailingToePushes) for c in self.constraints):
+            # the COM's vertical velocity at the start and the end of every sample
+            states = cs.horzcat(h.x0, h.X)
+            vz = self.model.outputs.map(h.samples + 1)(
+                states, cs.repmat(h.params, 1, h.samples + 1))[1][1, :]
+            mass = self.model.total_mass
+            impulse = mass * (vz[1:] - vz[:-1]) + \
+                (mass * GRAVITY - h["lead_force"][1, :]) * h["dt"]
+            h.quantities["trail_impulse_z"] = impulse / (100.0 * MPC_SAMPLE)
 
     def _outputs(self, h: Horizon) -> dict:
         return {"lead_force_z": h["lead_force"][1, 0]}

@@ -250,7 +250,7 @@ class EndPointMPC:
         args = [x0, U, dts] + ([cs.repmat(extra, 1, horizon)] if self.n_param else [])
         rolled = roll(*args)
         X, aux = (rolled[0], rolled[1:]) if isinstance(rolled, (list, tuple)) else (rolled, [])
-        h = Horizon(X, U, x0, extra, reference, horizon, list(aux))
+        h = Horizon(X, U, x0, extra, reference, horizon, list(aux), {"dt": dts})
         self._quantities(h)
         residual = cs.vertcat(*[term.residual(h) for term in self.terms])
         path = [(constraint.expression(h), constraint) for constraint in self.constraints]

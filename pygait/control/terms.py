@@ -329,3 +329,17 @@ class WeightAcceptance(PathConstraint):
 
     def expression(self, h: Horizon) -> cs.MX:
         return h["lead_force"][1, -1] / self.weight - self.fraction
+
+
+@dataclass(frozen=True)
+class TrailingToePushes(PathConstraint):
+    """The ground only pushes on the trailing toe: its vertical impulse over each predicted
+    sample, from the COM's vertical momentum balance, ``m dv_z + (m g - F_lead,z) dt >= 0``
+    (per 100 N over one MPC sample). The model pins the trailing toe, which could pull on
+    the ground; a walking double support loads it anyway, a stop's braking would not.
+    """
+
+    name = "trailing_toe_pushes"
+
+    def expression(self, h: Horizon) -> cs.MX:
+        return h["trail_impulse_z"].T

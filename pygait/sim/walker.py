@@ -151,7 +151,8 @@ class Walker:
             mpc = DSPController(model, s.dsp.basis,
                                 self._limits(s.dsp.max_moments, DSP_MAX_RATES, model),
                                 s.solver.effort_weight, s.dsp.lead_knee_max_deg,
-                                s.dsp.min_lead_load, s.solver.max_iter)
+                                s.dsp.min_lead_load, s.solver.max_iter,
+                                trailing_toe_pushes=True)
             share_graphs(mpc)
             braking = DoubleSupport(self._plant_for("dsp", trailing), mpc, s.pd, self.scale,
                                     s.dsp, velocity_trigger=False)
