@@ -122,21 +122,26 @@ class Walker:
                                               self.scale, s.simulation.overrun)
         return self._phases[key]
 
+    def _double_support(self, leading: str, stop: bool) -> DoubleSupport:
+        """A new double support with ``leading`` as leading leg: a walking one, or a stop's
+        braking (no velocity trigger, the trailing toe kept loaded)."""
+        s = self.settings
+        trailing = other_side(leading)
+        model = DSPContactModel(self.subject, self._params("dsp", trailing),
+                                leading_side=leading)
+        mpc = DSPController(model, s.dsp.basis,
+                            self._limits(s.dsp.max_moments, DSP_MAX_RATES, model),
+                            s.solver.effort_weight, s.dsp.lead_knee_max_deg,
+                            s.dsp.min_lead_load, s.solver.max_iter, trailing_toe_pushes=stop)
+        share_graphs(mpc)
+        return DoubleSupport(self._plant_for("dsp", trailing), mpc, s.pd, self.scale, s.dsp,
+                             velocity_trigger=not stop)
+
     def double_support(self, leading: str) -> DoubleSupport:
         """The (cached) double support with ``leading`` as leading leg."""
         key = ("dsp", leading)
         if key not in self._phases:
-            s = self.settings
-            trailing = other_side(leading)
-            model = DSPContactModel(self.subject, self._params("dsp", trailing),
-                                    leading_side=leading)
-            mpc = DSPController(model, s.dsp.basis,
-                                self._limits(s.dsp.max_moments, DSP_MAX_RATES, model),
-                                s.solver.effort_weight, s.dsp.lead_knee_max_deg,
-                                s.dsp.min_lead_load, s.solver.max_iter)
-            share_graphs(mpc)
-            self._phases[key] = DoubleSupport(self._plant_for("dsp", trailing), mpc, s.pd,
-                                              self.scale, s.dsp)
+            self._phases[key] = self._double_support(leading, stop=False)
         return self._phases[key]
 
     def stop(self, leading: str) -> Stop:
@@ -144,19 +149,8 @@ class Walker:
         MPC without the velocity trigger, then the posture held."""
         key = ("stop", leading)
         if key not in self._phases:
-            s = self.settings
-            trailing = other_side(leading)
-            model = DSPContactModel(self.subject, self._params("dsp", trailing),
-                                    leading_side=leading)
-            mpc = DSPController(model, s.dsp.basis,
-                                self._limits(s.dsp.max_moments, DSP_MAX_RATES, model),
-                                s.solver.effort_weight, s.dsp.lead_knee_max_deg,
-                                s.dsp.min_lead_load, s.solver.max_iter,
-                                trailing_toe_pushes=True)
-            share_graphs(mpc)
-            braking = DoubleSupport(self._plant_for("dsp", trailing), mpc, s.pd, self.scale,
-                                    s.dsp, velocity_trigger=False)
-            self._phases[key] = Stop(braking, s.pd, self.scale)
+            self._phases[key] = Stop(self._double_support(leading, stop=True),
+                                     self.settings.pd, self.scale)
         return self._phases[key]
 
     def schedule(self, plan: GaitPlan, steps: int, stop: bool = False
