@@ -110,7 +110,7 @@ class WalkRun:
 
     # ------------------------------------------------------------------ measurement
     def _sample_errors(self) -> tuple[np.ndarray, np.ndarray]:
-        """This sample's measurement errors (drawn once per recorded sample)."""
+        """This MPC sample's measurement errors (drawn once per sample)."""
         sample = self.samples
         if self._errors is None or self._errors[0] != sample:
             self._errors = (sample, *self.noise.draw(len(self.state.v)))
