@@ -19,6 +19,7 @@ import numpy as np
 
 from pygait.core.coordinates import COORDINATES, TRANSLATIONS
 from pygait.core.errors import InputError
+from pygait.core.seeded import parse_seeded, seeded_fields
 
 __all__ = ["StateNoise", "NoiseSampler", "parse_state_noise", "rotational_coordinates"]
 
@@ -64,10 +65,7 @@ class StateNoise:
             No ``deg``, a key other than ``deg`` and ``seed``, or values :class:`StateNoise`
             rejects.
         """
-        unknown = set(data) - {"deg", "seed"}
-        if "deg" not in data or unknown:
-            raise InputError(f"a state noise takes 'deg' and 'seed', got {data!r}")
-        return cls(data["deg"], data.get("seed", 0))
+        return cls(*seeded_fields(data, "deg", "state noise"))
 
 
 class NoiseSampler:
@@ -115,11 +113,5 @@ def parse_state_noise(text: str) -> StateNoise:
         Not a number and an optional integer separated by a colon, or values
         :class:`StateNoise` rejects.
     """
-    deg, _, seed = text.partition(":")
-    try:
-        value = float(deg)
-        number = int(seed) if seed else 0
-    except ValueError:
-        raise InputError(f"--state-noise takes DEG[:SEED] (a number >= 0, an integer), got "
-                         f"{text!r}") from None
-    return StateNoise(value, number)
+    return StateNoise(*parse_seeded(text, "--state-noise",
+                                    "DEG[:SEED] (a number >= 0, an integer)"))

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pygait.core.errors import InputError
+from pygait.core.seeded import parse_seeded, seeded_fields
 from pygait.plant.parameters import JOINTS, SIDES, PlantParameters
 
 __all__ = ["PlantMismatch", "parse_mismatch"]
@@ -117,10 +118,7 @@ class PlantMismatch:
             No ``fraction``, a key other than ``fraction`` and ``seed``, or values
             :class:`PlantMismatch` rejects.
         """
-        unknown = set(data) - {"fraction", "seed"}
-        if "fraction" not in data or unknown:
-            raise InputError(f"a plant mismatch takes 'fraction' and 'seed', got {data!r}")
-        return cls(data["fraction"], data.get("seed", 0))
+        return cls(*seeded_fields(data, "fraction", "plant mismatch"))
 
 
 def parse_mismatch(text: str) -> PlantMismatch:
@@ -132,11 +130,5 @@ def parse_mismatch(text: str) -> PlantMismatch:
         Not a number and an optional integer separated by a colon, or values
         :class:`PlantMismatch` rejects.
     """
-    fraction, _, seed = text.partition(":")
-    try:
-        value = float(fraction)
-        number = int(seed) if seed else 0
-    except ValueError:
-        raise InputError(f"--plant-mismatch takes FRACTION[:SEED] (a number in [0, 1), an "
-                         f"integer), got {text!r}") from None
-    return PlantMismatch(value, number)
+    return PlantMismatch(*parse_seeded(text, "--plant-mismatch",
+                                        "FRACTION[:SEED] (a number in [0, 1), an integer)"))
