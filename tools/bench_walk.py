@@ -2,6 +2,7 @@
 
     python tools/bench_walk.py [--runs 3] [--steps 1] [--trial DIR | --default]
     python tools/bench_walk.py --report [--runs 3] [--steps 1]
+    python tools/bench_walk.py --compiled [--runs 3] [--steps 10] [--trial DIR | --default]
 
 Runs ``--runs`` walks (subject01 from its first single support when the shared data is
 there, else the embedded default walker) and prints, per run and as median / spread: wall
@@ -14,13 +15,27 @@ walker, cold and warm, and prints a Markdown table of where the milliseconds of 
 sample go (the walk's ``time_split_s`` per sample: building the NLPs, the internal models'
 evaluations, the QPs, the rest of the SQP, the plant, everything else) and the real-time
 factor (simulated over wall time), medians over the runs.
+Cold there starts with an empty ``$PYGAIT_CACHE``: building includes compiling the
+prediction models.
+
+``--compiled`` walks ``--steps`` steps, each walk in a new process: interpreted
+(``simulation.compiled = false``, the figure before compiling), compiled with an empty
+``$PYGAIT_CACHE`` (cold: compilation included) and compiled with the cache the cold walk
+filled (warm). Per kind it prints the medians over the runs of the wall time, the real-time
+factor and the median and 99th percentile of the MPC's time per sample, and the largest
+difference of a step's reference errors from the interpreted walk's (percentage points).
 The machines are shared and noisy: one run means nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -38,17 +53,27 @@ def main() -> None:
     parser.add_argument("--default", action="store_true", help="the embedded default walker")
     parser.add_argument("--report", action="store_true",
                         help="where a sample's time goes, subject01 and the default walker")
+    parser.add_argument("--compiled", action="store_true",
+                        help="interpreted against compiled (cold, warm), new processes")
+    parser.add_argument("--child", choices=("interpreted", "compiled"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
     warnings.filterwarnings("ignore", category=DeprecationWarning)
+    trial = None if args.default or not (args.trial / "trial.toml").exists() else args.trial
+    if args.child:
+        print(json.dumps(child_walk(trial, args.steps, args.child == "compiled")))
+        return
     if args.report:
         report(args.runs, args.steps, args.trial)
+        return
+    if args.compiled:
+        compare_compiled(trial, args.runs, args.steps)
         return
 
     from pygait.sim.walker import Walker
     from pygait.studies.walk import prepare
 
     # what ``pygait walk`` runs: the subject, its carried-over parameters, plan and state
-    trial = None if args.default or not (args.trial / "trial.toml").exists() else args.trial
     setup = prepare(trial)
     subject, params, plan, q0, v0 = setup.subject, setup.params, setup.plan, setup.q0, setup.v0
     label = setup.trial.name if setup.trial is not None else "default walker"
@@ -96,7 +121,10 @@ COLUMNS = (("build", "build"), ("model_evaluation", "model evaluation"), ("qp", 
 
 def report(runs: int, steps: int, trial: Path) -> None:
     """Print the time-split table (see the module docstring)."""
+    import dataclasses
+
     from pygait.control.graphs import clear_shared_graphs
+    from pygait.control.settings import WalkSettings
     from pygait.sim.walker import Walker
     from pygait.studies.walk import prepare
 
@@ -108,6 +136,8 @@ def report(runs: int, steps: int, trial: Path) -> None:
         setup = prepare(source)
         split = {"cold": [], "warm": []}
         for run in range(runs):
+            # cold: nothing built in this process, nothing compiled in the cache
+            os.environ["PYGAIT_CACHE"] = tempfile.mkdtemp(prefix="pygait-bench-")
             clear_shared_graphs()
             for kind in ("cold", "warm"):
                 summary = Walker(setup.subject, setup.params).walk(
@@ -124,12 +154,21 @@ def report(runs: int, steps: int, trial: Path) -> None:
         for kind, values in split.items():
             rows.append((label, kind, {k: statistics.median(v[k] for v in values)
                                        for k in values[0] if k != "status"}))
-        walker = Walker(setup.subject, setup.params)
-        for phase in (walker.single_support(setup.plan.first_stance),
-                      walker.double_support(setup.plan.step(0).swing_side)):
-            for bucket, nlp in sorted(phase.mpc.solvers.items()):
-                evaluations.append((label, phase.kind.upper(), bucket,
-                                    nlp["terms"].n_instructions(), _evaluation_ms(nlp)))
+        kinds = {}
+        for compiled in (False, True):
+            settings = WalkSettings()
+            settings = dataclasses.replace(settings, simulation=dataclasses.replace(
+                settings.simulation, compiled=compiled))
+            walker = Walker(setup.subject, setup.params, settings=settings)
+            kinds[compiled] = (walker.single_support(setup.plan.first_stance),
+                               walker.double_support(setup.plan.step(0).swing_side))
+        for interpreted, compiled in zip(*kinds.values(), strict=True):
+            # the buckets a step's phases use (a double support is shorter)
+            for bucket in (8, 16, 32, 64) if interpreted.kind == "ssp" else (8, 16, 32):
+                slow, fast = (p.mpc._solver_for(bucket) for p in (interpreted, compiled))
+                evaluations.append((label, interpreted.kind.upper(), bucket,
+                                    slow["terms"].n_instructions(), _evaluation_ms(slow),
+                                    _evaluation_ms(fast)))
     print(f"\nms per MPC sample (1/120 s of walking), medians of {runs} runs of {steps} "
           "step(s):\n")
     print("| walker | start | " + " | ".join(h for _, h in COLUMNS)
@@ -140,10 +179,87 @@ def report(runs: int, steps: int, trial: Path) -> None:
               + f" | {m['wall']:.1f} | {m['factor']:.3f} |")
     print("\nOne evaluation of an NLP's residuals, constraints and Jacobians (the SQP's "
           "per-iteration model evaluation), by horizon bucket, median of 20:\n")
-    print("| walker | phase | horizon (samples) | instructions | ms |")
-    print("|---|---|---:|---:|---:|")
-    for label, kind, bucket, instructions, ms in evaluations:
-        print(f"| {label} | {kind} | {bucket} | {instructions:,} | {ms:.2f} |")
+    print("| walker | phase | horizon (samples) | instructions (interpreted) | interpreted "
+          "(ms) | compiled (ms) | ratio |")
+    print("|---|---|---:|---:|---:|---:|---:|")
+    for label, kind, bucket, instructions, slow, fast in evaluations:
+        print(f"| {label} | {kind} | {bucket} | {instructions:,} | {slow:.2f} | {fast:.2f} | "
+              f"{slow / fast:.1f} |")
+
+
+def child_walk(trial: Path | None, steps: int, compiled: bool) -> dict:
+    """One walk in this (new) process: its wall time, real-time factor, MPC time per sample
+    and reference errors."""
+    import dataclasses
+
+    from pygait.control.settings import WalkSettings
+    from pygait.sim.walker import Walker
+    from pygait.studies.walk import prepare
+
+    setup = prepare(trial)
+    settings = WalkSettings()
+    settings = dataclasses.replace(settings, simulation=dataclasses.replace(
+        settings.simulation, compiled=compiled))
+    start = time.perf_counter()
+    result = Walker(setup.subject, setup.params, settings=settings).walk(
+        setup.q0, setup.v0, setup.plan, steps=steps)
+    wall = time.perf_counter() - start
+    s = result.summary
+    per_sample = np.asarray(result.solve_ms, dtype=float)
+    errors = [[step[k]["error_pct"] for k in ("step_length", "com_velocity") if k in step]
+              for step in s["steps"]]
+    return {"wall": wall, "factor": s["real_time_factor"], "status": s["status"],
+            "build": s["time_split_s"]["build"],
+            "median_ms": float(np.median(per_sample)),
+            "p99_ms": float(np.percentile(per_sample, 99)), "errors": errors,
+            "simulated": s["simulated_time_s"]}
+
+
+def compare_compiled(trial: Path | None, runs: int, steps: int) -> None:
+    """Print the ``--compiled`` comparison (see the module docstring)."""
+    label = trial.name if trial is not None else "embedded default walker"
+    kinds = {"interpreted": [], "compiled, cold": [], "compiled, warm": []}
+
+    def walk(kind: str, cache: str) -> dict:
+        command = [sys.executable, __file__, "--steps", str(steps), "--child",
+                   "interpreted" if kind == "interpreted" else "compiled"]
+        command += ["--trial", str(trial)] if trial is not None else ["--default"]
+        done = subprocess.run(command, check=True, capture_output=True, text=True,
+                              env={**os.environ, "PYGAIT_CACHE": cache})
+        out = json.loads(done.stdout.strip().splitlines()[-1])
+        print(f"{label}, {kind}: {out['wall']:.1f} s wall, {out['factor']:.3f} x real time, "
+              f"MPC per sample median {out['median_ms']:.1f} ms, p99 {out['p99_ms']:.1f} ms,"
+              f" status {out['status']}", flush=True)
+        return out
+
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory(prefix="pygait-bench-") as cache:
+            kinds["interpreted"].append(walk("interpreted", cache))
+            kinds["compiled, cold"].append(walk("compiled, cold", cache))
+            kinds["compiled, warm"].append(walk("compiled, warm", cache))
+    print(f"\n{label}, {steps} steps, medians of {runs} runs (each walk a new process):\n")
+    print("| walk | wall (s) | real-time factor | MPC per sample, median (ms) | p99 (ms) | "
+          "largest reference-error difference (pp) | status |")
+    print("|---|---:|---:|---:|---:|---:|---|")
+    for kind, outs in kinds.items():
+        differences = [_largest_difference(out["errors"], base["errors"])
+                       for out, base in zip(outs, kinds["interpreted"], strict=True)]
+        print(f"| {kind} | {statistics.median(o['wall'] for o in outs):.1f} | "
+              f"{statistics.median(o['factor'] for o in outs):.3f} | "
+              f"{statistics.median(o['median_ms'] for o in outs):.1f} | "
+              f"{statistics.median(o['p99_ms'] for o in outs):.1f} | "
+              f"{statistics.median(differences):.2f} | "
+              f"{', '.join(o['status'] for o in outs)} |")
+
+
+def _largest_difference(errors: list, base: list) -> float:
+    """The largest difference of two walks' step errors (pp); a step one walk did not reach
+    counts as infinitely different."""
+    if len(errors) != len(base) or any(len(a) != len(b)
+                                       for a, b in zip(errors, base, strict=True)):
+        return float("inf")
+    return max((abs(a - b) for e, f in zip(errors, base, strict=True)
+                for a, b in zip(e, f, strict=True)), default=0.0)
 
 
 def _evaluation_ms(nlp: dict, calls: int = 20) -> float:

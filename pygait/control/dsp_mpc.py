@@ -69,12 +69,14 @@ class DSPController(EndPointMPC):
     trailing_toe_pushes
         Also keep the trailing toe loaded (:class:`~pygait.control.terms.TrailingToePushes`;
         a stop's braking).
+    compiled
+        Evaluate the predictor as compiled C (:class:`~pygait.control.mpc.EndPointMPC`).
     """
 
     def __init__(self, model: DSPContactModel, basis: Laguerre,
                  limits: tuple[MomentLimits, ...], effort_weight: float,
                  lead_knee_max_deg: float, min_lead_load: float, max_iter: int = 8,
-                 trailing_toe_pushes: bool = False) -> None:
+                 trailing_toe_pushes: bool = False, compiled: bool = False) -> None:
         scale = np.array([lim.max_moment for lim in limits])
         weight = model.total_mass * GRAVITY
         terms = (ComVelocityAtEnd(),)
@@ -84,7 +86,7 @@ class DSPController(EndPointMPC):
         if trailing_toe_pushes:
             constraints += (TrailingToePushes(),)
         super().__init__(DSP_INPUTS, (basis,) * 4, limits, MPC_SAMPLE, effort_weight, scale,
-                         terms, constraints, max_iter)
+                         terms, constraints, max_iter, compiled=compiled)
         self.model = model
         self.n_state = 2 * model.nq
         self.n_param = model.n_param

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import casadi as cs
 import numpy as np
 
+from pygait.control.compiled import compiled as compiled_function
 from pygait.control.laguerre import Laguerre
 from pygait.control.sqp import GaussNewtonSQP
 from pygait.control.terms import EndPointTerm, Horizon, PathConstraint
@@ -144,6 +145,17 @@ def _expanded_functions(flat: cs.Function, n_c: int, n_p: int
             cs.Function("predicted", [c, p], pred))
 
 
+def _rolled_functions(flat: cs.Function, n_c: int, n_p: int
+                      ) -> tuple[cs.Function, cs.Function, cs.Function]:
+    """MX functions (as :func:`_expanded_functions`) over a compiled predictor: not
+    expanded, so that every sample calls the compiled code and its Jacobian."""
+    c, p = cs.MX.sym("c", n_c), cs.MX.sym("p", n_p)
+    r, g, *pred = flat(c, p)
+    return (cs.Function("terms", [c, p], [r, g, cs.jacobian(r, c), cs.jacobian(g, c)]),
+            cs.Function("values", [c, p], [r, g]),
+            cs.Function("predicted", [c, p], pred))
+
+
 class EndPointMPC:
     """Base of the phase controllers (see the module docstring).
 
@@ -168,6 +180,9 @@ class EndPointMPC:
     qp_solver
         CasADi ``conic`` plugin for the QP subproblems (``daqp``, a dense active-set solver, by
         default: as fast as qpOASES here and silent).
+    compiled
+        Evaluate the predictor as compiled C (:func:`~pygait.control.compiled.compiled`);
+        without a C compiler the interpreted path is used.
     """
 
     n_state = 8
@@ -177,7 +192,7 @@ class EndPointMPC:
                  limits: tuple[MomentLimits, ...], sample: float, effort_weight: float,
                  moment_scale: np.ndarray, terms: tuple[EndPointTerm, ...],
                  constraints: tuple[PathConstraint, ...], max_iter: int = 8,
-                 qp_solver: str = "daqp") -> None:
+                 qp_solver: str = "daqp", compiled: bool = False) -> None:
         if not (len(joints) == len(bases) == len(limits)):
             raise ValueError("one basis and one limit per controlled joint")
         if not terms:
@@ -194,6 +209,8 @@ class EndPointMPC:
         self.moment_scale = np.maximum(np.asarray(moment_scale, dtype=float), 1.0)
         self.solver = GaussNewtonSQP(max_iter=int(max_iter))
         self.qp_solver = qp_solver
+        self.compiled = bool(compiled)
+        self._step: tuple[cs.Function, bool] | None = None
         self.n_u = len(joints)
         self.n_c = sum(b.order for b in bases)
         self._solvers: dict[int, dict] = {}
@@ -225,7 +242,7 @@ class EndPointMPC:
         equal keys and the same model dynamics can share them."""
         return (type(self).__name__, tuple((b.a, b.order) for b in self.bases), self.sample,
                 self.n_state, self.n_param, self.terms, self.constraints,
-                self._graph_options())
+                self.compiled, self._graph_options())
 
     # --------------------------------------------------------------- the NLP
     def _basis_matrix(self, horizon: int) -> np.ndarray:
@@ -245,7 +262,7 @@ class EndPointMPC:
         dts = cs.MX.sym("dt", 1, horizon)
         B = self._basis_matrix(horizon)
         U = cs.reshape(cs.DM(B) @ c, horizon, self.n_u).T  # (n_u, horizon)
-        step = self._step_function()
+        step, fast = self._predictor()
         roll = step.mapaccum("roll", horizon, [0], [0])
         args = [x0, U, dts] + ([cs.repmat(extra, 1, horizon)] if self.n_param else [])
         rolled = roll(*args)
@@ -259,7 +276,8 @@ class EndPointMPC:
         blocks = [(constraint, expr.numel()) for expr, constraint in path]
         p = cs.vertcat(x0, extra, reference, dts.T)
         flat = cs.Function("flat", [c, p], [residual, g, *predicted.values()])
-        terms, values, out = _expanded_functions(flat, self.n_c, p.numel())
+        functions = _rolled_functions if fast else _expanded_functions
+        terms, values, out = functions(flat, self.n_c, p.numel())
         n_lin = 2 * self.n_u * horizon
         n_x = self.n_c + len(blocks)  # the coefficients and a slack per constraint block
         qp = cs.conic(f"{type(self).__name__}_qp_{horizon}", self.qp_solver, {
@@ -271,6 +289,15 @@ class EndPointMPC:
         return {"terms": terms, "values": values, "qp": qp, "blocks": blocks, "B": B, "R": R,
                 "predicted": out, "names": list(predicted), "horizon": horizon,
                 "n_g": g.numel()}
+
+    def _predictor(self) -> tuple[cs.Function, bool]:
+        """The predictor the NLPs roll, and whether it is compiled (compiled once per
+        controller, for all its horizon buckets)."""
+        if self._step is None:
+            step = self._step_function()
+            fast = compiled_function(step) if self.compiled else None
+            self._step = (step, False) if fast is None else (fast, True)
+        return self._step
 
     def _qp_options(self) -> dict:
         if self.qp_solver == "qpoases":

@@ -194,7 +194,8 @@ class SolverSettings:
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """The closed loop around the plant: when a walk has failed, and the plant's accuracy.
+    """The closed loop around the plant: when a walk has failed, the plant's accuracy, and
+    how the walk is computed.
 
     Attributes
     ----------
@@ -212,6 +213,11 @@ class SimulationSettings:
         The walk's result keeps every this-many-th MPC sample (and the last): 1 keeps them
         all; a long walk bounds its memory with more. The step reports, the MPC statistics
         and the per-sample solve records are complete either way.
+    compiled : bool
+        Evaluate the MPCs' prediction models as compiled C code, built with the system's C
+        compiler and cached in ``$PYGAIT_CACHE`` (:mod:`pygait.control.compiled`); with
+        ``False``, or where no compiler is found, they are interpreted (slower; the plans
+        agree to the solver's tolerance).
     """
 
     overrun: float = 1.3
@@ -219,6 +225,7 @@ class SimulationSettings:
     tolerance: float = 1e-6
     reference_tolerance_pct: float = 5.0
     record_every: int = 1
+    compiled: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "overrun", _number("simulation", "overrun", self.overrun,
@@ -234,6 +241,9 @@ class SimulationSettings:
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise InputError(f"simulation.record_every must be an integer >= 1, got "
                              f"{every!r}")
+        if not isinstance(self.compiled, bool):
+            raise InputError(f"simulation.compiled must be true or false, got "
+                             f"{self.compiled!r}")
 
 
 _PARTS = {"ssp": SingleSupportSettings, "dsp": DoubleSupportSettings, "pd": PDSettings,

@@ -61,10 +61,13 @@ class SSPController(EndPointMPC):
         Upper bound of the heel height at the phase end (m).
     max_iter
         SQP iterations per solve.
+    compiled
+        Evaluate the predictor as compiled C (:class:`~pygait.control.mpc.EndPointMPC`).
     """
 
     def __init__(self, model: SSPModel, basis: Laguerre, limits: tuple[MomentLimits, ...],
-                 effort_weight: float, touchdown_band: float, max_iter: int = 8) -> None:
+                 effort_weight: float, touchdown_band: float, max_iter: int = 8,
+                 compiled: bool = False) -> None:
         scale = np.array([lim.max_moment for lim in limits])
         terms = (StepLengthAtLanding(),)
         constraints = (SwingFootClearance("heel"), SwingFootClearance("toe"),
@@ -72,7 +75,7 @@ class SSPController(EndPointMPC):
                        TouchdownSpeed(), StanceHeelRise(), SwingKneeRange(),
                        SwingKneeAtTouchdown())
         super().__init__(SSP_COORDINATES, (basis,) * 4, limits, MPC_SAMPLE, effort_weight,
-                         scale, terms, constraints, max_iter)
+                         scale, terms, constraints, max_iter, compiled=compiled)
         self.model = model
         self._model_outputs = model.outputs
         self.n_state = 2 * model.nq

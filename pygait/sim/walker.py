@@ -116,7 +116,7 @@ class Walker:
             mpc = SSPController(model, s.ssp.basis,
                                 self._limits(s.ssp.max_moments, SSP_MAX_RATES, model),
                                 s.solver.effort_weight, s.ssp.touchdown_band,
-                                s.solver.max_iter)
+                                s.solver.max_iter, compiled=s.simulation.compiled)
             share_graphs(mpc)
             self._phases[key] = SingleSupport(self._plant_for("ssp", stance), mpc, s.pd,
                                               self.scale, s.simulation.overrun)
@@ -132,7 +132,8 @@ class Walker:
         mpc = DSPController(model, s.dsp.basis,
                             self._limits(s.dsp.max_moments, DSP_MAX_RATES, model),
                             s.solver.effort_weight, s.dsp.lead_knee_max_deg,
-                            s.dsp.min_lead_load, s.solver.max_iter, trailing_toe_pushes=stop)
+                            s.dsp.min_lead_load, s.solver.max_iter, trailing_toe_pushes=stop,
+                            compiled=s.simulation.compiled)
         share_graphs(mpc)
         return DoubleSupport(self._plant_for("dsp", trailing), mpc, s.pd, self.scale, s.dsp,
                              velocity_trigger=not stop)
