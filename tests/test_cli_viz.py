@@ -71,8 +71,10 @@ def test_info_prints_versions_and_model(shared_data, tmp_path, capsys):
     assert set(subject["segments"]) == {"hat", "thigh", "shank", "foot"}
     for seg in subject["segments"].values():
         assert seg["mass"] > 0 and seg["length"] > 0
+    assert info["compiled_models"]["cache"]  # where the compiled prediction models go
     printed = capsys.readouterr().out
     assert "pinocchio" in printed and "nq=9" in printed
+    assert "compiled prediction models: compiler" in printed
 
 
 def test_info_default_and_winter(tmp_path):

@@ -16,7 +16,7 @@ from pygait.control.settings import WalkSettings
 from pygait.sim.walker import Walker
 from pygait.studies.walk import prepare
 
-needs_compiler = pytest.mark.skipif(compiled_module._compiler() is None,
+needs_compiler = pytest.mark.skipif(compiled_module.compiler() is None,
                                     reason="no C compiler")
 
 
@@ -76,7 +76,7 @@ def test_another_model_is_another_library(cache):
 
 
 def test_without_a_compiler_the_caller_is_told_once_in_one_line(cache, monkeypatch, capsys):
-    monkeypatch.setattr(compiled_module, "_compiler", lambda: None)
+    monkeypatch.setattr(compiled_module, "compiler", lambda: None)
     assert compiled(_pendulum()) is None
     assert compiled(_pendulum()) is None
     lines = capsys.readouterr().err.splitlines()
@@ -84,11 +84,22 @@ def test_without_a_compiler_the_caller_is_told_once_in_one_line(cache, monkeypat
 
 
 def test_a_failing_compiler_falls_back_with_one_line(cache, monkeypatch, capsys):
-    monkeypatch.setattr(compiled_module, "_compiler", lambda: shutil.which("false"))
+    monkeypatch.setattr(compiled_module, "compiler", lambda: shutil.which("false"))
     assert compiled(_pendulum()) is None
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 1 and "compiling pendulum_step failed" in lines[0]
     assert not list(cache.glob("*.so"))  # nothing partial is left to be loaded later
+
+
+@needs_compiler
+def test_a_library_that_does_not_load_is_removed_with_one_line(cache, capsys):
+    compiled(_pendulum())
+    (library,) = cache.glob("pendulum_step-*.so")
+    library.write_bytes(b"not a shared library")
+    assert compiled(_pendulum()) is None
+    assert not library.exists()
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and "loading" in lines[0]
 
 
 def _settings(compiled_: bool) -> WalkSettings:

@@ -77,11 +77,18 @@ def run(args) -> int:
     from pygait.cli.model import subject_from_args
 
     subject = subject_from_args(args)
-    payload = {"versions": versions(), "subject": model_summary(subject)}
+    from pygait.control.compiled import cache_directory, compiler
+
+    payload = {"versions": versions(), "subject": model_summary(subject),
+               "compiled_models": {"compiler": compiler(),
+                                   "cache": str(cache_directory())}}
     if args.json:
         write_json(args.json, payload)
     v = payload["versions"]
     print("versions: " + ", ".join(f"{k} {v[k] or 'not installed'}" for k in v))
+    c = payload["compiled_models"]
+    print(f"compiled prediction models: compiler {c['compiler'] or 'none (interpreted)'}, "
+          f"cache {c['cache']}")
     s = payload["subject"]
     print(f"subject {s['name']}: {s['mass']:.2f} kg, {s['height']:.3f} m, leg "
           f"{s['leg_length']:.3f} m; model {s['model_mass']:.2f} kg, nq={s['nq']}, "

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import casadi as cs
 
-__all__ = ["cache_directory", "compiled", "COMPILER_FLAGS"]
+__all__ = ["cache_directory", "compiled", "compiler", "COMPILER_FLAGS"]
 
 #: gcc's ``-O1`` compiles the double support's predictor (4 MB of C) in about 11 s; ``-O2``
 #: takes half as long again for 8 % faster code.
@@ -50,8 +50,9 @@ def cache_directory() -> Path:
     return platformdirs.user_cache_path("pygait")
 
 
-def _compiler() -> str | None:
-    """The C compiler: ``$CC`` or ``gcc`` or ``cc`` on the ``PATH``."""
+def compiler() -> str | None:
+    """The C compiler's path: ``$CC``, ``gcc`` or ``cc`` on the ``PATH`` (``None``: there
+    is none)."""
     for name in (os.environ.get("CC"), "gcc", "cc"):
         if name and shutil.which(name):
             return shutil.which(name)
@@ -87,22 +88,27 @@ def compiled(function: cs.Function) -> cs.Function | None:
     generator.add(function)
     generator.add(function.jacobian())
     source = generator.dump()
-    compiler = _compiler()
-    if compiler is None:
+    command = compiler()
+    if command is None:
         _warn("no C compiler found (gcc, cc or $CC)")
         return None
     key = hashlib.sha256("\0".join(
-        [source, cs.__version__, compiler, *COMPILER_FLAGS]).encode()).hexdigest()[:32]
+        [source, cs.__version__, command, *COMPILER_FLAGS]).encode()).hexdigest()[:32]
     directory = cache_directory()
     library = directory / f"{name}-{key}.so"
     with _lock:
         if not library.exists():
             try:
-                _build(source, library, compiler)
+                _build(source, library, command)
             except (OSError, subprocess.SubprocessError) as error:
                 _warn(f"compiling {name} failed ({_first_line(error)})")
                 return None
-    return cs.external(name, str(library))
+    try:
+        return cs.external(name, str(library))
+    except RuntimeError:  # not a loadable library (e.g. truncated by a full disk)
+        library.unlink(missing_ok=True)
+        _warn(f"loading {library} failed")
+        return None
 
 
 def _build(source: str, library: Path, compiler: str) -> None:
