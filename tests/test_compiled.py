@@ -43,8 +43,8 @@ def test_cache_directory_is_pygait_cache_or_the_user_cache(monkeypatch, tmp_path
 @needs_compiler
 def test_compiled_function_and_jacobian_equal_the_interpreted_ones(cache):
     f = _pendulum()
-    fast = compiled(f)
-    assert fast is not None and fast.is_a("External")
+    (fast,) = compiled(f)
+    assert fast.is_a("External")
     args = [np.array([0.3, -1.2]), 0.7, 0.01]
     np.testing.assert_allclose(fast(*args).full(), f(*args).full(), rtol=0, atol=1e-15)
     x = cs.MX.sym("x", 2)
@@ -53,6 +53,18 @@ def test_compiled_function_and_jacobian_equal_the_interpreted_ones(cache):
     np.testing.assert_allclose(fast_j(args[0]).full(), slow_j(args[0]).full(), rtol=0,
                                atol=1e-15)
     assert len(list(cache.glob("pendulum_step-*.so"))) == 1
+
+
+@needs_compiler
+def test_functions_compiled_together_share_one_library(cache):
+    x = cs.SX.sym("x", 2)
+    energy = cs.Function("pendulum_energy", [x], [0.5 * x[1] ** 2 - 9.81 * cs.cos(x[0])])
+    step, fast_energy = compiled(_pendulum(), energy)
+    assert fast_energy(np.array([0.1, 0.2])).full() == pytest.approx(
+        energy(np.array([0.1, 0.2])).full(), abs=1e-15)
+    assert len(list(cache.glob("*.so"))) == 1
+    with pytest.raises(ValueError, match="distinct names"):
+        compiled(energy, energy)
 
 
 @needs_compiler

@@ -230,7 +230,7 @@ def test_motion_plays_on_the_subjects_model(exported) -> None:
             errors.append(max(abs(p[0] - heel[0]), abs(p[1] - heel[2])))  # OpenSim y = z
             knees.append(math.degrees(result.q[i, COORDINATES.index(f"knee_angle_{side}")]))
     errors, knees = np.array(errors), np.array(knees)
-    assert errors.size == 68  # 34 frames, two heels
+    assert errors.size == 2 * math.ceil(len(result.time) / 5)  # every fifth frame, two heels
     # the walk's stance knee holds about 6 deg, its swing knee flexes to about 44 deg
     straight = np.abs(knees) < 7.0
     assert straight.sum() >= 10 and knees.max() > 40.0

@@ -4,9 +4,10 @@ subject and cached on disk.
 The MPC's NLP rolls one sample's predictor over its horizon (:mod:`pygait.control.mpc`).
 Interpreted, CasADi's SX virtual machine evaluates the whole rolled graph; generating C for
 that graph does not pay (its size grows with the horizon: docs/performance.md). The one
-sample's predictor and its Jacobian are small, so :func:`compiled` generates C for them
-alone, compiles it with the system's C compiler into a shared library and loads it as a
-CasADi ``external``: the rolled NLP then calls compiled code once per sample, and its
+sample's predictor, the few functions of the state that the phase's terms evaluate at every
+sample, and their Jacobians are small, so :func:`compiled` generates C for them alone,
+compiles it with the system's C compiler into a shared library and loads it as CasADi
+``external`` functions: the rolled NLP then calls compiled code once per sample, and its
 derivatives are the chain rule over the compiled Jacobians.
 
 The library is cached in :func:`cache_directory` under a hash of the generated C source
@@ -67,26 +68,31 @@ def _warn(message: str) -> None:
               "(slower)", file=sys.stderr, flush=True)
 
 
-def compiled(function: cs.Function) -> cs.Function | None:
-    """``function`` and its Jacobian as compiled code (an ``external``), or ``None``.
+def compiled(*functions: cs.Function) -> tuple[cs.Function, ...] | None:
+    """``functions`` and their Jacobians as compiled code (``external`` functions), or
+    ``None``.
 
     Parameters
     ----------
-    function
-        An SX or MX function (MX is expanded to SX first).
+    *functions
+        SX or MX functions (MX is expanded to SX first) with distinct names; they go into
+        one library, the first function's name leading its file name.
 
     Returns
     -------
-    casadi.Function or None
-        The loaded function, whose derivatives call the compiled Jacobian; ``None`` when no
-        C compiler is found or compiling fails (one warning line on stderr).
+    tuple of casadi.Function or None
+        The loaded functions, in order, whose derivatives call the compiled Jacobians;
+        ``None`` when no C compiler is found or compiling fails (one warning line on
+        stderr).
     """
-    if not function.is_a("SXFunction"):
-        function = function.expand()
-    name = function.name()
-    generator = cs.CodeGenerator(f"{name}.c", {"with_header": False})
-    generator.add(function)
-    generator.add(function.jacobian())
+    functions = tuple(f if f.is_a("SXFunction") else f.expand() for f in functions)
+    names = [f.name() for f in functions]
+    if len(set(names)) != len(names):
+        raise ValueError(f"functions compiled together need distinct names, got {names}")
+    generator = cs.CodeGenerator(f"{names[0]}.c", {"with_header": False})
+    for function in functions:
+        generator.add(function)
+        generator.add(function.jacobian())
     source = generator.dump()
     command = compiler()
     if command is None:
@@ -94,17 +100,16 @@ def compiled(function: cs.Function) -> cs.Function | None:
         return None
     key = hashlib.sha256("\0".join(
         [source, cs.__version__, command, *COMPILER_FLAGS]).encode()).hexdigest()[:32]
-    directory = cache_directory()
-    library = directory / f"{name}-{key}.so"
+    library = cache_directory() / f"{names[0]}-{key}.so"
     with _lock:
         if not library.exists():
             try:
                 _build(source, library, command)
             except (OSError, subprocess.SubprocessError) as error:
-                _warn(f"compiling {name} failed ({_first_line(error)})")
+                _warn(f"compiling {names[0]} failed ({_first_line(error)})")
                 return None
     try:
-        return cs.external(name, str(library))
+        return tuple(cs.external(name, str(library)) for name in names)
     except RuntimeError:  # not a loadable library (e.g. truncated by a full disk)
         library.unlink(missing_ok=True)
         _warn(f"loading {library} failed")

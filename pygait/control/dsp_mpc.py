@@ -102,19 +102,23 @@ class DSPController(EndPointMPC):
     def _step_function(self) -> cs.Function:
         return self.model.predictor()
 
+    def _sample_functions(self) -> tuple[cs.Function, ...]:
+        return (self.model.outputs, self._lead_toe, self._lead_knee)
+
     def _quantities(self, h: Horizon) -> None:
-        _com, vcom, _phi, _dphi = self.model.outputs(h.X[:, -1], h.params)
+        outputs = self._use(self.model.outputs)
+        _com, vcom, _phi, _dphi = outputs(h.X[:, -1], h.params)
         n = self.model.nq
         # the leading toe's height above the plant's ground
-        toe = self._lead_toe.map(h.samples)(h.X[:n, :]) - h.params[0]
-        knee = self._lead_knee.map(h.samples)(h.X[:n, :])
+        toe = self._use(self._lead_toe).map(h.samples)(h.X[:n, :]) - h.params[0]
+        knee = self._use(self._lead_knee).map(h.samples)(h.X[:n, :])
         # the force on the leading leg at the start of each sample
         h.quantities.update(com_velocity_end=vcom[0], lead_force=h.aux[0],
                             lead_toe_path=toe, lead_knee_path=knee)
         if any(isinstance(c, TrailingToePushes) for c in self.constraints):
             # the COM's vertical velocity at the start and the end of every sample
             states = cs.horzcat(h.x0, h.X)
-            vz = self.model.outputs.map(h.samples + 1)(
+            vz = outputs.map(h.samples + 1)(
                 states, cs.repmat(h.params, 1, h.samples + 1))[1][1, :]
             mass = self.model.total_mass
             impulse = mass * (vz[1:] - vz[:-1]) + \

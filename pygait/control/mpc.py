@@ -148,10 +148,14 @@ def _expanded_functions(flat: cs.Function, n_c: int, n_p: int
 def _rolled_functions(flat: cs.Function, n_c: int, n_p: int
                       ) -> tuple[cs.Function, cs.Function, cs.Function]:
     """MX functions (as :func:`_expanded_functions`) over a compiled predictor: not
-    expanded, so that every sample calls the compiled code and its Jacobian."""
+    expanded, so that every sample calls the compiled code and its Jacobian. The residuals
+    and constraints are differentiated together: two Jacobians would propagate the
+    coefficients' directions through the rolled predictor twice."""
     c, p = cs.MX.sym("c", n_c), cs.MX.sym("p", n_p)
     r, g, *pred = flat(c, p)
-    return (cs.Function("terms", [c, p], [r, g, cs.jacobian(r, c), cs.jacobian(g, c)]),
+    jacobian = cs.jacobian(cs.vertcat(r, g), c)
+    n_r = r.numel()
+    return (cs.Function("terms", [c, p], [r, g, jacobian[:n_r, :], jacobian[n_r:, :]]),
             cs.Function("values", [c, p], [r, g]),
             cs.Function("predicted", [c, p], pred))
 
@@ -211,6 +215,7 @@ class EndPointMPC:
         self.qp_solver = qp_solver
         self.compiled = bool(compiled)
         self._step: tuple[cs.Function, bool] | None = None
+        self._compiled_helpers: dict[int, cs.Function] = {}
         self.n_u = len(joints)
         self.n_c = sum(b.order for b in bases)
         self._solvers: dict[int, dict] = {}
@@ -290,14 +295,29 @@ class EndPointMPC:
                 "predicted": out, "names": list(predicted), "horizon": horizon,
                 "n_g": g.numel()}
 
+    def _sample_functions(self) -> tuple[cs.Function, ...]:
+        """The functions of the state that the phase's terms evaluate at every sample
+        (compiled with the predictor: :meth:`_use`)."""
+        return ()
+
     def _predictor(self) -> tuple[cs.Function, bool]:
         """The predictor the NLPs roll, and whether it is compiled (compiled once per
-        controller, for all its horizon buckets)."""
+        controller, for all its horizon buckets, with :meth:`_sample_functions`)."""
         if self._step is None:
             step = self._step_function()
-            fast = compiled_function(step) if self.compiled else None
-            self._step = (step, False) if fast is None else (fast, True)
+            helpers = self._sample_functions()
+            fast = compiled_function(step, *helpers) if self.compiled else None
+            if fast is None:
+                self._step = (step, False)
+            else:
+                self._step = (fast[0], True)
+                self._compiled_helpers = {id(f): g for f, g in zip(helpers, fast[1:],
+                                                                    strict=True)}
         return self._step
+
+    def _use(self, function: cs.Function) -> cs.Function:
+        """``function``, or its compiled code when the predictor is compiled."""
+        return self._compiled_helpers.get(id(function), function)
 
     def _qp_options(self) -> dict:
         if self.qp_solver == "qpoases":

@@ -93,11 +93,15 @@ class SSPController(EndPointMPC):
         dt, ground = cs.SX.sym("dt"), cs.SX.sym("ground", self.n_param)
         return cs.Function("ssp_step", [x, u, dt, ground], [step(x, u, dt)])
 
+    def _sample_functions(self) -> tuple[cs.Function, ...]:
+        return (self._model_outputs, self._heel_velocity)
+
     def _quantities(self, h: Horizon) -> None:
-        _step_length, heel, toe, _com, _vcom = self._model_outputs.map(h.samples)(h.X)
+        outputs = self._use(self._model_outputs)
+        _step_length, heel, toe, _com, _vcom = outputs.map(h.samples)(h.X)
         final = h.X[:, -1]
-        step_length_end, heel_end, _toe, _c, vcom_end = self._model_outputs(final)
-        velocity = self._heel_velocity(final)
+        step_length_end, heel_end, _toe, _c, vcom_end = outputs(final)
+        velocity = self._use(self._heel_velocity)(final)
         o = self.model.nq - 4
         h.quantities.update(heel_path=heel, toe_path=toe, step_length_end=step_length_end,
                             heel_end=heel_end, heel_vx=velocity[0], heel_vz=velocity[1],
