@@ -24,8 +24,9 @@ def clear_shared_graphs() -> None:
 def share_graphs(controller: EndPointMPC) -> None:
     """Let ``controller`` use the built NLPs of an earlier one whose graphs are the same.
 
-    Building a phase's NLPs (expanding the rolled predictor and its Jacobians) is about half
-    of a one-step walk's wall time. The graphs depend only on the controller's class, its
+    Building a phase's NLPs (rolling its predictor and differentiating the roll; loading or
+    compiling the predictor's code, or expanding the roll to SX when it is interpreted)
+    takes from tenths of a second to tens. The graphs depend only on the controller's class, its
     terms, constraints and bases (:meth:`EndPointMPC.graph_key`), and its internal model; a
     symmetric walker's left and right models, or the walks of a study with one subject and
     one parameter set, are the same functions, so later controllers reuse the first one's
