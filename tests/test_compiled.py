@@ -159,7 +159,7 @@ def test_compiled_nlp_equals_the_interpreted_one_at_every_sample_of_a_walk(cache
         p = np.concatenate([x0, extra, [reference],
                             np.where(np.arange(horizon) < n, slow.sample, 0.0)])
         for a, b in zip(entry_fast["terms"](c, p), entry_slow["terms"](c, p), strict=True):
-            a, b = a.full(), b.full()
+            a, b = np.asarray(a), np.asarray(b)
             assert np.all(np.isfinite(a)) and np.all(np.isfinite(b))
             worst = max(worst, float(np.max(np.abs(a - b), initial=0.0)))
     assert fast._predictor()[1], "the compiled walker used the interpreted path"

@@ -3,6 +3,7 @@
     python tools/bench_walk.py [--runs 3] [--steps 1] [--trial DIR | --default]
     python tools/bench_walk.py --report [--runs 3] [--steps 1]
     python tools/bench_walk.py --compiled [--runs 3] [--steps 10] [--trial DIR | --default]
+                               [--baseline SRC]
 
 Runs ``--runs`` walks (subject01 from its first single support when the shared data is
 there, else the embedded default walker) and prints, per run and as median / spread: wall
@@ -24,6 +25,8 @@ prediction models.
 filled (warm). Per kind it prints the medians over the runs of the wall time, the real-time
 factor and the median and 99th percentile of the MPC's time per sample, and the largest
 difference of a step's reference errors from the interpreted walk's (percentage points).
+``--baseline SRC`` adds, first in every run, the same walk by the ``pygait walk`` of another
+source tree (a checkout of an earlier commit: the figures before a change, in the same run).
 The machines are shared and noisy: one run means nothing.
 """
 
@@ -55,6 +58,8 @@ def main() -> None:
                         help="where a sample's time goes, subject01 and the default walker")
     parser.add_argument("--compiled", action="store_true",
                         help="interpreted against compiled (cold, warm), new processes")
+    parser.add_argument("--baseline", type=Path,
+                        help="with --compiled: also walk the pygait of this source tree")
     parser.add_argument("--child", choices=("interpreted", "compiled"),
                         help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -67,7 +72,7 @@ def main() -> None:
         report(args.runs, args.steps, args.trial)
         return
     if args.compiled:
-        compare_compiled(trial, args.runs, args.steps)
+        compare_compiled(trial, args.runs, args.steps, args.baseline)
         return
 
     from pygait.sim.walker import Walker
@@ -167,7 +172,7 @@ def report(runs: int, steps: int, trial: Path) -> None:
             for bucket in (8, 16, 32, 64) if interpreted.kind == "ssp" else (8, 16, 32):
                 slow, fast = (p.mpc._solver_for(bucket) for p in (interpreted, compiled))
                 evaluations.append((label, interpreted.kind.upper(), bucket,
-                                    slow["terms"].n_instructions(), _evaluation_ms(slow),
+                                    slow["terms"].function.n_instructions(), _evaluation_ms(slow),
                                     _evaluation_ms(fast)))
     print(f"\nms per MPC sample (1/120 s of walking), medians of {runs} runs of {steps} "
           "step(s):\n")
@@ -215,10 +220,32 @@ def child_walk(trial: Path | None, steps: int, compiled: bool) -> dict:
             "simulated": s["simulated_time_s"]}
 
 
-def compare_compiled(trial: Path | None, runs: int, steps: int) -> None:
+def baseline_walk(source: Path, trial: Path | None, steps: int) -> dict:
+    """One walk by ``pygait walk`` of the source tree ``source``, in a new process."""
+    with tempfile.TemporaryDirectory(prefix="pygait-baseline-") as tmp:
+        out, summary = Path(tmp) / "walk.npz", Path(tmp) / "walk.json"
+        command = [sys.executable, "-m", "pygait.cli", "walk", "--steps", str(steps),
+                   "--quiet", "--json", str(summary), "--out", str(out)]
+        command += ["--trial", str(trial)] if trial is not None else []
+        subprocess.run(command, capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": str(source.resolve())})
+        s = json.loads(summary.read_text())
+        with np.load(out) as npz:
+            per_sample = np.asarray(npz["solve_ms"], dtype=float)
+    errors = [[step[k]["error_pct"] for k in ("step_length", "com_velocity") if k in step]
+              for step in s["steps"]]
+    return {"wall": s["wall_time_s"], "factor": s["real_time_factor"], "status": s["status"],
+            "median_ms": float(np.median(per_sample)),
+            "p99_ms": float(np.percentile(per_sample, 99)), "errors": errors}
+
+
+def compare_compiled(trial: Path | None, runs: int, steps: int,
+                     baseline: Path | None = None) -> None:
     """Print the ``--compiled`` comparison (see the module docstring)."""
     label = trial.name if trial is not None else "embedded default walker"
     kinds = {"interpreted": [], "compiled, cold": [], "compiled, warm": []}
+    if baseline is not None:
+        kinds = {f"baseline ({baseline})": [], **kinds}
 
     def walk(kind: str, cache: str) -> dict:
         command = [sys.executable, __file__, "--steps", str(steps), "--child",
@@ -233,6 +260,12 @@ def compare_compiled(trial: Path | None, runs: int, steps: int) -> None:
         return out
 
     for _ in range(runs):
+        if baseline is not None:
+            out = baseline_walk(baseline, trial, steps)
+            print(f"{label}, baseline: {out['wall']:.1f} s wall, {out['factor']:.3f} x real "
+                  f"time, MPC per sample median {out['median_ms']:.1f} ms, p99 "
+                  f"{out['p99_ms']:.1f} ms, status {out['status']}", flush=True)
+            kinds[f"baseline ({baseline})"].append(out)
         with tempfile.TemporaryDirectory(prefix="pygait-bench-") as cache:
             kinds["interpreted"].append(walk("interpreted", cache))
             kinds["compiled, cold"].append(walk("compiled, cold", cache))
@@ -266,7 +299,7 @@ def _evaluation_ms(nlp: dict, calls: int = 20) -> float:
     """The median wall time of one call of ``nlp["terms"]`` (ms); the SX virtual machine's
     cost does not depend on the input's values."""
     terms = nlp["terms"]
-    c, p = np.full(terms.size1_in(0), 0.01), np.full(terms.size1_in(1), 0.01)
+    c, p = (np.full(terms.function.size1_in(i), 0.01) for i in (0, 1))
     times = []
     for _ in range(calls):
         start = time.perf_counter()

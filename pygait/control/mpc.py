@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import casadi as cs
 import numpy as np
 
+from pygait.control.buffered import Buffered
 from pygait.control.compiled import compiled as compiled_function
 from pygait.control.laguerre import Laguerre
 from pygait.control.sqp import GaussNewtonSQP
@@ -291,7 +292,8 @@ class EndPointMPC:
         # linear rows: moments B c and moment increments D B c (first against u_prev)
         D = np.eye(horizon) - np.eye(horizon, k=-1)
         R = np.kron(np.eye(self.n_u), D) @ B
-        return {"terms": terms, "values": values, "qp": qp, "blocks": blocks, "B": B, "R": R,
+        return {"terms": Buffered(terms), "values": Buffered(values),
+                "qp": Buffered(qp, outputs=("x",)), "blocks": blocks, "B": B, "R": R,
                 "predicted": out, "names": list(predicted), "horizon": horizon,
                 "n_g": g.numel()}
 
