@@ -226,8 +226,9 @@ def baseline_walk(source: Path, trial: Path | None, steps: int) -> dict:
         out, summary = Path(tmp) / "walk.npz", Path(tmp) / "walk.json"
         command = [sys.executable, "-m", "pygait.cli", "walk", "--steps", str(steps),
                    "--quiet", "--json", str(summary), "--out", str(out)]
-        command += ["--trial", str(trial)] if trial is not None else []
-        subprocess.run(command, capture_output=True, text=True,
+        command += ["--trial", str(trial.resolve())] if trial is not None else []
+        # run from the temporary folder: ``python -m`` puts the working directory first
+        subprocess.run(command, capture_output=True, text=True, cwd=tmp,
                        env={**os.environ, "PYTHONPATH": str(source.resolve())})
         s = json.loads(summary.read_text())
         with np.load(out) as npz:
