@@ -131,32 +131,27 @@ class SolveStats:
 BUCKETS = (8, 16, 32, 64, 128)
 
 
-def _expanded_functions(flat: cs.Function, n_c: int, n_p: int
-                        ) -> tuple[cs.Function, cs.Function, cs.Function]:
-    """SX functions (residual, constraints and their Jacobians; values; predictions).
+def _nlp_functions(flat: cs.Function, n_c: int, n_p: int, compiled: bool
+                   ) -> tuple[cs.Function, cs.Function, cs.Function]:
+    """The NLP's functions of ``(c, p)``: residual, constraints and their Jacobians; their
+    values; the predictions.
 
-    The rolled MX graph is expanded to SX once and differentiated in SX: expanding an MX
-    graph that already holds its Jacobians costs several times more.
+    Over a compiled predictor the graph stays MX, so that every sample calls the compiled
+    code and its Jacobian; the residuals and constraints are differentiated together (two
+    Jacobians would propagate the coefficients' directions through the roll twice).
+    Interpreted, the rolled MX graph is expanded to SX once and differentiated in SX:
+    expanding an MX graph that already holds its Jacobians costs several times more.
     """
-    expanded = flat.expand()
-    c, p = cs.SX.sym("c", n_c), cs.SX.sym("p", n_p)
-    r, g, *pred = expanded(c, p)
-    return (cs.Function("terms", [c, p], [r, g, cs.jacobian(r, c), cs.jacobian(g, c)]),
-            cs.Function("values", [c, p], [r, g]),
-            cs.Function("predicted", [c, p], pred))
-
-
-def _rolled_functions(flat: cs.Function, n_c: int, n_p: int
-                      ) -> tuple[cs.Function, cs.Function, cs.Function]:
-    """MX functions (as :func:`_expanded_functions`) over a compiled predictor: not
-    expanded, so that every sample calls the compiled code and its Jacobian. The residuals
-    and constraints are differentiated together: two Jacobians would propagate the
-    coefficients' directions through the rolled predictor twice."""
-    c, p = cs.MX.sym("c", n_c), cs.MX.sym("p", n_p)
-    r, g, *pred = flat(c, p)
-    jacobian = cs.jacobian(cs.vertcat(r, g), c)
-    n_r = r.numel()
-    return (cs.Function("terms", [c, p], [r, g, jacobian[:n_r, :], jacobian[n_r:, :]]),
+    if compiled:
+        c, p = cs.MX.sym("c", n_c), cs.MX.sym("p", n_p)
+        r, g, *pred = flat(c, p)
+        jacobian = cs.jacobian(cs.vertcat(r, g), c)
+        jac_r, jac_g = jacobian[:r.numel(), :], jacobian[r.numel():, :]
+    else:
+        c, p = cs.SX.sym("c", n_c), cs.SX.sym("p", n_p)
+        r, g, *pred = flat.expand()(c, p)
+        jac_r, jac_g = cs.jacobian(r, c), cs.jacobian(g, c)
+    return (cs.Function("terms", [c, p], [r, g, jac_r, jac_g]),
             cs.Function("values", [c, p], [r, g]),
             cs.Function("predicted", [c, p], pred))
 
@@ -282,8 +277,7 @@ class EndPointMPC:
         blocks = [(constraint, expr.numel()) for expr, constraint in path]
         p = cs.vertcat(x0, extra, reference, dts.T)
         flat = cs.Function("flat", [c, p], [residual, g, *predicted.values()])
-        functions = _rolled_functions if fast else _expanded_functions
-        terms, values, out = functions(flat, self.n_c, p.numel())
+        terms, values, out = _nlp_functions(flat, self.n_c, p.numel(), compiled=fast)
         n_lin = 2 * self.n_u * horizon
         n_x = self.n_c + len(blocks)  # the coefficients and a slack per constraint block
         qp = cs.conic(f"{type(self).__name__}_qp_{horizon}", self.qp_solver, {
