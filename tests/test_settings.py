@@ -60,6 +60,7 @@ def test_the_controller_has_at_most_fifteen_settings():
     ({"solver": {"effort_weight": float("inf")}}, "solver.effort_weight"),
     ({"simulation": {"overrun": 0.5}}, "simulation.overrun"),
     ({"simulation": {"fall_height": True}}, "simulation.fall_height"),
+    ({"simulation": {"compiled": "yes"}}, "simulation.compiled"),
     ({"ssp": {"no_such": 1}}, "ssp.no_such"),
     ({"pdd": {}}, "pdd"),
     ({"ssp": 3}, "settings.ssp"),
