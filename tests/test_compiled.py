@@ -2,6 +2,7 @@
 cached on disk, equal to the interpreted NLP at every sample of a walk."""
 
 import dataclasses
+import os
 import shutil
 
 import casadi as cs
@@ -16,8 +17,11 @@ from pygait.control.settings import WalkSettings
 from pygait.sim.walker import Walker
 from pygait.studies.walk import prepare
 
-needs_compiler = pytest.mark.skipif(compiled_module.compiler() is None,
-                                    reason="no C compiler")
+#: without a C compiler these tests skip, except on CI (``CI=true``), which has gcc: there a
+#: missing compiler fails them rather than hiding the compiled path
+needs_compiler = pytest.mark.skipif(
+    compiled_module.compiler() is None and os.environ.get("CI", "").lower() != "true",
+    reason="no C compiler")
 
 
 @pytest.fixture
