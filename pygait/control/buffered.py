@@ -16,7 +16,7 @@ __all__ = ["Buffered"]
 
 
 class Buffered:
-    """A CasADi function with dense inputs and outputs, evaluated in preallocated arrays.
+    """A CasADi function with dense inputs, evaluated in preallocated arrays.
 
     Parameters
     ----------
