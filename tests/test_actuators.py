@@ -53,6 +53,16 @@ def test_direction_decides_shortening():
     assert tv.apply(np.array([0.0, -50.0]), np.array([0.0, -w_pf]))[1] == pytest.approx(0.0)
 
 
+def test_apply_is_the_vectorised_law_to_the_last_bit():
+    tv = TorqueVelocity(ACTUATED_JOINTS)
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        tau = rng.normal(0.0, 60.0, 6) * rng.choice([0.0, 1.0], 6)
+        # at rest, near it, typical and beyond the maximum shortening velocity
+        rate = rng.normal(0.0, 8.0, 6) * rng.choice([0.0, 1e-4, 1.0, 4.0], 6)
+        assert np.array_equal(tv.apply(tau, rate), tau * tv.factors(tau, rate))
+
+
 def test_symbolic_matches_numeric():
     joints = ACTUATED_JOINTS
     tv = TorqueVelocity(joints)

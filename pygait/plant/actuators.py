@@ -98,9 +98,31 @@ class TorqueVelocity:
         # one evaluation with each joint's curve for its direction (the plant's hot path)
         return fv_numeric(x, np.where(positive, kf, ke), np.where(positive, ef, ee))
 
+    @cached_property
+    def _rows(self) -> list[tuple[float, ...]]:
+        """Per joint ``(w_max, k, e)`` of its flexion then extension moment, as floats."""
+        (wf, kf, ef), (we, ke, ee) = self._tables
+        return list(zip(*(a.tolist() for a in (wf, kf, ef, we, ke, ee)), strict=True))
+
     def apply(self, moments: np.ndarray, rates: np.ndarray) -> np.ndarray:
-        """The moments the joints produce for the commands ``moments`` at ``rates``."""
-        return np.asarray(moments) * self.factors(moments, rates)
+        """The moments the joints produce for the commands ``moments`` at ``rates``.
+
+        The value of ``moments * factors(moments, rates)`` to the last bit, in float
+        arithmetic: the plant calls this at every integrator stage, and for six joints
+        numpy's per-call overhead costs several times the arithmetic.
+        """
+        produced = []
+        width = ECCENTRIC_WIDTH
+        for u, w, (wf, kf, ef, we, ke, ee) in zip(np.asarray(moments, dtype=float).tolist(),
+                                                    np.asarray(rates, dtype=float).tolist(),
+                                                    self._rows, strict=True):
+            x, k, e = (w / wf, kf, ef) if u >= 0.0 else (-w / we, ke, ee)
+            if x >= 0.0:
+                f = max(1.0 - x, 0.0) / (1.0 + x / k)
+            else:
+                f = e - (e - 1.0) * width / (width - x)
+            produced.append(u * f)
+        return np.array(produced)
 
     def symbolic(self, moments, rates):
         """:meth:`apply` in CasADi (column vectors in :attr:`joints` order)."""
