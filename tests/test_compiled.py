@@ -132,16 +132,16 @@ def test_compiled_nlp_equals_the_interpreted_one_at_every_sample_of_a_walk(cache
     walk (single and double support), compiled against interpreted, within 1e-9."""
     setup = prepare(None)
     samples = []
-    solve = mpc_module.EndPointMPC.solve
+    solve = mpc_module.EndPointMPC._solve_from
 
-    def recording(self, x0, n, reference, u_prev, params=None, **kwargs):
-        plan = solve(self, x0, n, reference, u_prev, params=params, **kwargs)
+    def recording(self, previous, entry, x0, n, reference, u_prev, params, *args, **kwargs):
+        out = solve(self, previous, entry, x0, n, reference, u_prev, params, *args, **kwargs)
         extra = np.zeros(self.n_param) if params is None else np.asarray(params, float)
         samples.append((type(self).__name__, n, x0.copy(), extra, reference,
-                        plan.coefficients.copy()))
-        return plan
+                        out[0].coefficients.copy()))
+        return out
 
-    monkeypatch.setattr(mpc_module.EndPointMPC, "solve", recording)
+    monkeypatch.setattr(mpc_module.EndPointMPC, "_solve_from", recording)
     clear_shared_graphs()
     walk = Walker(setup.subject, setup.params, settings=_settings(False)).walk(
         setup.q0, setup.v0, setup.plan, steps=1)

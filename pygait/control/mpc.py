@@ -33,6 +33,7 @@ clipped to its bounds: the plant never sees NaN or an unbounded moment.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -42,6 +43,7 @@ import numpy as np
 from pygait.control.buffered import Buffered
 from pygait.control.compiled import compiled as compiled_function
 from pygait.control.laguerre import Laguerre
+from pygait.control.speculative import available_cpus, helper_entry, helper_pool
 from pygait.control.sqp import GaussNewtonSQP
 from pygait.control.terms import EndPointTerm, Horizon, PathConstraint
 
@@ -112,14 +114,21 @@ class SolveStats:
     evaluation_s: float = 0.0
     qp_s: float = 0.0
 
-    def add(self, plan: Plan, evaluation_s: float = 0.0, qp_s: float = 0.0) -> None:
+    def add(self, plan: Plan, evaluation_s: float = 0.0, qp_s: float = 0.0,
+            wall_s: float | None = None) -> None:
+        """Count ``plan``'s solve. ``wall_s``: the part of the walk's wall time it took,
+        when that is less than its own (a solve on the helper thread, waited for only
+        while it outlasted the main thread's); its evaluation and QP times are scaled to
+        it, so that the times split the walk's wall time."""
+        own = plan.solve_ms / 1e3
+        share = 1.0 if wall_s is None or own <= 0.0 else min(1.0, wall_s / own)
         self.solves += 1
         self.failures += int(not plan.ok)
         self.solve_ms.append(plan.solve_ms)
         self.ok.append(plan.ok)
-        self.solve_s += plan.solve_ms / 1e3
-        self.evaluation_s += evaluation_s
-        self.qp_s += qp_s
+        self.solve_s += share * own
+        self.evaluation_s += share * evaluation_s
+        self.qp_s += share * qp_s
 
     def times(self) -> dict[str, float]:
         """The wall times so far (s): ``build``, ``solve`` and, within it, ``evaluation``
@@ -187,6 +196,8 @@ class EndPointMPC:
 
     n_state = 8
     n_param = 0  # model parameters (SSP: the ground; DSP: the ground and the anchors)
+    #: Solve a free end's second candidate on a helper thread (where two CPUs are free).
+    concurrent_candidates: bool = available_cpus() >= 2
 
     def __init__(self, joints: tuple[str, ...], bases: tuple[Laguerre, ...],
                  limits: tuple[MomentLimits, ...], sample: float, effort_weight: float,
@@ -349,10 +360,10 @@ class EndPointMPC:
         """Set the initial guess of the next solve."""
         self._previous = np.asarray(coefficients, dtype=float).copy()
 
-    def _shifted(self) -> np.ndarray:
+    def _shifted(self, previous: np.ndarray) -> np.ndarray:
         out, col = [], 0
         for basis in self.bases:
-            out.append(basis.shift(self._previous[col:col + basis.order]))
+            out.append(basis.shift(previous[col:col + basis.order]))
             col += basis.order
         return np.concatenate(out)
 
@@ -380,7 +391,22 @@ class EndPointMPC:
             regularisation pulls towards (default zero: plain effort).
         """
         samples = max(int(samples), 1)
-        entry = self._solver_for(samples)
+        plan, evaluation_s, qp_s = self._solve_from(
+            self._previous, self._solver_for(samples), x0, samples, reference, u_prev,
+            params, context, prior)
+        self._previous = plan.coefficients
+        self.stats.add(plan, evaluation_s, qp_s)
+        return plan
+
+    def _solve_from(self, previous: np.ndarray | None, entry: dict, x0: np.ndarray,
+                    samples: int, reference: float, u_prev: np.ndarray,
+                    params: np.ndarray | None, context: dict | None,
+                    prior: np.ndarray | None, stop: threading.Event | None = None
+                    ) -> tuple[Plan, float, float]:
+        """:meth:`solve` with the NLP ``entry`` from the warm start ``previous`` (shifted
+        by a sample), changing nothing on the controller (the helper thread calls it);
+        returns the plan and its model-evaluation and QP wall times (s)."""
+        samples = max(int(samples), 1)
         horizon = entry["horizon"]
         dts = np.where(np.arange(horizon) < samples, self.sample, 0.0)
         active = (np.arange(horizon) < samples).astype(float)
@@ -402,12 +428,12 @@ class EndPointMPC:
                       np.tile(active, self.n_u))[:, None] * B
         c_prior = np.zeros(self.n_c) if prior is None else self.fit(prior)
         c_prior[self._fixed] = 0.0
-        guess = self._shifted() if self._previous is not None else c_prior
+        guess = self._shifted(previous) if previous is not None else c_prior
         guess[self._fixed] = 0.0
         start = time.perf_counter()
         result = self.solver.solve(
             entry, guess, p, lo_g, B, R, E, hi_u, du, rate_offset, c_prior, self._fixed,
-            self._unbounded_rows(entry["n_g"], B.shape[0], R.shape[0]))
+            self._unbounded_rows(entry["n_g"], B.shape[0], R.shape[0]), stop=stop)
         c, ok, iterations, status = result.c, result.ok, result.iterations, result.status
         elapsed = 1e3 * (time.perf_counter() - start)
         if not np.all(np.isfinite(c)):
@@ -420,9 +446,7 @@ class EndPointMPC:
         plan = Plan(c, moments, {k: (float(v[0]) if v.size == 1 else v)
                                  for k, v in predicted.items()},
                     ok, elapsed, iterations, status, result.violation)
-        self._previous = c
-        self.stats.add(plan, result.evaluation_s, result.qp_s)
-        return plan
+        return plan, result.evaluation_s, result.qp_s
 
     def solve_end_time(self, x0: np.ndarray, candidates: list[int], reference: float,
                        u_prev: np.ndarray, output: str, tolerance: float,
@@ -436,7 +460,10 @@ class EndPointMPC:
         end is closer by more than ``tolerance``; a plan that did not converge only wins
         when no candidate converged. Every candidate starts from the same warm start. When
         the current end's converged plan is within ``tolerance`` of the reference, the other
-        candidates are not solved: none could win.
+        candidates are not needed: none could win. With :attr:`concurrent_candidates`, the
+        second candidate is solved on a helper thread while the first is
+        (:mod:`pygait.control.speculative`); the plan kept, the solves counted and their
+        results are those of the candidates in turn, bit for bit.
 
         Parameters
         ----------
@@ -454,22 +481,49 @@ class EndPointMPC:
             The kept plan, its samples left, and the wall time of all candidates' solves.
         """
         previous = None if self._previous is None else self._previous.copy()
-        best, total_ms = None, 0.0
-        for samples in candidates:
-            self._previous = None if previous is None else previous.copy()
-            plan = self.solve(x0, samples, reference, u_prev, params=params, context=context,
-                              prior=None if prior is None else prior(samples))
-            total_ms += plan.solve_ms
+        # built here, on the calling thread
+        entries = [self._solver_for(n) for n in candidates]
+        priors = [None if prior is None else prior(n) for n in candidates]
+
+        def candidate(k: int, entry: dict, stop: threading.Event | None = None):
+            return self._solve_from(previous, entry, x0, candidates[k], reference, u_prev,
+                                    params, context, priors[k], stop)
+
+        start = time.perf_counter()
+        speculative = stop = None
+        if self.concurrent_candidates and len(candidates) > 1:
+            stop = threading.Event()
+            speculative = helper_pool().submit(candidate, 1, helper_entry(entries[1]), stop)
+        # (plan, evaluation s, QP s, wall s or None) of each candidate solved
+        try:
+            solved = [(*candidate(0, entries[0]), None)]
+            first = solved[0][0]
+            if not (first.ok and abs(first.predicted[output] - reference) <= tolerance):
+                # the others are needed: the main thread solves the third (and later) while
+                # the helper finishes the second
+                later = [(*candidate(k, entries[k]), None)
+                         for k in range(1 if speculative is None else 2, len(candidates))]
+                if speculative is not None:
+                    waited = time.perf_counter()
+                    result = speculative.result()
+                    later.insert(0, (*result, time.perf_counter() - waited))
+                solved += later
+        finally:
+            if stop is not None:
+                stop.set()  # a speculative solve not needed ends at its next iteration
+        best = None
+        for (plan, evaluation_s, qp_s, wall_s), samples in zip(solved, candidates,
+                                                                 strict=False):
+            self.stats.add(plan, evaluation_s, qp_s, wall_s=wall_s)
             miss = abs(plan.predicted[output] - reference)
             if best is None:
                 best = (plan, samples, miss)
-                if plan.ok and miss <= tolerance:
-                    break  # no other end can be closer by more than the tolerance
                 continue
             closer = miss < best[2] - tolerance
             # a converged plan beats one that did not converge; otherwise the closer wins
             if (plan.ok and not best[0].ok) or (closer and (plan.ok or not best[0].ok)):
                 best = (plan, samples, miss)
+        total_ms = 1e3 * (time.perf_counter() - start)
         plan, samples, _ = best
         self._previous = plan.coefficients.copy()
         return plan, samples, total_ms

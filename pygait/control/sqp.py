@@ -20,6 +20,7 @@ path constraints.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -100,7 +101,8 @@ class GaussNewtonSQP:
         return cost, violation
 
     def solve(self, nlp: dict, c, p, lo_g, B, R, E, hi_u, du, rate_offset, c_prior,
-              fixed: np.ndarray, unbounded_rows: np.ndarray) -> SQPResult:
+              fixed: np.ndarray, unbounded_rows: np.ndarray,
+              stop: threading.Event | None = None) -> SQPResult:
         """Gauss-Newton SQP with a slack per constraint block and a backtracking line search.
 
         QP in ``(dc, s)``: ``min 1/2 |r + Jr dc|^2 + 1/2 |E (c + dc - c_prior)|^2 +
@@ -124,6 +126,9 @@ class GaussNewtonSQP:
             The regularisation ``E (c - c_prior)``.
         fixed, unbounded_rows
             Coefficients held at zero (unactuated joints) and linear rows left unbounded.
+        stop
+            Once set, the solve returns before its next iteration with status
+            ``"cancelled"`` (a speculative solve whose plan is no longer needed).
         """
         n = len(c)
         rho = self.constraint_penalty
@@ -149,6 +154,9 @@ class GaussNewtonSQP:
         lbx = np.concatenate([np.full(n, -np.inf), np.zeros(n_s)])
         ubx = np.full(n + n_s, np.inf)
         for iterations in range(1, self.max_iter + 1):
+            if stop is not None and stop.is_set():
+                return SQPResult(c, False, iterations - 1, "cancelled", viol, evaluation_s,
+                                 qp_s)
             tic = clock()
             r, g, Jr, Jg = (np.asarray(v) for v in nlp["terms"](c, p))
             evaluation_s += clock() - tic
