@@ -182,6 +182,19 @@ def test_run_point_never_raises(tmp_path):
     assert row["status"] == "error" and "prosthesis" in row["message"]
 
 
+def test_a_walk_in_a_dask_worker_uses_no_helper_thread(tmp_path, monkeypatch):
+    from pygait.control.mpc import EndPointMPC
+    from pygait.studies import sweep
+    from pygait.studies.walk import WalkSpec
+
+    monkeypatch.setattr(EndPointMPC, "concurrent_candidates", True)
+    sweep.run_point(WalkSpec(key="here", trial=str(tmp_path / "missing")))
+    assert EndPointMPC.concurrent_candidates  # outside a worker: untouched
+    monkeypatch.setattr(sweep, "_in_dask_worker", lambda: True)
+    row = sweep.run_point(WalkSpec(key="worker", trial=str(tmp_path / "missing")))
+    assert row["status"] == "error" and not EndPointMPC.concurrent_candidates
+
+
 @pytest.mark.parametrize("argv", [
     ["--prosthesis-stiffness", "abc", "--speed", "ssws"],
     ["--prosthesis-stiffness", "-1", "--speed", "ssws"],

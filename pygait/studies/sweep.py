@@ -7,7 +7,8 @@ message).
 
 :func:`run_sweep` runs a list of specifications on ``dask.distributed`` -- a
 :class:`~distributed.LocalCluster` over this machine's cores (worker processes, one thread
-each, work stealing off so that walks stay on the worker :func:`assign_workers` prefers)
+each, work stealing off so that walks stay on the worker :func:`assign_workers` prefers;
+a walk in a worker solves its MPC candidates on that one thread)
 by default, or an existing cluster given by its scheduler address -- and writes every
 finished row to ``OUT/runs/<key>.json`` as it completes (atomically); specifications whose
 file already exists are not run again. :func:`write_sweep` gathers the rows into
@@ -33,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from pygait.control.mpc import EndPointMPC
 from pygait.plant.parameters import WALKING_DEFAULT
 from pygait.studies.walk import WalkSpec, run_walk
 
@@ -209,7 +211,12 @@ def run_point(spec: dict[str, Any] | WalkSpec, silent: bool | None = None) -> di
         bad = WalkSpec(key=str(spec.get("key", "invalid")) if isinstance(spec, dict)
                        else "invalid")
         return error_row(bad, f"invalid specification: {type(exc).__name__}: {exc}")
-    quiet = _in_dask_worker() if silent is None else silent
+    worker = _in_dask_worker()
+    quiet = worker if silent is None else silent
+    if worker:
+        # a sweep's parallelism is its worker processes, one thread each: no helper thread
+        # beside them (its speculative solves would compete with the other workers' walks)
+        EndPointMPC.concurrent_candidates = False
     try:
         with _silent_process_output() if quiet else contextlib.nullcontext():
             result = run_walk(spec)
