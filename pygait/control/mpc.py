@@ -165,6 +165,21 @@ def _nlp_functions(flat: cs.Function, n_c: int, n_p: int, compiled: bool
             cs.Function("predicted", [c, p], pred))
 
 
+def _differentiable(function: cs.Function, inputs: int) -> cs.Function:
+    """``function`` (as SX) with only its first ``inputs`` inputs differentiable.
+
+    The NLP differentiates only with respect to the coefficients, through the state and the
+    moments; the other inputs of the functions it rolls (the sample length, the model's
+    parameters) are its parameters. Declared so, their columns are left out of the compiled
+    Jacobians (a quarter of the double support's predictor Jacobian); the other columns are
+    the same expressions.
+    """
+    sx = function if function.is_a("SXFunction") else function.expand()
+    args = [cs.SX.sym(sx.name_in(i), sx.sparsity_in(i)) for i in range(sx.n_in())]
+    return cs.Function(sx.name(), args, sx.call(args), sx.name_in(), sx.name_out(),
+                       {"is_diff_in": [i < inputs for i in range(sx.n_in())]})
+
+
 class EndPointMPC:
     """Base of the phase controllers (see the module docstring).
 
@@ -313,7 +328,11 @@ class EndPointMPC:
         if self._step is None:
             step = self._step_function()
             helpers = self._sample_functions()
-            fast = compiled_function(step, *helpers) if self.compiled else None
+            # differentiated through the state and the moments only (the predictor's
+            # first two inputs, a sample function's first)
+            fast = compiled_function(_differentiable(step, 2),
+                                     *(_differentiable(f, 1) for f in helpers)) \
+                if self.compiled else None
             if fast is None:
                 self._step = (step, False)
             else:
