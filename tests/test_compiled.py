@@ -60,6 +60,22 @@ def test_compiled_function_and_jacobian_equal_the_interpreted_ones(cache):
 
 
 @needs_compiler
+def test_inputs_the_nlp_does_not_differentiate_have_no_compiled_jacobian(cache):
+    f = _pendulum()
+    (fast,) = compiled(mpc_module._differentiable(f, 2))  # x and u; not dt
+    jacobian = fast.jacobian()
+    columns = dict(zip(jacobian.name_out(), (jacobian.nnz_out(i)
+                                             for i in range(jacobian.n_out())), strict=True))
+    assert columns["jac_o0_i2"] == 0 and columns["jac_o0_i0"] > 0 and columns["jac_o0_i1"] > 0
+    x, u = cs.MX.sym("x", 2), cs.MX.sym("u")
+    args = (np.array([0.3, -1.2]), 0.7)
+    for wrt in (x, u):
+        slow_j = cs.Function("j", [x, u], [cs.jacobian(f(x, u, 0.01), wrt)])
+        fast_j = cs.Function("j", [x, u], [cs.jacobian(fast(x, u, 0.01), wrt)])
+        assert np.array_equal(fast_j(*args).full(), slow_j(*args).full())
+
+
+@needs_compiler
 def test_functions_compiled_together_share_one_library(cache):
     x = cs.SX.sym("x", 2)
     energy = cs.Function("pendulum_energy", [x], [0.5 * x[1] ** 2 - 9.81 * cs.cos(x[0])])
