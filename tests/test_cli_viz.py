@@ -72,9 +72,12 @@ def test_info_prints_versions_and_model(shared_data, tmp_path, capsys):
     for seg in subject["segments"].values():
         assert seg["mass"] > 0 and seg["length"] > 0
     assert info["compiled_models"]["cache"]  # where the compiled prediction models go
+    threads = info["mpc_threads"]
+    assert threads["cpus"] >= 1 and threads["threads"] == (2 if threads["cpus"] >= 2 else 1)
     printed = capsys.readouterr().out
     assert "pinocchio" in printed and "nq=9" in printed
     assert "compiled prediction models: compiler" in printed
+    assert f"MPC candidate solves: {threads['threads']} thread(s)" in printed
 
 
 def test_info_default_and_winter(tmp_path):

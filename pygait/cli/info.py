@@ -78,10 +78,14 @@ def run(args) -> int:
 
     subject = subject_from_args(args)
     from pygait.control.compiled import cache_directory, compiler
+    from pygait.control.mpc import EndPointMPC
+    from pygait.control.speculative import available_cpus
 
     payload = {"versions": versions(), "subject": model_summary(subject),
                "compiled_models": {"compiler": compiler(),
-                                   "cache": str(cache_directory())}}
+                                   "cache": str(cache_directory())},
+               "mpc_threads": {"cpus": available_cpus(),
+                               "threads": 2 if EndPointMPC.concurrent_candidates else 1}}
     if args.json:
         write_json(args.json, payload)
     v = payload["versions"]
@@ -89,6 +93,8 @@ def run(args) -> int:
     c = payload["compiled_models"]
     print(f"compiled prediction models: compiler {c['compiler'] or 'none (interpreted)'}, "
           f"cache {c['cache']}")
+    t = payload["mpc_threads"]
+    print(f"MPC candidate solves: {t['threads']} thread(s) ({t['cpus']} CPU(s) available)")
     s = payload["subject"]
     print(f"subject {s['name']}: {s['mass']:.2f} kg, {s['height']:.3f} m, leg "
           f"{s['leg_length']:.3f} m; model {s['model_mass']:.2f} kg, nq={s['nq']}, "

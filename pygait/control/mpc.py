@@ -529,7 +529,7 @@ class EndPointMPC:
                 solved += later
         finally:
             if stop is not None:
-                stop.set()  # a speculative solve not needed ends at its next iteration
+                stop.set()  # a speculative solve not needed ends at its next evaluation
         best = None
         for (plan, evaluation_s, qp_s, wall_s), samples in zip(solved, candidates,
                                                                  strict=False):

@@ -127,7 +127,7 @@ class GaussNewtonSQP:
         fixed, unbounded_rows
             Coefficients held at zero (unactuated joints) and linear rows left unbounded.
         stop
-            Once set, the solve returns before its next iteration with status
+            Once set, the solve returns at its next model evaluation with status
             ``"cancelled"`` (a speculative solve whose plan is no longer needed).
         """
         n = len(c)
@@ -170,6 +170,8 @@ class GaussNewtonSQP:
                     and np.all(np.isfinite(Jg)) and np.all(np.isfinite(g))):
                 return SQPResult(c, False, iterations, "non-finite model evaluation", viol,
                                  evaluation_s, qp_s)
+            if stop is not None and stop.is_set():
+                return SQPResult(c, False, iterations, "cancelled", viol, evaluation_s, qp_s)
             A[:n_g, :n] = Jg
             Bc, Rc = B @ c, R @ c - rate_offset
             lba = np.concatenate([lo_g - g, -hi_u - Bc, -du - Rc])
@@ -189,6 +191,9 @@ class GaussNewtonSQP:
             predicted = max(0.0, -grad[:n] @ step + rho * (viol - float(np.sum(slack))))
             alpha, accepted = 1.0, False
             for _ in range(self.backtracks):
+                if stop is not None and stop.is_set():
+                    return SQPResult(c, False, iterations, "cancelled", viol, evaluation_s,
+                                     qp_s)
                 trial = c + alpha * step
                 tic = clock()
                 t_cost, t_viol = self.merit(nlp["values"], trial, p, lo_g, E, c_prior,
