@@ -470,3 +470,40 @@ def test_a_constraint_that_cannot_be_met_relaxes_only_its_own_rows(dsp_start):
     assert sum(violated.values()) == pytest.approx(plan.violation)
     others = {k: v for k, v in violated.items() if k != "leading_knee_bound"}
     assert max(others.values()) < 1e-3, others
+
+
+def _one_coefficient_nlp() -> dict:
+    """min (c - 1)^2 with one moment row |c| <= 10 and no path constraints."""
+    import casadi as cs
+
+    from pygait.control.buffered import Buffered
+
+    c, p = cs.SX.sym("c"), cs.SX.sym("p", 0)
+    r = cs.vertcat(c - 1.0)
+    g = cs.SX(0, 1)
+    terms = cs.Function("terms", [c, p], [r, g, cs.jacobian(r, c), cs.jacobian(g, c)])
+    values = cs.Function("values", [c, p], [r, g])
+    qp = cs.conic("qp", "daqp", {"h": cs.Sparsity.dense(1, 1), "a": cs.Sparsity.dense(2, 1)},
+                  {"error_on_fail": False})
+    return {"terms": Buffered(terms), "values": Buffered(values),
+            "qp": Buffered(qp, outputs=("x",)), "n_g": 0, "blocks": []}
+
+
+@pytest.mark.parametrize("stopped", [False, True])
+def test_a_stopped_sqp_returns_cancelled_before_its_first_iteration(stopped):
+    import threading
+
+    from pygait.control.sqp import GaussNewtonSQP
+
+    stop = threading.Event()
+    if stopped:
+        stop.set()
+    one = np.ones((1, 1))
+    result = GaussNewtonSQP().solve(
+        _one_coefficient_nlp(), np.zeros(1), np.zeros(0), np.zeros(0), one, one,
+        np.zeros((1, 1)), np.full(1, 10.0), np.full(1, 100.0), np.zeros(1), np.zeros(1),
+        np.zeros(1, bool), np.zeros(2, bool), stop=stop)
+    if stopped:
+        assert (result.status, result.iterations, result.c[0]) == ("cancelled", 0, 0.0)
+    else:
+        assert result.ok and result.c[0] == pytest.approx(1.0, abs=1e-6)

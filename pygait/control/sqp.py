@@ -153,10 +153,14 @@ class GaussNewtonSQP:
         H[n:, n:] = 2 * rho * np.eye(n_s)
         lbx = np.concatenate([np.full(n, -np.inf), np.zeros(n_s)])
         ubx = np.full(n + n_s, np.inf)
+        halted = stop.is_set if stop is not None else (lambda: False)
+
+        def cancelled(done: int) -> SQPResult:
+            return SQPResult(c, False, done, "cancelled", viol, evaluation_s, qp_s)
+
         for iterations in range(1, self.max_iter + 1):
-            if stop is not None and stop.is_set():
-                return SQPResult(c, False, iterations - 1, "cancelled", viol, evaluation_s,
-                                 qp_s)
+            if halted():
+                return cancelled(iterations - 1)
             tic = clock()
             r, g, Jr, Jg = (np.asarray(v) for v in nlp["terms"](c, p))
             evaluation_s += clock() - tic
@@ -170,8 +174,6 @@ class GaussNewtonSQP:
                     and np.all(np.isfinite(Jg)) and np.all(np.isfinite(g))):
                 return SQPResult(c, False, iterations, "non-finite model evaluation", viol,
                                  evaluation_s, qp_s)
-            if stop is not None and stop.is_set():
-                return SQPResult(c, False, iterations, "cancelled", viol, evaluation_s, qp_s)
             A[:n_g, :n] = Jg
             Bc, Rc = B @ c, R @ c - rate_offset
             lba = np.concatenate([lo_g - g, -hi_u - Bc, -du - Rc])
@@ -191,9 +193,8 @@ class GaussNewtonSQP:
             predicted = max(0.0, -grad[:n] @ step + rho * (viol - float(np.sum(slack))))
             alpha, accepted = 1.0, False
             for _ in range(self.backtracks):
-                if stop is not None and stop.is_set():
-                    return SQPResult(c, False, iterations, "cancelled", viol, evaluation_s,
-                                     qp_s)
+                if halted():
+                    return cancelled(iterations)
                 trial = c + alpha * step
                 tic = clock()
                 t_cost, t_viol = self.merit(nlp["values"], trial, p, lo_g, E, c_prior,
