@@ -1,13 +1,15 @@
 """Speculative candidate solves (pygait.control.speculative): a free end's second candidate
 solved on a helper thread leaves the walk unchanged, bit for bit."""
 
+import os
+
 import numpy as np
 import pytest
 
 import pygait.control.mpc as mpc_module
 from pygait.control.buffered import Buffered
 from pygait.control.graphs import clear_shared_graphs
-from pygait.control.speculative import helper_entry
+from pygait.control.speculative import helper_entry, helper_pool
 from pygait.sim.result import ARRAY_FIELDS
 from pygait.sim.walker import Walker
 from pygait.studies.walk import prepare
@@ -30,6 +32,20 @@ def test_the_helper_entry_has_buffers_of_its_own_and_is_made_once():
         assert helper[name] is not entry[name]
         assert helper[name].function is entry[name].function
     assert np.array_equal(helper["terms"](np.array([1.0, 2.0]))[0].ravel(), [2.0, 4.0])
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this platform")
+def test_a_forked_child_gets_a_helper_thread_of_its_own():
+    assert helper_pool().submit(lambda: 1).result(timeout=10) == 1  # the parent's thread
+    pid = os.fork()
+    if pid == 0:  # the child: the parent's helper thread does not exist here
+        try:
+            ok = helper_pool().submit(lambda: 2).result(timeout=10) == 2
+        except BaseException:  # noqa: BLE001 - any failure is the child's exit status
+            ok = False
+        os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
 
 
 def _walk(concurrent: bool, monkeypatch) -> tuple[dict, dict, list]:

@@ -9,7 +9,9 @@ compiled CasADi calls, which release the GIL, so the two solves run in parallel.
 
 The helper thread works on its own copies of an NLP's buffered functions
 (:func:`helper_entry`): a :class:`~pygait.control.buffered.Buffered` function serves one
-thread at a time. It has one worker, so its solves never overlap each other.
+thread at a time. It has one worker, so its solves never overlap each other. A process
+forked from one that used it (``multiprocessing`` on Linux) starts a pool of its own: the
+parent's thread does not exist in the child.
 """
 
 from __future__ import annotations
@@ -22,6 +24,16 @@ from pygait.control.buffered import Buffered
 __all__ = ["available_cpus", "helper_pool", "helper_entry"]
 
 _POOL: ThreadPoolExecutor | None = None
+
+
+def _forget_pool() -> None:
+    # a forked child has none of the parent's threads: it starts its own pool
+    global _POOL
+    _POOL = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
 
 
 def available_cpus() -> int:
