@@ -32,7 +32,7 @@ import casadi as cs
 
 __all__ = ["cache_directory", "compiled", "compiler", "COMPILER_FLAGS"]
 
-#: gcc's ``-O1`` compiles the double support's predictor (4 MB of C) in about 11 s; ``-O2``
+#: gcc's ``-O1`` compiles the double support's predictor (3 MB of C) in 10-15 s; ``-O2``
 #: takes half as long again for 8 % faster code.
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
 
@@ -55,8 +55,9 @@ def compiler() -> str | None:
     """The C compiler's path: ``$CC``, ``gcc`` or ``cc`` on the ``PATH`` (``None``: there
     is none)."""
     for name in (os.environ.get("CC"), "gcc", "cc"):
-        if name and shutil.which(name):
-            return shutil.which(name)
+        path = shutil.which(name) if name else None
+        if path:
+            return path
     return None
 
 
@@ -89,15 +90,15 @@ def compiled(*functions: cs.Function) -> tuple[cs.Function, ...] | None:
     names = [f.name() for f in functions]
     if len(set(names)) != len(names):
         raise ValueError(f"functions compiled together need distinct names, got {names}")
+    command = compiler()
+    if command is None:
+        _warn("no C compiler found (gcc, cc or $CC)")
+        return None
     generator = cs.CodeGenerator(f"{names[0]}.c", {"with_header": False})
     for function in functions:
         generator.add(function)
         generator.add(function.jacobian())
     source = generator.dump()
-    command = compiler()
-    if command is None:
-        _warn("no C compiler found (gcc, cc or $CC)")
-        return None
     key = hashlib.sha256("\0".join(
         [source, cs.__version__, command, *COMPILER_FLAGS]).encode()).hexdigest()[:32]
     library = cache_directory() / f"{names[0]}-{key}.so"
