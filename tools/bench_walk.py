@@ -210,14 +210,25 @@ def child_walk(trial: Path | None, steps: int, compiled: bool) -> dict:
         setup.q0, setup.v0, setup.plan, steps=steps)
     wall = time.perf_counter() - start
     s = result.summary
-    per_sample = np.asarray(result.solve_ms, dtype=float)
-    errors = [[step[k]["error_pct"] for k in ("step_length", "com_velocity") if k in step]
-              for step in s["steps"]]
-    return {"wall": wall, "factor": s["real_time_factor"], "status": s["status"],
-            "build": s["time_split_s"]["build"],
-            "median_ms": float(np.median(per_sample)),
-            "p99_ms": float(np.percentile(per_sample, 99)), "errors": errors,
+    return {**_walk_figures(s, result.solve_ms, wall), "build": s["time_split_s"]["build"],
             "simulated": s["simulated_time_s"]}
+
+
+def _walk_figures(summary: dict, solve_ms, wall: float) -> dict:
+    """A walk's wall time, real-time factor, status, MPC time per sample (median, 99th
+    percentile) and per-step reference errors."""
+    per_sample = np.asarray(solve_ms, dtype=float)
+    errors = [[step[k]["error_pct"] for k in ("step_length", "com_velocity") if k in step]
+              for step in summary["steps"]]
+    return {"wall": wall, "factor": summary["real_time_factor"], "status": summary["status"],
+            "median_ms": float(np.median(per_sample)),
+            "p99_ms": float(np.percentile(per_sample, 99)), "errors": errors}
+
+
+def _print_walk(label: str, kind: str, out: dict) -> None:
+    print(f"{label}, {kind}: {out['wall']:.1f} s wall, {out['factor']:.3f} x real time, "
+          f"MPC per sample median {out['median_ms']:.1f} ms, p99 {out['p99_ms']:.1f} ms, "
+          f"status {out['status']}", flush=True)
 
 
 def baseline_walk(source: Path, trial: Path | None, steps: int) -> dict:
@@ -233,11 +244,7 @@ def baseline_walk(source: Path, trial: Path | None, steps: int) -> dict:
         s = json.loads(summary.read_text())
         with np.load(out) as npz:
             per_sample = np.asarray(npz["solve_ms"], dtype=float)
-    errors = [[step[k]["error_pct"] for k in ("step_length", "com_velocity") if k in step]
-              for step in s["steps"]]
-    return {"wall": s["wall_time_s"], "factor": s["real_time_factor"], "status": s["status"],
-            "median_ms": float(np.median(per_sample)),
-            "p99_ms": float(np.percentile(per_sample, 99)), "errors": errors}
+    return _walk_figures(s, per_sample, s["wall_time_s"])
 
 
 def compare_compiled(trial: Path | None, runs: int, steps: int,
@@ -255,17 +262,13 @@ def compare_compiled(trial: Path | None, runs: int, steps: int,
         done = subprocess.run(command, check=True, capture_output=True, text=True,
                               env={**os.environ, "PYGAIT_CACHE": cache})
         out = json.loads(done.stdout.strip().splitlines()[-1])
-        print(f"{label}, {kind}: {out['wall']:.1f} s wall, {out['factor']:.3f} x real time, "
-              f"MPC per sample median {out['median_ms']:.1f} ms, p99 {out['p99_ms']:.1f} ms,"
-              f" status {out['status']}", flush=True)
+        _print_walk(label, kind, out)
         return out
 
     for _ in range(runs):
         if baseline is not None:
             out = baseline_walk(baseline, trial, steps)
-            print(f"{label}, baseline: {out['wall']:.1f} s wall, {out['factor']:.3f} x real "
-                  f"time, MPC per sample median {out['median_ms']:.1f} ms, p99 "
-                  f"{out['p99_ms']:.1f} ms, status {out['status']}", flush=True)
+            _print_walk(label, "baseline", out)
             kinds[f"baseline ({baseline})"].append(out)
         with tempfile.TemporaryDirectory(prefix="pygait-bench-") as cache:
             kinds["interpreted"].append(walk("interpreted", cache))
