@@ -500,27 +500,32 @@ class EndPointMPC:
             The kept plan, its samples left, and the wall time of all candidates' solves.
         """
         previous = None if self._previous is None else self._previous.copy()
-        # built here, on the calling thread
-        entries = [self._solver_for(n) for n in candidates]
-        priors = [None if prior is None else prior(n) for n in candidates]
 
-        def candidate(k: int, entry: dict, stop: threading.Event | None = None):
+        def inputs(k: int) -> tuple[dict, np.ndarray | None]:
+            # the NLP (built if need be) and the prior, on the calling thread
+            return self._solver_for(candidates[k]), None if prior is None else prior(
+                candidates[k])
+
+        def candidate(k: int, entry: dict, nominal: np.ndarray | None,
+                      stop: threading.Event | None = None):
             return self._solve_from(previous, entry, x0, candidates[k], reference, u_prev,
-                                    params, context, priors[k], stop)
+                                    params, context, nominal, stop)
 
-        start = time.perf_counter()
+        start, built = time.perf_counter(), self.stats.build_s
         speculative = stop = None
         if self.concurrent_candidates and len(candidates) > 1:
             stop = threading.Event()
-            speculative = helper_pool().submit(candidate, 1, helper_entry(entries[1]), stop)
+            entry, nominal = inputs(1)
+            speculative = helper_pool().submit(candidate, 1, helper_entry(entry), nominal,
+                                               stop)
         # (plan, evaluation s, QP s, wall s or None) of each candidate solved
         try:
-            solved = [(*candidate(0, entries[0]), None)]
+            solved = [(*candidate(0, *inputs(0)), None)]
             first = solved[0][0]
             if not (first.ok and abs(first.predicted[output] - reference) <= tolerance):
                 # the others are needed: the main thread solves the third (and later) while
                 # the helper finishes the second
-                later = [(*candidate(k, entries[k]), None)
+                later = [(*candidate(k, *inputs(k)), None)
                          for k in range(1 if speculative is None else 2, len(candidates))]
                 if speculative is not None:
                     waited = time.perf_counter()
@@ -542,7 +547,8 @@ class EndPointMPC:
             # a converged plan beats one that did not converge; otherwise the closer wins
             if (plan.ok and not best[0].ok) or (closer and (plan.ok or not best[0].ok)):
                 best = (plan, samples, miss)
-        total_ms = 1e3 * (time.perf_counter() - start)
+        # the solves' wall time, without building NLPs (counted as build time)
+        total_ms = 1e3 * (time.perf_counter() - start - (self.stats.build_s - built))
         plan, samples, _ = best
         self._previous = plan.coefficients.copy()
         return plan, samples, total_ms
