@@ -180,6 +180,13 @@ class HumanModel:
         pin.framesForwardKinematics(self.model, data, q)
         return np.array([data.oMf[f].translation for f in self.contact_frames])
 
+    def ankle_positions(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+        """World positions (2 x 3) of the right and left ankle joints."""
+        data = data or self.data
+        pin.forwardKinematics(self.model, data, q)
+        return np.array([data.oMi[self.model.getJointId(f"ankle_angle_{s}")].translation
+                         for s in ("r", "l")])
+
     def contact_velocities(self, q: np.ndarray, v: np.ndarray,
                            data: pin.Data | None = None) -> np.ndarray:
         """World linear velocities (4 x 3) of the contact points."""

@@ -12,6 +12,7 @@ from pygait.cli import TaskFailed
 from pygait.core.errors import InputError
 from pygait.core.files import write_json
 from pygait.plant.parameters import WALKING_DEFAULT
+from pygait.studies.walk import STARTS
 
 EXAMPLES = """examples:
   pygait walk --json walk.json                      # embedded default subject, no data needed
@@ -59,6 +60,8 @@ def register(sub) -> None:
                    help="plant segments and passive parameters x U(1-f, 1+f)")
     p.add_argument("--state-noise", metavar="DEG[:SEED]",
                    help="N(0, DEG) errors on the angles the controller measures")
+    p.add_argument("--start", choices=STARTS, default="mid-gait", metavar="FROM",
+                   help="mid-gait (default) or standing (quiet standing)")
     p.add_argument("--stop", action="store_true",
                    help="the last step ends in quiet standing")
     p.add_argument("--live", action="store_true",
@@ -172,7 +175,7 @@ def run(args) -> int:
                     trunk=args.trunk, prior=args.prior,
                     osim=None if args.osim is None else str(args.osim), mass=args.mass,
                     height=args.height, pushes=pushes, plant_mismatch=mismatch,
-                    state_noise=noise, stop=args.stop)
+                    state_noise=noise, start=args.start, stop=args.stop)
     progress = Progress(args.quiet, f"walk {args.steps} step(s)")
     viewer = None
     if args.live:
@@ -204,6 +207,11 @@ def format_summary(summary: dict) -> str:
                 c = step[key]
                 lines.append(f"{k:<6}{step['side']:<7}{label:<16}{c['reference']:11.4f}"
                              f"{c['achieved']:11.4f}{c['error_pct']:9.2f}")
+    start = summary.get("start", {})
+    if start.get("kind") == "standing" and "com_velocity" in start:
+        lines.append(f"start: from standing to a COM velocity of {start['com_velocity']:.3f} "
+                     f"m/s (target {start['com_velocity_target']:.3f}) in "
+                     f"{start['duration_s']:.3f} s (planned {start['planned_s']:.3f})")
     stop = summary.get("stop")
     if stop:
         lines.append(f"stop: COM velocity {stop['com_velocity']:.4f} m/s after "

@@ -27,7 +27,7 @@ from pygait.core.sides import LETTER, other_side
 from pygait.model import ACTUATED_JOINTS, HumanModel
 
 __all__ = ["HatLoop", "StanceKneeLoop", "SingleSupportTorque", "DoubleSupportTorque",
-           "LOOP_LIMIT"]
+           "StartTorque", "LOOP_LIMIT"]
 
 #: Bound of the moments the PD loops put on the hips and the stance knee, in units of the
 #: subject's ``m g L`` (:class:`~pygait.control.scale.BodyScale`).
@@ -127,4 +127,51 @@ class DoubleSupportTorque:
         tau = self.base.copy()
         half = _clip(0.5 * self.hat.moment(q[self.i_tilt], v[self.i_tilt]), self.limit)
         tau[self.hips] = half
+        return tau
+
+
+class StartTorque:
+    """The plant's moments during one sample of the start
+    (:class:`~pygait.control.phases.Start`): the ankle moments held, both knees held at
+    their targets by a joint PD, the HAT loop shared by both hips.
+
+    Parameters
+    ----------
+    human
+        The plant model (coordinate indices).
+    base
+        The six actuated moments (ACTUATED_JOINTS order): the ankles' are applied, the
+        others replaced by the loops'.
+    hat
+        The HAT loop.
+    knee_targets
+        The right and left knee angles held (rad).
+    kp, kd
+        The knee PD's gains (N m/rad, N m s/rad).
+    limit
+        The loops' moment bound (N m).
+    """
+
+    def __init__(self, human: HumanModel, base: np.ndarray, hat: HatLoop,
+                 knee_targets: np.ndarray, kp: float, kd: float, limit: float) -> None:
+        self.base = base
+        self.hat = hat
+        self.knee_targets = np.asarray(knee_targets, dtype=float)
+        self.kp, self.kd = kp, kd
+        self.limit = limit
+        self.i_tilt = human.index("pelvis_tilt")
+        self.i_knees = [human.index(f"knee_angle_{s}") for s in ("r", "l")]
+        self.a_knees = [ACTUATED_JOINTS.index(f"knee_angle_{s}") for s in ("r", "l")]
+        self.a_hips = [ACTUATED_JOINTS.index(f"hip_flexion_{s}") for s in ("r", "l")]
+        gains_p, gains_d = np.zeros(6), np.zeros(6)
+        gains_p[self.a_knees], gains_d[self.a_knees] = kp, kd
+        #: the knee PD's gains, for the integrator's implicit stage
+        self.feedback_gains = (gains_p, gains_d)
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        tau = self.base.copy()
+        knees = self.kp * (self.knee_targets - q[self.i_knees]) - self.kd * v[self.i_knees]
+        tau[self.a_knees] = np.clip(knees, -self.limit, self.limit)
+        tau[self.a_hips] = _clip(0.5 * self.hat.moment(q[self.i_tilt], v[self.i_tilt]),
+                                 self.limit)
         return tau

@@ -11,6 +11,9 @@ plan's first sample with the PD loops for one sample. The phase machine
   length at touch-down; the HAT loop on the stance hip, the knee loop on the stance knee.
 * :class:`DoubleSupport` (Eq. 5.6): the MPC drives the COM velocity to its reference at the
   phase's end, which it also chooses; the HAT loop on both hips.
+* :class:`Start`: gait initiation from quiet standing, before the first single support:
+  the body leans forward on flat feet, its centre of pressure chosen by an end-point
+  controller on an inverted pendulum, until the COM reaches a forward velocity.
 * :class:`Stop`: the walk's last double support brings the walker to quiet standing: its
   MPC drives the COM velocity to zero, then joint PD loops hold the posture.
 """
@@ -24,6 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pygait.control.dsp_mpc import DSPController
+from pygait.control.lean import COP_MARGIN, LeanController
 from pygait.control.mpc import EndPointMPC
 from pygait.control.pd import (
     LOOP_LIMIT,
@@ -31,6 +35,7 @@ from pygait.control.pd import (
     HatLoop,
     SingleSupportTorque,
     StanceKneeLoop,
+    StartTorque,
 )
 from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.reports import PhaseDuration, ReferenceCheck, StepReport
@@ -43,11 +48,12 @@ from pygait.core.sides import LETTER, other_side
 from pygait.internal.common import MPC_SAMPLE
 from pygait.internal.dsp_contact import contact_parameters
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
-from pygait.model import actuated_values, foot_points
+from pygait.model import ACTUATED_JOINTS, HumanModel, actuated_values, foot_points
 from pygait.plant.dynamics import Plant
 from pygait.plant.feedback import JointPD
 
-__all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport", "Stop", "STANDING_SPEED"]
+__all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport", "Start", "Stop",
+           "STANDING_SPEED"]
 
 #: A free double-support end moves only when another end's predicted COM velocity is closer
 #: to the reference by more than this (m/s), so that the end does not chatter.
@@ -435,4 +441,126 @@ class Stop(Phase):
                                    f"s (COM velocity {velocity:.3f} m/s)")
         if not feet:
             return PhaseEnd(False, "the stop ended with a foot off the ground")
+        return PhaseEnd()
+
+
+class Start(Phase):
+    """Gait initiation from quiet standing: the walk's first phase with ``pygait walk
+    --start standing``, before the first single support.
+
+    Both feet stay flat while the body leans forward on them as an inverted pendulum: its
+    end-point controller (:class:`~pygait.control.lean.LeanController`) chooses, every
+    sample from the measured COM, the centre of pressure that brings the COM velocity to
+    ``target_velocity`` at the planned end, within the feet's length less
+    :data:`~pygait.control.lean.COP_MARGIN` at either end; the ankles place it, the knees
+    hold their angles (the stance-knee loop's gains) and the hips the HAT (the HAT loop).
+    The target is ``target_velocity``, or less where the feet are short: at most the
+    velocity at which the planned lean brings the COM above the front of the feet
+    (:meth:`~pygait.control.lean.LeanController.front_velocity`), so that the first single
+    support does not begin with the body falling over its toes. The phase ends at the first
+    tenth of a sample at which the measured COM velocity reaches the target; not there
+    within twice the planned lean, the walk is ``"infeasible"``. ``run.start`` records the
+    outcome.
+
+    Parameters
+    ----------
+    plant
+        The plant during this phase.
+    pd
+        The PD loops' gains (in the subject's units).
+    scale
+        The subject's units.
+    target_velocity
+        The COM velocity (m/s) at which the first single support begins (at most).
+    ankle_limits
+        The right and left ankle moments' bounds (N m; zero at a prosthetic ankle, whose
+        share the other ankle then carries).
+    """
+
+    kind = "start"
+
+    def __init__(self, plant: Plant, pd: PDSettings, scale: BodyScale, target_velocity: float,
+                 ankle_limits: tuple[float, float]) -> None:
+        if not target_velocity > 0.0:
+            raise ValueError(f"the start's COM velocity must be > 0, got {target_velocity!r}")
+        self.plant = plant
+        self.pd = pd
+        self.scale = scale
+        self.target_velocity = target_velocity
+        self.ankle_limits = np.asarray(ankle_limits, dtype=float)
+        self.a_ankles = [ACTUATED_JOINTS.index(f"ankle_angle_{s}") for s in ("r", "l")]
+
+    def controller(self, human: HumanModel, q: np.ndarray, v: np.ndarray
+                   ) -> tuple[LeanController, float]:
+        """The lean's controller for the standing state ``(q, v)`` and its planned
+        duration (s): the centre of pressure between the back of the front-most heel and
+        the front of the rear-most toe, each :data:`~pygait.control.lean.COP_MARGIN` of the
+        shorter foot inside."""
+        points = human.contact_positions(q)
+        heels = points[[foot_points(s)[0] for s in ("right", "left")], 0]
+        toes = points[[foot_points(s)[1] for s in ("right", "left")], 0]
+        margin = COP_MARGIN * float(np.min(toes - heels))
+        com, vcom = human.com(q, v)
+        x, dx = float(com[0]), float(vcom[0])
+        lean = LeanController(float(com[2]), self.target_velocity,
+                              (float(heels.max()) + margin, float(toes.min()) - margin))
+        if not lean.cop_range[0] < x < lean.cop_range[1]:
+            raise ValueError("a start needs the COM above the feet")
+        lean = replace(lean, target_velocity=min(self.target_velocity,
+                                                 lean.front_velocity(x, dx)))
+        return lean, lean.planned_duration(x, dx)
+
+    def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:
+        human, state = run.human, run.measured()
+        run.use_plant(self.plant)
+        run.begin_phase({"kind": "start", "step": step.step})
+        self.lean, self.planned = self.controller(human, state.q, state.v)
+        self.start = state.t
+        self.end_time = self.start + self.planned
+        self.weight = human.total_mass * GRAVITY
+        self.hat = _hat_loop(self.pd, self.scale, plan.hat_reference)
+        self.knee_targets = state.q[[human.index(f"knee_angle_{s}")
+                                     for s in ("r", "l")]].copy()
+        self.reached = False
+
+    def _ankle_moments(self, total: float) -> np.ndarray:
+        """``total`` (N m) shared equally by the ankles, each within its bound (what one
+        cannot carry the other takes, up to its own)."""
+        limits = self.ankle_limits
+        share = np.clip(np.full(2, 0.5 * total), -limits, limits)
+        for i in range(2):
+            share[i] = np.clip(share[i] + total - share.sum(), -limits[i], limits[i])
+        return share
+
+    def sample(self, run: WalkRun) -> bool:
+        if self.reached:
+            return True
+        human, state = run.human, run.measured()
+        if state.t - self.start >= 2.0 * self.planned:
+            return True
+        com, vcom = human.com(state.q, state.v)
+        p = self.lean.centre_of_pressure(float(com[0]), float(vcom[0]),
+                                         self.end_time - state.t)
+        ankle_x = float(np.mean(human.ankle_positions(state.q)[:, 0]))
+        tau = np.zeros(6)
+        tau[self.a_ankles] = self._ankle_moments(self.weight * (ankle_x - p))
+        torque = StartTorque(human, tau, self.hat, self.knee_targets,
+                             self.scale.stiffness(self.pd.knee_kp),
+                             self.scale.damping(self.pd.knee_kd), self.scale.torque(LOOP_LIMIT))
+        run.record(torque(state.t, state.q, state.v))
+        self.reached = run.advance_to(run.sensed(torque), self.lean.target_velocity)
+        run.report()
+        return False
+
+    def end(self, run: WalkRun) -> PhaseEnd:
+        duration = run.end_phase()
+        velocity = run.achieved_com_velocity()
+        target = self.lean.target_velocity
+        run.start = {"com_velocity_target": target, "com_velocity": velocity,
+                     "planned_s": self.planned, "duration_s": duration,
+                     "reached": self.reached}
+        if not self.reached:
+            return PhaseEnd(False, f"the start did not reach a COM velocity of "
+                                   f"{target:.3f} m/s within "
+                                   f"{2.0 * self.planned:.2f} s ({velocity:.3f} m/s)")
         return PhaseEnd()

@@ -12,7 +12,13 @@ import numpy as np
 from pygait.core.errors import InputError
 from pygait.core.sides import check_side, other_side
 
-__all__ = ["GaitPlan", "StepReference"]
+__all__ = ["GaitPlan", "StepReference", "INITIATION_STEP_LENGTH", "INITIATION_COM_VELOCITY"]
+
+#: A walk from standing reaches its references over its first steps: step ``k``'s step
+#: length and COM velocity are these fractions of the references (steps beyond them: 1),
+#: as human gait initiation reaches its steady gait within two or three steps.
+INITIATION_STEP_LENGTH = (0.8, 0.9)
+INITIATION_COM_VELOCITY = (0.7, 0.85)
 
 
 def _per_step(values: tuple[float, ...], k: int) -> float:
@@ -151,3 +157,14 @@ class GaitPlan:
         if com_velocity is not None:
             out = replace(out, com_velocity=_values("com_velocity", com_velocity))
         return out
+
+    def from_standing(self) -> GaitPlan:
+        """The plan for a walk from standing: the first steps' references scaled by
+        :data:`INITIATION_STEP_LENGTH` and :data:`INITIATION_COM_VELOCITY`, the later
+        ones as they were."""
+        def ramped(values: tuple[float, ...], fractions: tuple[float, ...]) -> tuple[float, ...]:
+            n = max(len(values), len(fractions) + 1)
+            return tuple(_per_step(values, k) * (fractions[k] if k < len(fractions) else 1.0)
+                         for k in range(n))
+        return replace(self, step_length=ramped(self.step_length, INITIATION_STEP_LENGTH),
+                       com_velocity=ramped(self.com_velocity, INITIATION_COM_VELOCITY))

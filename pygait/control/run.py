@@ -98,6 +98,8 @@ class WalkRun:
         self.step_reports: list[StepReport] = []
         #: a stop's outcome (``Stop.end``), or ``None``
         self.stop: dict | None = None
+        #: a start's outcome (``Start.end``), or ``None``
+        self.start: dict | None = None
         self.solve_ms: list[float] = []  # per MPC sample (a free end solves several NLPs)
         self.solve_ok: list[bool] = []
         self.solve_status: list[str] = []  # per sample: the kept plan's SQP status

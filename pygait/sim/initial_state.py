@@ -1,5 +1,5 @@
-"""A walk's initial plant state: measured at a trial's first single support, or an
-embedded gait's posture placed on the ground.
+"""A walk's initial plant state: measured at a trial's first single support, an embedded
+gait's posture placed on the ground, or quiet standing (:func:`standing_state`).
 
 Both put the plant's ground where the contact model carries the body: :func:`floor_offset`
 shifts a measured pose so that its loaded feet's springs carry the measured vertical force.
@@ -8,9 +8,10 @@ shifts a measured pose so that its loaded feet's springs carry the measured vert
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import fsolve
 
 from pygait.core.coordinates import COORDINATES
-from pygait.core.errors import DataError
+from pygait.core.errors import DataError, SubjectError
 from pygait.core.gravity import GRAVITY
 from pygait.core.sides import LETTER, other_side
 from pygait.data.trial import Trial
@@ -18,7 +19,7 @@ from pygait.model import FOOT_POINTS, HumanModel, foot_points
 from pygait.plant.parameters import PlantParameters
 
 __all__ = ["floor_offset", "initial_state_from_trial", "initial_state_on_ground",
-           "SWING_CLEARANCE"]
+           "standing_state", "SWING_CLEARANCE"]
 
 #: How far the swing foot of an initial posture clears the stance foot (m).
 SWING_CLEARANCE = 0.005
@@ -117,3 +118,45 @@ def initial_state_on_ground(human: HumanModel, coordinates: dict, rates: dict,
     kz = params.contact_arrays()["kz"]
     q[human.index("pelvis_ty")] += _static_offset(z, kz, human.total_mass * GRAVITY)
     return q, v
+
+
+def standing_state(human: HumanModel, params: PlantParameters, hat_tilt: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Quiet standing (Pinocchio order ``(q, v)``, ``v = 0``): both feet flat side by side,
+    knees straight, the HAT at ``hat_tilt`` (``pelvis_tilt``, rad), the legs inclined so
+    that the whole-body COM is above the middle of the feet (heel to toe point), and the
+    pelvis at the height at which the contact springs carry the body's weight statically.
+
+    Raises
+    ------
+    SubjectError
+        No such posture within the joints' reach (a foot or a body that cannot balance).
+    """
+    q = human.standing_configuration()
+    q[human.index("pelvis_tilt")] = hat_tilt
+    hips = [human.index(f"hip_flexion_{s}") for s in ("r", "l")]
+    ankles = [human.index(f"ankle_angle_{s}") for s in ("r", "l")]
+    heel, toe = FOOT_POINTS["right"]
+
+    def posed(angles: np.ndarray) -> np.ndarray:
+        out = q.copy()
+        out[hips], out[ankles] = angles[0], angles[1]
+        return out
+
+    def residual(angles: np.ndarray) -> list[float]:
+        pose = posed(angles)
+        points = human.contact_positions(pose)
+        com = human.com(pose)[0]
+        return [points[toe, 2] - points[heel, 2],
+                com[0] - 0.5 * (points[toe, 0] + points[heel, 0])]
+
+    angles, _, found, _ = fsolve(residual, np.zeros(2), xtol=1e-12, full_output=True)
+    if found != 1 or np.max(np.abs(residual(angles))) > 1e-6 or \
+            np.max(np.abs(angles)) > np.radians(30.0):
+        raise SubjectError(f"{human.subject.name}: no standing posture with both feet flat "
+                           f"and the COM above them")
+    q = posed(angles)
+    z = human.contact_positions(q)[:, 2]
+    kz = params.contact_arrays()["kz"]
+    q[human.index("pelvis_ty")] += _static_offset(z, kz, human.total_mass * GRAVITY)
+    return q, np.zeros_like(q)

@@ -38,11 +38,14 @@ __all__ = ["plan_from_trial", "default_plan", "DEFAULT_GAIT", "PRIORS", "control
 PRIORS = ("effort", "measured")
 
 
-def controller_inputs(prior: str) -> list[str]:
+def controller_inputs(prior: str, from_standing: bool = False) -> list[str]:
     """What a walk's controller is given under ``prior`` (the walk JSON's
-    ``controller_inputs``)."""
+    ``controller_inputs``); a walk ``from_standing`` starts from a standing posture computed
+    from the subject, not from the plan's initial state."""
     inputs = ["subject", "passive_parameters", "initial_state", "step_length", "com_velocity",
               "phase_durations", "posture_references"]
+    if from_standing:
+        inputs.remove("initial_state")
     if prior == "measured":
         inputs += ["measured_moments", "measured_stance_knee"]
     return inputs

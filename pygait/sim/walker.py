@@ -18,9 +18,11 @@ import numpy as np
 
 from pygait.control.dsp_mpc import DSP_MAX_RATES, DSPController
 from pygait.control.graphs import share_graphs
+from pygait.control.lean import START_VELOCITY_FRACTION
 from pygait.control.machine import FallDetector, PhaseMachine
 from pygait.control.mpc import MomentLimits
-from pygait.control.phases import DoubleSupport, Phase, SingleSupport, Stop
+from pygait.control.pd import LOOP_LIMIT
+from pygait.control.phases import DoubleSupport, Phase, SingleSupport, Start, Stop
 from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.run import WalkRun
 from pygait.control.scale import BodyScale
@@ -37,6 +39,7 @@ from pygait.plant.dynamics import Plant
 from pygait.plant.integrator import Simulator
 from pygait.plant.mismatch import PlantMismatch
 from pygait.plant.parameters import PlantParameters, walking_default
+from pygait.sim.initial_state import standing_state
 from pygait.sim.metrics import pd_tracking
 from pygait.sim.recovery import push_responses
 from pygait.sim.result import WalkResult
@@ -154,10 +157,31 @@ class Walker:
                                      self.settings.pd, self.scale)
         return self._phases[key]
 
-    def schedule(self, plan: GaitPlan, steps: int, stop: bool = False
-                 ) -> Iterator[tuple[Phase, StepReference]]:
-        """The phases of ``steps`` steps, each with its step's references; with ``stop`` the
-        last step's double support is a :class:`~pygait.control.phases.Stop`."""
+    def start(self, plan: GaitPlan) -> Start:
+        """A start from quiet standing for ``plan`` (its references before
+        :meth:`GaitPlan.from_standing <pygait.control.plan.GaitPlan.from_standing>`): the
+        lean ends at :data:`~pygait.control.lean.START_VELOCITY_FRACTION` of the first
+        step's COM velocity; a prosthetic ankle has no active moment."""
+        bound = self.scale.torque(LOOP_LIMIT)
+        limits = tuple(0.0 if side == self.prosthesis_side else bound
+                       for side in ("right", "left"))
+        return Start(self._plant_for("dsp", other_side(plan.first_stance)), self.settings.pd,
+                     self.scale, START_VELOCITY_FRACTION * plan.step(0).com_velocity, limits)
+
+    def standing_state(self, plan: GaitPlan) -> tuple[np.ndarray, np.ndarray]:
+        """Quiet standing with the HAT at the plan's reference
+        (:func:`~pygait.sim.initial_state.standing_state`): where a walk from standing
+        begins."""
+        return standing_state(self.human, self._params("dsp", other_side(plan.first_stance)),
+                              plan.hat_reference)
+
+    def schedule(self, plan: GaitPlan, steps: int, stop: bool = False,
+                 start: Start | None = None) -> Iterator[tuple[Phase, StepReference]]:
+        """The phases of ``steps`` steps, each with its step's references, after ``start``
+        if one is given; with ``stop`` the last step's double support is a
+        :class:`~pygait.control.phases.Stop`."""
+        if start is not None:
+            yield start, plan.step(0)
         for k in range(steps):
             step = plan.step(k)
             yield self.single_support(step.stance_side), step
@@ -229,14 +253,16 @@ class Walker:
              progress: Callable[[float, str], None] | None = None,
              pushes: Sequence[Push] = (), state_noise: StateNoise | None = None,
              stop: bool = False,
-             watch: Callable[[float, np.ndarray], None] | None = None) -> WalkResult:
+             watch: Callable[[float, np.ndarray], None] | None = None,
+             from_standing: bool = False) -> WalkResult:
         """Walk ``steps`` steps (a single and a double support each) from the plant state
         ``(q0, v0)``.
 
         Parameters
         ----------
         q0, v0
-            Plant state (Pinocchio order) at the start of the first single support.
+            Plant state (Pinocchio order) at the start of the first single support, or
+            with ``from_standing`` quiet standing (:meth:`standing_state`).
         plan
             References, phase durations, PD references.
         steps
@@ -257,6 +283,12 @@ class Walker:
         watch
             ``watch(t, q)`` after every sample with the plant's time and configuration
             (:class:`~pygait.viz.live.LiveView`), or ``None``.
+        from_standing
+            Begin with a :class:`~pygait.control.phases.Start` (:meth:`start`) from the
+            standing state ``(q0, v0)``, the references ramped up over the first steps
+            (:meth:`GaitPlan.from_standing
+            <pygait.control.plan.GaitPlan.from_standing>`); ``summary["start"]`` records
+            the start's outcome.
 
         Returns
         -------
@@ -266,7 +298,17 @@ class Walker:
         """
         if steps < 1:
             raise InputError(f"steps must be >= 1, got {steps}")
+        start = None
         planned = plan.duration(steps)
+        if from_standing:
+            if np.max(np.abs(v0)) > 1e-9:
+                raise InputError("a walk from standing starts at rest (v0 = 0)")
+            start = self.start(plan)
+            try:
+                planned += start.controller(self.human, q0, v0)[1]
+            except ValueError as exc:
+                raise InputError(f"no start from this state: {exc}") from None
+            plan = plan.from_standing()
         for push in pushes:
             if push.time >= planned:
                 raise InputError(f"a push at {push.time:g} s starts after the walk's planned "
@@ -287,7 +329,7 @@ class Walker:
                       s.simulation.record_every, watch)
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
         try:
-            outcome = machine.run(run, plan, self.schedule(plan, steps, stop), steps)
+            outcome = machine.run(run, plan, self.schedule(plan, steps, stop, start), steps)
         finally:
             # a push that outlasts the walk must not reach the next walk of these plants
             for plant in (self.plant, *self._plants.values()):
@@ -323,6 +365,8 @@ class Walker:
             summary["plant_mismatch"] = self.plant_mismatch.to_dict()
         if stop:
             summary["stop"] = run.stop
+        if start is not None:
+            summary["start"] = run.start
         if state_noise is not None:
             summary["state_noise"] = state_noise.to_dict()
         if pushes:

@@ -20,7 +20,11 @@ import numpy as np
 from pygait.plant.parameters import WALKING_DEFAULT
 
 __all__ = ["WalkSpec", "WalkSetup", "prepare", "self_selected_references", "run_walk",
-           "walk_settings"]
+           "walk_settings", "STARTS"]
+
+#: Where a walk may begin: at a single support's start in mid-gait (the plan's initial
+#: state) or from quiet standing.
+STARTS = ("mid-gait", "standing")
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,10 @@ class WalkSpec:
         Errors on what the controller measures (the plain form of
         :meth:`StateNoise.to_dict <pygait.control.state_noise.StateNoise.to_dict>`, as
         ``pygait walk --state-noise``).
+    start : str
+        Where the walk begins (:data:`STARTS`, ``pygait walk --start``): ``"mid-gait"``,
+        the plan's initial state at a single support's start, or ``"standing"``, quiet
+        standing, with a start phase before the first step.
     stop : bool
         End in quiet standing (``pygait walk --stop``).
     meta : dict
@@ -88,6 +96,7 @@ class WalkSpec:
     pushes: list[dict] = field(default_factory=list)
     plant_mismatch: dict | None = None
     state_noise: dict | None = None
+    start: str = "mid-gait"
     stop: bool = False
     meta: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
@@ -280,6 +289,9 @@ def run_walk(spec: WalkSpec, settings=None,
 
     if spec.steps < 1:
         raise InputError(f"steps must be >= 1, got {spec.steps}")
+    if spec.start not in STARTS:
+        raise InputError(f"--start must be one of {', '.join(STARTS)}, got {spec.start!r}")
+    standing = spec.start == "standing"
     pushes = [Push.from_dict(push) for push in spec.pushes]
     mismatch = (None if spec.plant_mismatch is None
                 else PlantMismatch.from_dict(spec.plant_mismatch))
@@ -292,21 +304,26 @@ def run_walk(spec: WalkSpec, settings=None,
     walker = Walker(setup.subject, setup.params, settings,
                     prosthesis_side=setup.prosthesis[1] if setup.prosthesis else None,
                     phase_params=setup.phase_params, plant_mismatch=mismatch)
-    result = walker.walk(setup.q0, setup.v0, plan, steps=spec.steps, progress=progress,
+    q0, v0 = walker.standing_state(plan) if standing else (setup.q0, setup.v0)
+    result = walker.walk(q0, v0, plan, steps=spec.steps, progress=progress,
                          pushes=pushes, state_noise=noise, stop=spec.stop,
-                         watch=None if viewer is None else viewer(walker.plant_human.urdf))
+                         watch=None if viewer is None else viewer(walker.plant_human.urdf),
+                         from_standing=standing)
     summary = dict(result.summary)
     summary["params_source"] = setup.params_source
     summary["prosthesis"] = spec.prosthesis
     summary["subject"] = setup.subject.name
     summary["trunk"] = spec.trunk if setup.trial is not None else None
     summary["prior"] = spec.prior
-    summary["controller_inputs"] = controller_inputs(spec.prior)
+    summary["controller_inputs"] = controller_inputs(spec.prior, standing)
+    summary["start"] = summary.get("start", {"kind": spec.start}) | {"kind": spec.start}
     summary["references"] = reference_summary(summary["steps"])
-    if setup.trial is not None:
+    # a walk from standing has no counterpart in a trial that walks from mid-gait
+    if setup.trial is not None and not standing:
         from pygait.analysis.compare import compare_with_trial
 
         summary.update(compare_with_trial(result, setup.trial))
+    if setup.trial is not None:
         summary["trial"] = setup.trial.name
     result.summary = summary
     return result
