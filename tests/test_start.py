@@ -146,3 +146,10 @@ def test_the_first_step_starts_from_quiet_standing(tmp_path):
     leaning = result.phase_index == 0
     assert np.isfinite(result.anchors[leaning]).all()  # heels and toes down throughout
     assert np.abs(result.v[0]).max() == 0.0
+
+
+def test_pushes_are_not_timed_for_a_start_from_standing(tmp_path, capsys):
+    assert main(["study", "robustness", "--start", "standing", "--bisect", "--out",
+                 str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--start standing" in err[0]

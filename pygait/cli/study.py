@@ -12,6 +12,7 @@ from pygait.cli.walk import Progress, walk_arguments, walk_settings_of
 from pygait.core.errors import InputError
 from pygait.core.files import write_json, write_text_atomic
 from pygait.plant.prosthesis import DEFAULT_SPRING_SOURCE, DEFAULT_SPRING_STIFFNESS
+from pygait.studies.walk import STARTS
 
 EXAMPLES = """examples:
   pygait study speeds --trial ../shared/data/gait10dof18musc-subject01 --out speeds/
@@ -81,6 +82,9 @@ def register(sub) -> None:
                    help="robustness: a state noise per seed")
     p.add_argument("--seeds", type=int, default=10,
                    help="robustness: seeds 1..N of the mismatch or noise (default 10)")
+    p.add_argument("--start", choices=STARTS, default="mid-gait", metavar="FROM",
+                   help="robustness seeds: the walks begin mid-gait (default) or from "
+                        "standing")
     p.add_argument("--push-fractions", metavar="F[,F...]",
                    help="robustness: push magnitudes as fractions of the body weight")
     p.add_argument("--bisect", action="store_true",
@@ -244,6 +248,9 @@ def _run_robustness(args) -> int:
         PlantMismatch(args.plant_mismatch)  # a bad fraction: one line, exit 2
     if args.state_noise is not None:
         StateNoise(args.state_noise)
+    if args.start != "mid-gait" and (fractions is not None or args.bisect):
+        raise InputError("--start standing: pushes are timed from a walk's mid-gait start; "
+                         "use --plant-mismatch or --state-noise")
     if (args.plant_mismatch is None and args.state_noise is None and fractions is None
             and not args.bisect):
         raise InputError("the robustness study needs --plant-mismatch, --state-noise, "
@@ -254,7 +261,7 @@ def _run_robustness(args) -> int:
     setup = prepare(trial, args.params, trunk=args.trunk, prior=args.prior)
     weight = rb.body_weight(setup.subject.mass)
     base = WalkSpec(key="base", trial=trial, params=args.params, steps=args.steps,
-                    trunk=args.trunk, prior=args.prior, settings=settings)
+                    trunk=args.trunk, prior=args.prior, settings=settings, start=args.start)
     specs = []
     if args.plant_mismatch is not None or args.state_noise is not None:
         specs += rb.seed_specs(base, range(1, args.seeds + 1), args.plant_mismatch,
@@ -298,7 +305,7 @@ def _run_robustness(args) -> int:
     payload = {"study": "robustness", "subject": setup.subject.name,
                "trial": None if setup.trial is None else setup.trial.name,
                "steps": args.steps, "params": args.params, "prior": args.prior,
-               "settings": settings, "body_weight_n": weight,
+               "start": args.start, "settings": settings, "body_weight_n": weight,
                "push": {"step": rb.PUSH_STEP, "duration_s": rb.PUSH_DURATION,
                         "times_s": {phase: rb.push_time(setup.plan, phase)
                                     for phase in ("ssp", "dsp")}},

@@ -180,10 +180,11 @@ def bisect_pushes(base: WalkSpec, weight: float, plan: GaitPlan,
 
 def format_robustness(payload: dict[str, Any]) -> str:
     """The Markdown page of a robustness study (``table.md``)."""
+    standing = ", from quiet standing" if payload.get("start") == "standing" else ""
     lines = [f"# Robustness: {payload['subject']}", "",
              f"{payload['steps']} steps per walk (pushed walks: at least {PUSH_STEP} + "
-             f"{STEPS_AFTER}); body weight {payload['body_weight_n']:.1f} N. A walk survives "
-             f"when it completes every requested step.", ""]
+             f"{STEPS_AFTER}){standing}; body weight {payload['body_weight_n']:.1f} N. A walk "
+             f"survives when it completes every requested step.", ""]
     table = payload.get("survival") or []
     if table:
         lines += ["| group | walks | survived | rate | statuses |",
