@@ -11,7 +11,13 @@ import pytest
 from conftest import contract_schema
 
 from pygait.cli import main
-from pygait.control.lean import START_VELOCITY_FRACTION, LeanController
+from pygait.control.pendulum import (
+    START_VELOCITY_FRACTION,
+    LeanController,
+    StandingBalance,
+    ankle_moments,
+    cop_range,
+)
 from pygait.control.plan import INITIATION_COM_VELOCITY, INITIATION_STEP_LENGTH, GaitPlan
 from pygait.core.errors import InputError
 from pygait.core.gravity import GRAVITY
@@ -85,6 +91,31 @@ def test_a_start_is_not_faster_than_its_feet_allow():
     assert v_front == pytest.approx((x0 - p) * w * math.sinh(w * t))
 
 
+def test_the_standing_balance_brings_the_pendulum_to_rest_above_the_feet():
+    balance = StandingBalance(1.0, (-0.1, 0.1))
+    w2, dt = GRAVITY / 1.0, MPC_SAMPLE / 50
+    x, v, used = 0.03, -0.3, []
+    for _ in range(360):  # 3 s
+        p = balance.centre_of_pressure(x, v)
+        used.append(p)
+        for _ in range(50):
+            v += w2 * (x - p) * dt
+            x += v * dt
+    assert abs(x) < 1e-3 and abs(v) < 1e-3
+    assert min(used) == -0.1  # it needed the back of the feet, and no more
+    assert all(-0.1 <= p <= 0.1 for p in used)
+
+
+def test_ankle_moments_place_the_centre_of_pressure_within_their_bounds():
+    both = ankle_moments(700.0, 0.0, -0.05, np.array([100.0, 100.0]))
+    assert both == pytest.approx([17.5, 17.5])
+    # a prosthetic ankle has none: the other carries the moment
+    assert ankle_moments(700.0, 0.0, -0.05, np.array([0.0, 100.0])) == pytest.approx([0, 35])
+    assert ankle_moments(700.0, 0.0, -0.5, np.array([0.0, 100.0])) == pytest.approx([0, 100])
+    assert cop_range(np.array([-0.1, 0.2]), np.array([0.1, 0.4])) == pytest.approx(
+        (0.07, 0.23))
+
+
 def test_the_centre_of_pressure_stays_on_the_feet():
     lean = LeanController(1.0, 2.0, (-0.15, 0.05))
     assert lean.centre_of_pressure(-0.05, 0.0, 0.1) == -0.15  # too far to go: the back bound
@@ -97,7 +128,7 @@ def test_the_centre_of_pressure_stays_on_the_feet():
 def test_a_walk_from_standing_ramps_its_first_steps_references():
     plan = GaitPlan(step_length=(0.7,), com_velocity=(1.2, 1.3), ssp_duration=(0.45,),
                     dsp_duration=(0.17,))
-    ramped = plan.from_standing()
+    ramped = plan.ramped(6, start=True)
     lengths = [ramped.step(k).step_length for k in range(4)]
     velocities = [ramped.step(k).com_velocity for k in range(4)]
     assert lengths == pytest.approx([0.7 * INITIATION_STEP_LENGTH[0],
@@ -105,6 +136,24 @@ def test_a_walk_from_standing_ramps_its_first_steps_references():
     assert velocities == pytest.approx([1.2 * INITIATION_COM_VELOCITY[0],
                                         1.3 * INITIATION_COM_VELOCITY[1], 1.3, 1.3])
     assert ramped.step(5).ssp_duration == plan.step(5).ssp_duration
+
+
+def test_a_walk_to_standing_slows_down_in_the_mirror_image():
+    plan = GaitPlan(step_length=(1.0,), com_velocity=(1.0,), ssp_duration=(0.45,),
+                    dsp_duration=(0.17,))
+    down = plan.ramped(6, stop=True)
+    assert [down.step(k).step_length for k in range(6)] == pytest.approx(
+        [1, 1, 1, 1, INITIATION_STEP_LENGTH[1], INITIATION_STEP_LENGTH[0]])
+    # the last step's double support is the stop's own
+    assert [down.step(k).com_velocity for k in range(5)] == pytest.approx(
+        [1, 1, 1, INITIATION_COM_VELOCITY[1], INITIATION_COM_VELOCITY[0]])
+    # a short walk from and to standing takes the slower of the two ramps
+    both = plan.ramped(3, start=True, stop=True)
+    assert [both.step(k).step_length for k in range(3)] == pytest.approx(
+        [INITIATION_STEP_LENGTH[0], INITIATION_STEP_LENGTH[1], INITIATION_STEP_LENGTH[0]])
+    assert [both.step(k).com_velocity for k in range(2)] == pytest.approx(
+        [INITIATION_COM_VELOCITY[0], INITIATION_COM_VELOCITY[0]])
+    assert plan.ramped(3) == plan.with_references((1.0,) * 4, (1.0,) * 4)
 
 
 def test_a_walk_from_standing_starts_at_rest():

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 def test_a_stop_brakes_without_the_velocity_trigger():
     with pytest.raises(ValueError, match="without velocity trigger"):
-        Stop(SimpleNamespace(velocity_trigger=True), None, None)
+        Stop(SimpleNamespace(velocity_trigger=True), None, None, (0.0, 0.0))
 
 
 def test_a_stops_velocity_error_is_a_share_of_the_walking_velocity():

@@ -27,7 +27,7 @@ from pygait.core.sides import LETTER, other_side
 from pygait.model import ACTUATED_JOINTS, HumanModel
 
 __all__ = ["HatLoop", "StanceKneeLoop", "SingleSupportTorque", "DoubleSupportTorque",
-           "StartTorque", "LOOP_LIMIT"]
+           "BalanceTorque", "LOOP_LIMIT"]
 
 #: Bound of the moments the PD loops put on the hips and the stance knee, in units of the
 #: subject's ``m g L`` (:class:`~pygait.control.scale.BodyScale`).
@@ -130,10 +130,11 @@ class DoubleSupportTorque:
         return tau
 
 
-class StartTorque:
-    """The plant's moments during one sample of the start
-    (:class:`~pygait.control.phases.Start`): the ankle moments held, both knees held at
-    their targets by a joint PD, the HAT loop shared by both hips.
+class BalanceTorque:
+    """The plant's moments during one sample on two flat feet (the start's lean and the
+    stop's standing, :class:`~pygait.control.phases.Start`,
+    :class:`~pygait.control.phases.Stop`): the ankle moments held, both knees held at their
+    targets by a joint PD, the HAT loop shared by both hips.
 
     Parameters
     ----------

@@ -27,15 +27,20 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pygait.control.dsp_mpc import DSPController
-from pygait.control.lean import COP_MARGIN, LeanController
 from pygait.control.mpc import EndPointMPC
 from pygait.control.pd import (
     LOOP_LIMIT,
+    BalanceTorque,
     DoubleSupportTorque,
     HatLoop,
     SingleSupportTorque,
     StanceKneeLoop,
-    StartTorque,
+)
+from pygait.control.pendulum import (
+    LeanController,
+    StandingBalance,
+    ankle_moments,
+    cop_range,
 )
 from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.reports import PhaseDuration, ReferenceCheck, StepReport
@@ -50,7 +55,6 @@ from pygait.internal.dsp_contact import contact_parameters
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import ACTUATED_JOINTS, HumanModel, actuated_values, foot_points
 from pygait.plant.dynamics import Plant
-from pygait.plant.feedback import JointPD
 
 __all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport", "Start", "Stop",
            "STANDING_SPEED"]
@@ -108,6 +112,30 @@ class Phase(ABC):
 
 def _hat_loop(pd: PDSettings, scale: BodyScale, reference: float) -> HatLoop:
     return HatLoop(scale.stiffness(pd.hat_kp), scale.damping(pd.hat_kd), reference)
+
+
+def _knees(human: HumanModel) -> list[int]:
+    return [human.index(f"knee_angle_{s}") for s in ("r", "l")]
+
+
+def _feet(human: HumanModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The right and left heel points' and toe points' world x (m)."""
+    points = human.contact_positions(q)
+    return (points[[foot_points(s)[0] for s in ("right", "left")], 0],
+            points[[foot_points(s)[1] for s in ("right", "left")], 0])
+
+
+def _standing_torque(human: HumanModel, q: np.ndarray, cop: float, ankle_limits: np.ndarray,
+                     hat: HatLoop, knee_targets: np.ndarray, pd: PDSettings,
+                     scale: BodyScale) -> BalanceTorque:
+    """One sample's moments on two flat feet: the ankles put the centre of pressure at
+    ``cop``, the knees are held at ``knee_targets``, the hips hold the HAT."""
+    base = np.zeros(6)
+    base[[ACTUATED_JOINTS.index(f"ankle_angle_{s}") for s in ("r", "l")]] = ankle_moments(
+        human.total_mass * GRAVITY, float(np.mean(human.ankle_positions(q)[:, 0])), cop,
+        ankle_limits)
+    return BalanceTorque(human, base, hat, knee_targets, scale.stiffness(pd.knee_kp),
+                         scale.damping(pd.knee_kd), scale.torque(LOOP_LIMIT))
 
 
 class SingleSupport(Phase):
@@ -359,11 +387,13 @@ class Stop(Phase):
     """The walk's last double support, which brings the walker to quiet standing.
 
     Its end-point MPC (a :class:`DoubleSupport` without the velocity trigger) drives the COM
-    velocity to zero at its end, planned :data:`STOP_DECELERATION` g of braking away; then
-    joint PD loops (the stance knee loop's gains on all six joints, the last moments held as
-    their feed-forward) hold the posture the braking left, both feet down, until the COM
-    speed has stayed below :data:`STANDING_SPEED` for :data:`STANDING_TIME`. Not at rest
-    within :data:`STANDING_LIMIT`, or a foot off the ground, the walk is ``"infeasible"``.
+    velocity to zero at its end, planned :data:`STOP_DECELERATION` g of braking away. Then
+    both feet stand: the ankles place the centre of pressure by the capture-point balance
+    (:class:`~pygait.control.pendulum.StandingBalance`, re-solved every sample from the
+    measured COM), the knees hold the angles the braking left (the stance-knee loop's
+    gains) and the hips the HAT (the HAT loop), until the COM speed has stayed below
+    :data:`STANDING_SPEED` for :data:`STANDING_TIME`. Not at rest within
+    :data:`STANDING_LIMIT`, or a foot off the ground, the walk is ``"infeasible"``.
 
     Parameters
     ----------
@@ -373,11 +403,15 @@ class Stop(Phase):
         The PD loops' gains (in the subject's units).
     scale
         The subject's units.
+    ankle_limits
+        The right and left ankle moments' bounds while standing (N m; zero at a prosthetic
+        ankle).
     """
 
     kind = "stop"
 
-    def __init__(self, braking: DoubleSupport, pd: PDSettings, scale: BodyScale) -> None:
+    def __init__(self, braking: DoubleSupport, pd: PDSettings, scale: BodyScale,
+                 ankle_limits: tuple[float, float]) -> None:
         if braking.velocity_trigger:
             raise ValueError("a stop brakes with a double support without velocity trigger")
         self.braking = braking
@@ -386,6 +420,7 @@ class Stop(Phase):
         self.plant = braking.plant
         self.pd = pd
         self.scale = scale
+        self.ankle_limits = np.asarray(ankle_limits, dtype=float)
         self.leading = braking.leading
 
     def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:
@@ -395,29 +430,32 @@ class Stop(Phase):
         self.braking.begin(run, plan, replace(step, com_velocity=0.0,
                                               dsp_duration=self.planned))
         run.phases[-1]["stop"] = True
-        self.hold: JointPD | None = None
+        self.hat = _hat_loop(self.pd, self.scale, plan.hat_reference)
+        self.knee_targets: np.ndarray | None = None
         self.calm = 0
         self.braked = 0.0
 
     def sample(self, run: WalkRun) -> bool:
-        if self.hold is None:
+        human = run.human
+        if self.knee_targets is None:
             if not self.braking.sample(run):
                 return False
             self.braked = run.end_phase()
             run.begin_phase({"kind": "stand", "step": self.step.step,
                              "leading_side": self.leading,
                              "trailing_side": self.braking.trailing})
-            measured = run.measured()
-            self.hold = JointPD(run.human.actuated, self.scale.stiffness(self.pd.knee_kp),
-                                self.scale.damping(self.pd.knee_kd),
-                                target=measured.q[run.human.actuated].copy(),
-                                feedforward=run.last_tau())
+            self.knee_targets = run.measured().q[_knees(human)].copy()
         elif self.calm * MPC_SAMPLE >= STANDING_TIME - 1e-9 or \
                 run.state.t - run.phases[-1]["start"] >= STANDING_LIMIT:
             return True
         state = run.measured()
-        run.record(self.hold(state.t, state.q, state.v))
-        run.advance(run.sensed(self.hold))
+        com, vcom = human.com(state.q, state.v)
+        balance = StandingBalance(float(com[2]), cop_range(*_feet(human, state.q)))
+        cop = balance.centre_of_pressure(float(com[0]), float(vcom[0]))
+        torque = _standing_torque(human, state.q, cop, self.ankle_limits, self.hat,
+                                  self.knee_targets, self.pd, self.scale)
+        run.record(torque(state.t, state.q, state.v))
+        run.advance(run.sensed(torque))
         run.report()
         self.calm = self.calm + 1 if abs(run.com_velocity()) < STANDING_SPEED else 0
         return False
@@ -449,14 +487,14 @@ class Start(Phase):
     --start standing``, before the first single support.
 
     Both feet stay flat while the body leans forward on them as an inverted pendulum: its
-    end-point controller (:class:`~pygait.control.lean.LeanController`) chooses, every
+    end-point controller (:class:`~pygait.control.pendulum.LeanController`) chooses, every
     sample from the measured COM, the centre of pressure that brings the COM velocity to
     ``target_velocity`` at the planned end, within the feet's length less
-    :data:`~pygait.control.lean.COP_MARGIN` at either end; the ankles place it, the knees
+    :data:`~pygait.control.pendulum.COP_MARGIN` at either end; the ankles place it, the knees
     hold their angles (the stance-knee loop's gains) and the hips the HAT (the HAT loop).
     The target is ``target_velocity``, or less where the feet are short: at most the
     velocity at which the planned lean brings the COM above the front of the feet
-    (:meth:`~pygait.control.lean.LeanController.front_velocity`), so that the first single
+    (:meth:`~pygait.control.pendulum.LeanController.front_velocity`), so that the first single
     support does not begin with the body falling over its toes. The phase ends at the first
     tenth of a sample at which the measured COM velocity reaches the target; not there
     within twice the planned lean, the walk is ``"infeasible"``. ``run.start`` records the
@@ -488,22 +526,16 @@ class Start(Phase):
         self.scale = scale
         self.target_velocity = target_velocity
         self.ankle_limits = np.asarray(ankle_limits, dtype=float)
-        self.a_ankles = [ACTUATED_JOINTS.index(f"ankle_angle_{s}") for s in ("r", "l")]
 
     def controller(self, human: HumanModel, q: np.ndarray, v: np.ndarray
                    ) -> tuple[LeanController, float]:
         """The lean's controller for the standing state ``(q, v)`` and its planned
-        duration (s): the centre of pressure between the back of the front-most heel and
-        the front of the rear-most toe, each :data:`~pygait.control.lean.COP_MARGIN` of the
-        shorter foot inside."""
-        points = human.contact_positions(q)
-        heels = points[[foot_points(s)[0] for s in ("right", "left")], 0]
-        toes = points[[foot_points(s)[1] for s in ("right", "left")], 0]
-        margin = COP_MARGIN * float(np.min(toes - heels))
+        duration (s) (its centre of pressure within
+        :func:`~pygait.control.pendulum.cop_range` of the feet)."""
         com, vcom = human.com(q, v)
         x, dx = float(com[0]), float(vcom[0])
         lean = LeanController(float(com[2]), self.target_velocity,
-                              (float(heels.max()) + margin, float(toes.min()) - margin))
+                              cop_range(*_feet(human, q)))
         if not lean.cop_range[0] < x < lean.cop_range[1]:
             raise ValueError("a start needs the COM above the feet")
         lean = replace(lean, target_velocity=min(self.target_velocity,
@@ -517,20 +549,9 @@ class Start(Phase):
         self.lean, self.planned = self.controller(human, state.q, state.v)
         self.start = state.t
         self.end_time = self.start + self.planned
-        self.weight = human.total_mass * GRAVITY
         self.hat = _hat_loop(self.pd, self.scale, plan.hat_reference)
-        self.knee_targets = state.q[[human.index(f"knee_angle_{s}")
-                                     for s in ("r", "l")]].copy()
+        self.knee_targets = state.q[_knees(human)].copy()
         self.reached = False
-
-    def _ankle_moments(self, total: float) -> np.ndarray:
-        """``total`` (N m) shared equally by the ankles, each within its bound (what one
-        cannot carry the other takes, up to its own)."""
-        limits = self.ankle_limits
-        share = np.clip(np.full(2, 0.5 * total), -limits, limits)
-        for i in range(2):
-            share[i] = np.clip(share[i] + total - share.sum(), -limits[i], limits[i])
-        return share
 
     def sample(self, run: WalkRun) -> bool:
         if self.reached:
@@ -539,14 +560,10 @@ class Start(Phase):
         if state.t - self.start >= 2.0 * self.planned:
             return True
         com, vcom = human.com(state.q, state.v)
-        p = self.lean.centre_of_pressure(float(com[0]), float(vcom[0]),
-                                         self.end_time - state.t)
-        ankle_x = float(np.mean(human.ankle_positions(state.q)[:, 0]))
-        tau = np.zeros(6)
-        tau[self.a_ankles] = self._ankle_moments(self.weight * (ankle_x - p))
-        torque = StartTorque(human, tau, self.hat, self.knee_targets,
-                             self.scale.stiffness(self.pd.knee_kp),
-                             self.scale.damping(self.pd.knee_kd), self.scale.torque(LOOP_LIMIT))
+        cop = self.lean.centre_of_pressure(float(com[0]), float(vcom[0]),
+                                           self.end_time - state.t)
+        torque = _standing_torque(human, state.q, cop, self.ankle_limits, self.hat,
+                                  self.knee_targets, self.pd, self.scale)
         run.record(torque(state.t, state.q, state.v))
         self.reached = run.advance_to(run.sensed(torque), self.lean.target_velocity)
         run.report()

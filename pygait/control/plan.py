@@ -16,7 +16,8 @@ __all__ = ["GaitPlan", "StepReference", "INITIATION_STEP_LENGTH", "INITIATION_CO
 
 #: A walk from standing reaches its references over its first steps: step ``k``'s step
 #: length and COM velocity are these fractions of the references (steps beyond them: 1),
-#: as human gait initiation reaches its steady gait within two or three steps.
+#: as human gait initiation reaches its steady gait within two or three steps. A walk that
+#: ends in quiet standing slows down in the mirror image (:meth:`GaitPlan.ramped`).
 INITIATION_STEP_LENGTH = (0.8, 0.9)
 INITIATION_COM_VELOCITY = (0.7, 0.85)
 
@@ -158,13 +159,33 @@ class GaitPlan:
             out = replace(out, com_velocity=_values("com_velocity", com_velocity))
         return out
 
-    def from_standing(self) -> GaitPlan:
-        """The plan for a walk from standing: the first steps' references scaled by
-        :data:`INITIATION_STEP_LENGTH` and :data:`INITIATION_COM_VELOCITY`, the later
-        ones as they were."""
-        def ramped(values: tuple[float, ...], fractions: tuple[float, ...]) -> tuple[float, ...]:
-            n = max(len(values), len(fractions) + 1)
-            return tuple(_per_step(values, k) * (fractions[k] if k < len(fractions) else 1.0)
-                         for k in range(n))
-        return replace(self, step_length=ramped(self.step_length, INITIATION_STEP_LENGTH),
-                       com_velocity=ramped(self.com_velocity, INITIATION_COM_VELOCITY))
+    def ramped(self, steps: int, start: bool = False, stop: bool = False) -> GaitPlan:
+        """The plan for a walk of ``steps`` steps from quiet standing (``start``) and/or to
+        quiet standing (``stop``): the references ramp up over the first steps and down
+        before the stop, each step at the smaller of the two ramps' fractions.
+
+        From standing, step ``k``'s step length and COM velocity are
+        :data:`INITIATION_STEP_LENGTH` ``[k]`` and :data:`INITIATION_COM_VELOCITY` ``[k]``
+        x the references. To standing the same ramp runs in reverse, so that the walker
+        slows down before it brakes: the last step's single support at
+        ``INITIATION_STEP_LENGTH[0]``, the one before at ``[1]``; the double support before
+        the last step at ``INITIATION_COM_VELOCITY[0]``, the one before that at ``[1]`` (the
+        last step's double support is the stop's, which brakes to rest).
+        """
+        def fraction(ramp: tuple[float, ...], k: int, last: int) -> float:
+            f = 1.0
+            if start and k < len(ramp):
+                f = min(f, ramp[k])
+            if stop and 0 <= last - k < len(ramp):
+                f = min(f, ramp[last - k])
+            return f
+
+        def values(per_step: tuple[float, ...], ramp: tuple[float, ...], last: int
+                   ) -> tuple[float, ...]:
+            return tuple(_per_step(per_step, k) * fraction(ramp, k, last)
+                         for k in range(steps)) + (_per_step(per_step, steps),)
+
+        return replace(self,
+                       step_length=values(self.step_length, INITIATION_STEP_LENGTH, steps - 1),
+                       com_velocity=values(self.com_velocity, INITIATION_COM_VELOCITY,
+                                           steps - 2))

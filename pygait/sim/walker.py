@@ -18,10 +18,10 @@ import numpy as np
 
 from pygait.control.dsp_mpc import DSP_MAX_RATES, DSPController
 from pygait.control.graphs import share_graphs
-from pygait.control.lean import START_VELOCITY_FRACTION
 from pygait.control.machine import FallDetector, PhaseMachine
 from pygait.control.mpc import MomentLimits
 from pygait.control.pd import LOOP_LIMIT
+from pygait.control.pendulum import START_VELOCITY_FRACTION
 from pygait.control.phases import DoubleSupport, Phase, SingleSupport, Start, Stop
 from pygait.control.plan import GaitPlan, StepReference
 from pygait.control.run import WalkRun
@@ -150,23 +150,29 @@ class Walker:
 
     def stop(self, leading: str) -> Stop:
         """The (cached) stop with ``leading`` as leading leg: a double support of its own
-        MPC without the velocity trigger, then the posture held."""
+        MPC without the velocity trigger, then the standing balanced on both feet."""
         key = ("stop", leading)
         if key not in self._phases:
             self._phases[key] = Stop(self._double_support(leading, stop=True),
-                                     self.settings.pd, self.scale)
+                                     self.settings.pd, self.scale,
+                                     self._standing_ankle_limits())
         return self._phases[key]
 
     def start(self, plan: GaitPlan) -> Start:
         """A start from quiet standing for ``plan`` (its references before
-        :meth:`GaitPlan.from_standing <pygait.control.plan.GaitPlan.from_standing>`): the
-        lean ends at :data:`~pygait.control.lean.START_VELOCITY_FRACTION` of the first
+        :meth:`GaitPlan.ramped <pygait.control.plan.GaitPlan.ramped>`): the
+        lean ends at :data:`~pygait.control.pendulum.START_VELOCITY_FRACTION` of the first
         step's COM velocity; a prosthetic ankle has no active moment."""
-        bound = self.scale.torque(LOOP_LIMIT)
-        limits = tuple(0.0 if side == self.prosthesis_side else bound
-                       for side in ("right", "left"))
         return Start(self._plant_for("dsp", other_side(plan.first_stance)), self.settings.pd,
-                     self.scale, START_VELOCITY_FRACTION * plan.step(0).com_velocity, limits)
+                     self.scale, START_VELOCITY_FRACTION * plan.step(0).com_velocity,
+                     self._standing_ankle_limits())
+
+    def _standing_ankle_limits(self) -> tuple[float, float]:
+        """The right and left ankle moments' bounds on two flat feet (N m): the PD loops'
+        bound, zero at a prosthetic ankle."""
+        bound = self.scale.torque(LOOP_LIMIT)
+        return tuple(0.0 if side == self.prosthesis_side else bound
+                     for side in ("right", "left"))
 
     def standing_state(self, plan: GaitPlan) -> tuple[np.ndarray, np.ndarray]:
         """Quiet standing with the HAT at the plan's reference
@@ -279,15 +285,17 @@ class Walker:
             (:class:`~pygait.control.state_noise.StateNoise`), or ``None``.
         stop
             End in quiet standing: the last step's double support is a
-            :class:`~pygait.control.phases.Stop`; ``summary["stop"]`` records its outcome.
+            :class:`~pygait.control.phases.Stop`, the references before it ramped down
+            (:meth:`GaitPlan.ramped <pygait.control.plan.GaitPlan.ramped>`);
+            ``summary["stop"]`` records its outcome.
         watch
             ``watch(t, q)`` after every sample with the plant's time and configuration
             (:class:`~pygait.viz.live.LiveView`), or ``None``.
         from_standing
             Begin with a :class:`~pygait.control.phases.Start` (:meth:`start`) from the
             standing state ``(q0, v0)``, the references ramped up over the first steps
-            (:meth:`GaitPlan.from_standing
-            <pygait.control.plan.GaitPlan.from_standing>`); ``summary["start"]`` records
+            (:meth:`GaitPlan.ramped <pygait.control.plan.GaitPlan.ramped>`);
+            ``summary["start"]`` records
             the start's outcome.
 
         Returns
@@ -308,7 +316,8 @@ class Walker:
                 planned += start.controller(self.human, q0, v0)[1]
             except ValueError as exc:
                 raise InputError(f"no start from this state: {exc}") from None
-            plan = plan.from_standing()
+        if from_standing or stop:
+            plan = plan.ramped(steps, start=from_standing, stop=stop)
         for push in pushes:
             if push.time >= planned:
                 raise InputError(f"a push at {push.time:g} s starts after the walk's planned "

@@ -1,0 +1,144 @@
+"""Control on flat feet by the centre of pressure, on a linear inverted pendulum: the start's
+lean (:class:`LeanController`, :class:`~pygait.control.phases.Start`) and the stop's
+standing balance (:class:`StandingBalance`, :class:`~pygait.control.phases.Stop`).
+
+The internal model is the linear inverted pendulum of the whole-body COM over the centre of
+pressure ``p`` (horizontal, m), at the COM's height ``h``: ``x'' = omega^2 (x - p)``,
+``omega = sqrt(g / h)``. For a constant ``p`` over the time ``T`` left, the COM velocity at
+the end is ``v(T) = (x - p) omega sinh(omega T) + v cosh(omega T)``; the lean solves this for
+``p`` from the measured ``(x, v)`` every sample (the end-point MPC of this model, in closed
+form). The balance places ``p`` at the capture point ``xi = x + v / omega`` (where the
+pendulum comes to rest) plus its offset from the middle of the feet, so that the capture
+point returns to the middle at the pendulum's own rate. Both bound ``p`` to the feet less a
+margin at either end (:func:`cop_range`), so that heels and toes stay loaded. The ankles place
+``p`` (:func:`ankle_moments`): with the feet's mass neglected and the weight shared equally,
+the ground's force on the feet balances the ankle moments, ``sum tau_ankle = m g (x_ankle -
+p)`` (dorsiflexion positive, ``x_ankle`` the ankles' mean).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pygait.core.gravity import GRAVITY
+
+__all__ = ["LeanController", "StandingBalance", "cop_range", "ankle_moments",
+           "START_VELOCITY_FRACTION", "COP_MARGIN"]
+
+#: The start ends when the COM moves forward at this fraction of the walk's steady COM
+#: velocity: about where quiet-standing gait initiation lifts the first swing foot (the
+#: COM at a third to a half of the steady speed at swing toe-off, Jian et al. 1993).
+START_VELOCITY_FRACTION = 1.0 / 3.0
+#: The centre of pressure stays this fraction of the foot's length (heel to toe point)
+#: inside either end of the feet.
+COP_MARGIN = 0.1
+
+
+def cop_range(heels: np.ndarray, toes: np.ndarray) -> tuple[float, float]:
+    """The centre of pressure's bounds (m, world x) on two feet that carry equal shares of
+    the weight: between the mean of the heel points and the mean of the toe points, each
+    :data:`COP_MARGIN` of the shorter foot inside."""
+    heels, toes = np.asarray(heels, dtype=float), np.asarray(toes, dtype=float)
+    margin = COP_MARGIN * float(np.min(toes - heels))
+    return float(heels.mean()) + margin, float(toes.mean()) - margin
+
+
+def ankle_moments(weight: float, ankle_x: float, cop: float,
+                  limits: np.ndarray) -> np.ndarray:
+    """The two ankle moments (N m, dorsiflexion positive) that put the centre of pressure
+    at ``cop`` under a body of ``weight`` (N) whose ankles are at ``ankle_x`` (their mean, m):
+    ``weight (ankle_x - cop)`` shared equally, each within its bound ``limits`` (what one
+    cannot carry, a prosthetic ankle's share, the other takes up to its own)."""
+    total = weight * (ankle_x - cop)
+    limits = np.asarray(limits, dtype=float)
+    share = np.clip(np.full(2, 0.5 * total), -limits, limits)
+    for i in range(2):
+        share[i] = np.clip(share[i] + total - share.sum(), -limits[i], limits[i])
+    return share
+
+
+@dataclass(frozen=True)
+class StandingBalance:
+    """The capture-point balance on two feet: the centre of pressure at
+    ``xi + (xi - middle)``, ``xi = x + v / omega``, within ``cop_range``; the capture point
+    then obeys ``xi' = -omega (xi - middle)``.
+
+    Parameters
+    ----------
+    com_height
+        The COM's height above the ground (m).
+    cop_range
+        The centre of pressure's bounds ``(back, front)`` (m, world x); the COM comes to
+        rest above their middle.
+    """
+
+    com_height: float
+    cop_range: tuple[float, float]
+
+    def centre_of_pressure(self, x: float, v: float) -> float:
+        """The centre of pressure (m) for the COM at ``x`` moving at ``v``."""
+        back, front = self.cop_range
+        xi = x + v / math.sqrt(GRAVITY / self.com_height)
+        return min(front, max(back, 2.0 * xi - 0.5 * (back + front)))
+
+
+@dataclass(frozen=True)
+class LeanController:
+    """Closed-form end-point control of a linear inverted pendulum by its centre of pressure:
+    the start's lean to a forward COM velocity.
+
+    Parameters
+    ----------
+    com_height
+        The COM's height above the ground (m).
+    target_velocity
+        The COM velocity to reach (m/s, forward).
+    cop_range
+        The centre of pressure's bounds ``(back, front)`` (m, world x).
+    """
+
+    com_height: float
+    target_velocity: float
+    cop_range: tuple[float, float]
+
+    @property
+    def omega(self) -> float:
+        """The pendulum's rate ``sqrt(g / h)`` (1/s)."""
+        return math.sqrt(GRAVITY / self.com_height)
+
+    def front_velocity(self, x: float, v: float) -> float:
+        """The COM velocity (m/s) at which the planned lean from ``(x, v)`` (its centre of
+        pressure half-way between ``x`` and the back bound) brings the COM above the front
+        bound: a faster start would hand the first single support a body already falling
+        over its toes."""
+        p = 0.5 * (x + self.cop_range[0])
+        return math.sqrt(v ** 2 + self.omega ** 2 * ((self.cop_range[1] - p) ** 2 - (x - p) ** 2))
+
+    def planned_duration(self, x: float, v: float) -> float:
+        """The time (s) the pendulum takes from ``(x, v)`` to the target velocity with its
+        centre of pressure half-way between ``x`` and the back bound: the other half is
+        the controller's room to correct."""
+        p = 0.5 * (x + self.cop_range[0])
+        d = x - p
+        if d <= 0.0:
+            raise ValueError("the COM is behind the centre of pressure's back bound")
+        w = self.omega
+        # (x - p) w sinh(wT) + v cosh(wT) = target: solve for e = exp(wT)
+        a, b = d * w + v, v - d * w
+        disc = self.target_velocity ** 2 - a * b
+        e = (self.target_velocity + math.sqrt(disc)) / a
+        return max(0.0, math.log(e) / w)
+
+    def centre_of_pressure(self, x: float, v: float, time_left: float) -> float:
+        """The constant centre of pressure (m) that brings ``(x, v)`` to the target velocity
+        in ``time_left`` s, within the bounds (at the back bound once no time is left)."""
+        back, front = self.cop_range
+        if time_left <= 0.0:
+            return back if v < self.target_velocity else front
+        w = self.omega
+        p = x - (self.target_velocity - v * math.cosh(w * time_left)) / \
+            (w * math.sinh(w * time_left))
+        return min(front, max(back, p))
