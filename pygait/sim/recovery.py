@@ -27,7 +27,8 @@ def _checks_after(step: dict, phases: list[dict], index: int, t: float) -> list[
 def push_responses(pushes: Sequence[Push], start: float, phases: list[dict],
                    steps: list[dict], status: str) -> list[dict]:
     """Each push's record for the walk JSON: the push, the step and the phase kind it began
-    in (``step``, 1-based; ``phase``, ``"ssp"`` or ``"dsp"``) and ``recovered_after_steps``.
+    in (``step``, 1-based; ``phase``: ``"ssp"``, ``"dsp"``, ``"start"`` or ``"stand"``) and
+    ``recovered_after_steps``.
 
     ``recovered_after_steps`` counts the steps from the pushed one (0: the pushed step
     itself) to the first from which on every step meets its references within
