@@ -28,9 +28,9 @@ from pygait.core.gravity import GRAVITY
 __all__ = ["LeanController", "StandingBalance", "cop_range", "ankle_moments",
            "START_VELOCITY_FRACTION", "COP_MARGIN"]
 
-#: The start ends when the COM moves forward at this fraction of the walk's steady COM
-#: velocity: about where quiet-standing gait initiation lifts the first swing foot (the
-#: COM at a third to a half of the steady speed at swing toe-off, Jian et al. 1993).
+#: The start ends when the COM moves forward at this fraction of the first step's COM
+#: velocity: the first single support begins well below walking speed, its step and the
+#: next speeding the walker up (docs/decisions.md has the fractions measured).
 START_VELOCITY_FRACTION = 1.0 / 3.0
 #: The centre of pressure stays this fraction of the foot's length (heel to toe point)
 #: inside either end of the feet.

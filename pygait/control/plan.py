@@ -16,8 +16,8 @@ __all__ = ["GaitPlan", "StepReference", "INITIATION_STEP_LENGTH", "INITIATION_CO
 
 #: A walk from standing reaches its references over its first steps: step ``k``'s step
 #: length and COM velocity are these fractions of the references (steps beyond them: 1),
-#: as human gait initiation reaches its steady gait within two or three steps. A walk that
-#: ends in quiet standing slows down in the mirror image (:meth:`GaitPlan.ramped`).
+#: shorter and slower first steps instead of the walking speed at once. A walk that ends in
+#: quiet standing slows down in the mirror image (:meth:`GaitPlan.ramped`).
 INITIATION_STEP_LENGTH = (0.8, 0.9)
 INITIATION_COM_VELOCITY = (0.7, 0.85)
 
