@@ -202,3 +202,14 @@ def test_pushes_are_not_timed_for_a_start_from_standing(tmp_path, capsys):
                  str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--start standing" in err[0]
+
+
+def test_a_walker_pushed_over_while_leaning_says_so(tmp_path):
+    out = tmp_path / "w.json"
+    assert main(["walk", "--start", "standing", "--steps", "1", "--quiet", "--push",
+                 "0.1:-700:0:0.3", "--json", str(out)]) == 3
+    payload = json.loads(out.read_text())
+    jsonschema.validate(payload, contract_schema("walk"))
+    assert payload["status"] == "fell" and payload["steps"] == []
+    assert payload["start"] == {"kind": "standing", "reached": False}
+    assert payload["pushes"][0]["phase"] == "start"

@@ -15,7 +15,7 @@ plan's first sample with the PD loops for one sample. The phase machine
   the body leans forward on flat feet, its centre of pressure chosen by an end-point
   controller on an inverted pendulum, until the COM reaches a forward velocity.
 * :class:`Stop`: the walk's last double support brings the walker to quiet standing: its
-  MPC drives the COM velocity to zero, then joint PD loops hold the posture.
+  MPC drives the COM velocity to zero, then both feet stand under a capture-point balance.
 """
 
 from __future__ import annotations
@@ -91,10 +91,11 @@ class Phase(ABC):
     One object serves every step in which its leg roles occur; :meth:`begin` resets it.
     """
 
-    #: ``"ssp"`` or ``"dsp"`` (the phase records' kind).
+    #: ``"ssp"``, ``"dsp"``, ``"start"`` or ``"stop"``.
     kind = ""
-    #: The phase's end-point MPC (its statistics say where the solves' time went).
-    mpc: EndPointMPC
+    #: The phase's end-point MPC (its statistics say where the solves' time went); ``None``
+    #: for the start, whose end-point controller has a closed form.
+    mpc: EndPointMPC | None
 
     @abstractmethod
     def begin(self, run: WalkRun, plan: GaitPlan, step: StepReference) -> None:
@@ -516,6 +517,7 @@ class Start(Phase):
     """
 
     kind = "start"
+    mpc = None
 
     def __init__(self, plant: Plant, pd: PDSettings, scale: BodyScale, target_velocity: float,
                  ankle_limits: tuple[float, float]) -> None:

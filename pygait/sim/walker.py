@@ -375,7 +375,8 @@ class Walker:
         if stop:
             summary["stop"] = run.stop
         if start is not None:
-            summary["start"] = run.start
+            # a walk that fell while leaning has no start record
+            summary["start"] = run.start or {"reached": False}
         if state_noise is not None:
             summary["state_noise"] = state_noise.to_dict()
         if pushes:

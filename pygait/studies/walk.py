@@ -316,7 +316,7 @@ def run_walk(spec: WalkSpec, settings=None,
     summary["trunk"] = spec.trunk if setup.trial is not None else None
     summary["prior"] = spec.prior
     summary["controller_inputs"] = controller_inputs(spec.prior, standing)
-    summary["start"] = summary.get("start", {"kind": spec.start}) | {"kind": spec.start}
+    summary["start"] = {"kind": spec.start, **(summary.get("start") or {})}
     summary["references"] = reference_summary(summary["steps"])
     # a walk from standing has no counterpart in a trial that walks from mid-gait
     if setup.trial is not None and not standing:
