@@ -295,8 +295,7 @@ class Walker:
             Begin with a :class:`~pygait.control.phases.Start` (:meth:`start`) from the
             standing state ``(q0, v0)``, the references ramped up over the first steps
             (:meth:`GaitPlan.ramped <pygait.control.plan.GaitPlan.ramped>`);
-            ``summary["start"]`` records
-            the start's outcome.
+            ``summary["start"]`` records the start's outcome.
 
         Returns
         -------
