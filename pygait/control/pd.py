@@ -130,11 +130,11 @@ class DoubleSupportTorque:
         return tau
 
 
-class BalanceTorque:
+class BalanceTorque(DoubleSupportTorque):
     """The plant's moments during one sample on two flat feet (the start's lean and the
     stop's standing, :class:`~pygait.control.phases.Start`,
-    :class:`~pygait.control.phases.Stop`): the ankle moments held, both knees held at their
-    targets by a joint PD, the HAT loop shared by both hips.
+    :class:`~pygait.control.phases.Stop`): a double support's moments (the given ones held,
+    the HAT loop shared by both hips) with both knees held at their targets by a joint PD.
 
     Parameters
     ----------
@@ -155,24 +155,18 @@ class BalanceTorque:
 
     def __init__(self, human: HumanModel, base: np.ndarray, hat: HatLoop,
                  knee_targets: np.ndarray, kp: float, kd: float, limit: float) -> None:
-        self.base = base
-        self.hat = hat
+        super().__init__(human, base, hat, limit)
         self.knee_targets = np.asarray(knee_targets, dtype=float)
         self.kp, self.kd = kp, kd
-        self.limit = limit
-        self.i_tilt = human.index("pelvis_tilt")
         self.i_knees = [human.index(f"knee_angle_{s}") for s in ("r", "l")]
         self.a_knees = [ACTUATED_JOINTS.index(f"knee_angle_{s}") for s in ("r", "l")]
-        self.a_hips = [ACTUATED_JOINTS.index(f"hip_flexion_{s}") for s in ("r", "l")]
         gains_p, gains_d = np.zeros(6), np.zeros(6)
         gains_p[self.a_knees], gains_d[self.a_knees] = kp, kd
         #: the knee PD's gains, for the integrator's implicit stage
         self.feedback_gains = (gains_p, gains_d)
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        tau = self.base.copy()
+        tau = super().__call__(t, q, v)
         knees = self.kp * (self.knee_targets - q[self.i_knees]) - self.kd * v[self.i_knees]
         tau[self.a_knees] = np.clip(knees, -self.limit, self.limit)
-        tau[self.a_hips] = _clip(0.5 * self.hat.moment(q[self.i_tilt], v[self.i_tilt]),
-                                 self.limit)
         return tau

@@ -37,6 +37,10 @@ START_VELOCITY_FRACTION = 1.0 / 3.0
 COP_MARGIN = 0.1
 
 
+def _omega(com_height: float) -> float:
+    return math.sqrt(GRAVITY / com_height)
+
+
 def cop_range(heels: np.ndarray, toes: np.ndarray) -> tuple[float, float]:
     """The centre of pressure's bounds (m, world x) on two feet that carry equal shares of
     the weight: between the mean of the heel points and the mean of the toe points, each
@@ -81,7 +85,7 @@ class StandingBalance:
     def centre_of_pressure(self, x: float, v: float) -> float:
         """The centre of pressure (m) for the COM at ``x`` moving at ``v``."""
         back, front = self.cop_range
-        xi = x + v / math.sqrt(GRAVITY / self.com_height)
+        xi = x + v / _omega(self.com_height)
         return min(front, max(back, 2.0 * xi - 0.5 * (back + front)))
 
 
@@ -107,21 +111,24 @@ class LeanController:
     @property
     def omega(self) -> float:
         """The pendulum's rate ``sqrt(g / h)`` (1/s)."""
-        return math.sqrt(GRAVITY / self.com_height)
+        return _omega(self.com_height)
+
+    def planned_cop(self, x: float) -> float:
+        """The planned lean's centre of pressure for the COM at ``x``: half-way between
+        ``x`` and the back bound, the other half the controller's room to correct."""
+        return 0.5 * (x + self.cop_range[0])
 
     def front_velocity(self, x: float, v: float) -> float:
-        """The COM velocity (m/s) at which the planned lean from ``(x, v)`` (its centre of
-        pressure half-way between ``x`` and the back bound) brings the COM above the front
-        bound: a faster start would hand the first single support a body already falling
-        over its toes."""
-        p = 0.5 * (x + self.cop_range[0])
+        """The COM velocity (m/s) at which the planned lean from ``(x, v)``
+        (:meth:`planned_cop`) brings the COM above the front bound: a faster start would
+        hand the first single support a body already falling over its toes."""
+        p = self.planned_cop(x)
         return math.sqrt(v ** 2 + self.omega ** 2 * ((self.cop_range[1] - p) ** 2 - (x - p) ** 2))
 
     def planned_duration(self, x: float, v: float) -> float:
-        """The time (s) the pendulum takes from ``(x, v)`` to the target velocity with its
-        centre of pressure half-way between ``x`` and the back bound: the other half is
-        the controller's room to correct."""
-        p = 0.5 * (x + self.cop_range[0])
+        """The time (s) the planned lean (:meth:`planned_cop`) takes from ``(x, v)`` to the
+        target velocity."""
+        p = self.planned_cop(x)
         d = x - p
         if d <= 0.0:
             raise ValueError("the COM is behind the centre of pressure's back bound")
