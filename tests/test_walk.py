@@ -134,6 +134,46 @@ def test_double_support_ends_when_the_com_velocity_is_reached(subject01_walk):
     assert velocity == pytest.approx(check["achieved"], rel=1e-9)
 
 
+def test_a_double_support_past_its_reference_and_speeding_up_ends():
+    """The overshoot guard: from its second sample on, a walking double support whose
+    measured COM velocity is more than OVERSHOOT above its reference and still rising ends
+    at once; one past it but slowing down (after a heel strike) goes on."""
+    from types import SimpleNamespace
+
+    from pygait.control.phases import OVERSHOOT, DoubleSupport
+
+    def phase(velocity_trigger=True):
+        dsp = object.__new__(DoubleSupport)
+        dsp.velocity_trigger = velocity_trigger
+        dsp.step = SimpleNamespace(com_velocity=1.0)
+        dsp.j, dsp.n_end, dsp.ended_by = 1, 20, "planned"
+        return dsp
+
+    class Run:
+        def __init__(self, velocity):
+            self.velocity = velocity
+
+        def com_velocity(self):
+            return self.velocity
+
+        @property
+        def human(self):  # the sample would go on from here: no plant in this test
+            raise AssertionError("the phase did not end")
+
+    fast = 1.0 + 1.5 * OVERSHOOT
+    dsp = phase()
+    dsp.last_velocity = fast - 0.01
+    assert dsp.sample(Run(fast)) and dsp.ended_by == "overshoot"
+    slowing = phase()
+    slowing.last_velocity = fast + 0.01
+    with pytest.raises(AssertionError, match="did not end"):
+        slowing.sample(Run(fast))
+    braking = phase(velocity_trigger=False)  # a stop's braking has no trigger of either kind
+    braking.last_velocity = fast - 0.01
+    with pytest.raises(AssertionError, match="did not end"):
+        braking.sample(Run(fast))
+
+
 def test_phases_run_by_hand_hand_the_walk_on(default_walk):
     """The phase objects compose: a single support and a double support run by hand on one
     WalkRun (``begin``, ``sample`` until it is over, ``end``) hand the plant state on as

@@ -62,6 +62,9 @@ __all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport", "Start", "Stop
 #: A free double-support end moves only when another end's predicted COM velocity is closer
 #: to the reference by more than this (m/s), so that the end does not chatter.
 END_TOLERANCE = 0.002
+#: A walking double support ends at the start of any sample (after its first) at which the
+#: measured COM velocity has passed its reference by more than this fraction.
+OVERSHOOT = 0.03
 #: A single support's plan end moves only when another end's predicted step length is closer
 #: to the reference by more than this (m).
 SSP_END_TOLERANCE = 0.001
@@ -279,7 +282,9 @@ class DoubleSupport(Phase):
     (:meth:`~pygait.control.mpc.EndPointMPC.solve_end_time`). Within the last planned
     sample the phase ends at the first tenth of it at which the measured COM velocity
     reaches the reference (at its start if it already has); still below it and rising at
-    the planned end, it gets one sample more, up to the end of the range.
+    the planned end, it gets one sample more, up to the end of the range. At any sample's
+    start after its first, a COM velocity more than :data:`OVERSHOOT` above the reference
+    ends it (``ended_by`` ``"overshoot"``).
 
     Parameters
     ----------
@@ -330,6 +335,7 @@ class DoubleSupport(Phase):
         self.u_prev = run.last_moments(self.model.plant_joints)
         self.hat = _hat_loop(self.pd, self.scale, plan.hat_reference)
         self.ended_by = "planned"
+        self.last_velocity = math.inf
         self.j = 0
 
     def sample(self, run: WalkRun) -> bool:
@@ -340,6 +346,14 @@ class DoubleSupport(Phase):
         if self.velocity_trigger and j > 0 and j + 1 >= self.n_end and \
                 run.com_velocity() >= target:
             self.ended_by = "velocity"
+            return True
+        # already well past the reference and still speeding up: pushing on only hands the
+        # next single support more speed than it can step for
+        velocity = run.com_velocity()
+        rising, self.last_velocity = velocity > self.last_velocity, velocity
+        if self.velocity_trigger and j > 0 and rising and \
+                velocity >= (1.0 + OVERSHOOT) * target:
+            self.ended_by = "overshoot"
             return True
         human, state = run.human, run.measured()
         x = plant_to_dsp(human, state.q, state.v, self.leading, self.model).x
