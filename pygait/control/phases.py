@@ -342,19 +342,18 @@ class DoubleSupport(Phase):
         j, target = self.j, self.step.com_velocity
         if j >= self.n_end:
             return True
-        # reached a sample before the planned end (a phase lasts one sample at least)
-        if self.velocity_trigger and j > 0 and j + 1 >= self.n_end and \
-                run.com_velocity() >= target:
-            self.ended_by = "velocity"
-            return True
-        # already well past the reference and still speeding up: pushing on only hands the
-        # next single support more speed than it can step for
         velocity = run.com_velocity()
         rising, self.last_velocity = velocity > self.last_velocity, velocity
-        if self.velocity_trigger and j > 0 and rising and \
-                velocity >= (1.0 + OVERSHOOT) * target:
-            self.ended_by = "overshoot"
-            return True
+        if self.velocity_trigger and j > 0:
+            # reached a sample before the planned end (a phase lasts one sample at least)
+            if j + 1 >= self.n_end and velocity >= target:
+                self.ended_by = "velocity"
+                return True
+            # already well past the reference and still speeding up: pushing on only hands
+            # the next single support more speed than it can step for
+            if rising and velocity >= (1.0 + OVERSHOOT) * target:
+                self.ended_by = "overshoot"
+                return True
         human, state = run.human, run.measured()
         x = plant_to_dsp(human, state.q, state.v, self.leading, self.model).x
         params = contact_parameters(human, state.q, state.anchors, self.leading)
