@@ -46,32 +46,14 @@ def test_the_errors_have_the_stated_spread_on_the_angles_only():
     assert not np.array_equal(other[0], draws[0][0])
 
 
-def test_the_controller_measures_the_noisy_state_and_the_plant_keeps_its_own():
-    """The MPC's state and the PD loops' feedback carry this sample's errors (the same
-    ones all sample long, the loops' gains kept for the implicit stage); the plant's state
-    is untouched, and the next sample draws new errors."""
+def test_without_noise_the_controller_measures_the_plant_state():
     human = HumanModel(default_subject())
-    plant = Plant(human, walking_default())
-    sim = Simulator(plant)
+    sim = Simulator(Plant(human, walking_default()))
     state = sim.initial_state(human.standing_configuration(), np.zeros(9))
-    sampler = StateNoise(1.0, seed=1).sampler(_angles(human), 1.2)
-    run = WalkRun(human, sim, state, lambda s: None, None, 1.0, noise=sampler)
-    measured = run.measured()
-    assert not np.array_equal(measured.q, state.q)
-    np.testing.assert_array_equal(run.measured().q, measured.q)  # one draw per sample
-    assert measured.t == state.t and measured.anchors is state.anchors
+    quiet = WalkRun(human, sim, state, lambda s: None, None, 1.0)
 
     def law(t, q, v):
-        return np.concatenate([q, v])
-    law.feedback_gains = (np.ones(6), np.ones(6))
-    sensed = run.sensed(law)
-    assert sensed.feedback_gains is law.feedback_gains
-    np.testing.assert_array_equal(sensed(0.0, state.q, state.v),
-                                  np.concatenate([measured.q, measured.v]))
-    assert run.state is state
-    run.record(np.zeros(6))
-    assert not np.array_equal(run.measured().q, measured.q)
-    quiet = WalkRun(human, sim, state, lambda s: None, None, 1.0)
+        return np.zeros(6)
     assert quiet.measured() is state and quiet.sensed(law) is law
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from pygait.control.mpc import Plan
 from pygait.control.reports import StepReport
-from pygait.control.state_noise import NoiseSampler
+from pygait.control.state_estimate import StateEstimator
 from pygait.internal.common import MPC_SAMPLE
 from pygait.model import HumanModel, joint_values
 from pygait.plant.disturbances import Push
@@ -58,9 +58,10 @@ class WalkRun:
         mismatch): the reference checks read the COM velocity the plant achieved through
         it (:meth:`achieved_com_velocity`), the controller the one it measures through
         ``human`` (:meth:`com_velocity`).
-    noise
-        Errors on what the controller measures (:meth:`measured`, :meth:`sensed`), or
-        ``None``: it measures the plant's state.
+    estimator
+        What the controller measures when its measurements are noisy: the estimate of the
+        plant's state from them (:meth:`measured`, :meth:`sensed`); ``None``: it measures
+        the plant's state.
     record_every
         :meth:`record` keeps every this-many-th sample (the walk's end is always kept).
     watch
@@ -75,7 +76,7 @@ class WalkRun:
                  fall_check: Callable[[PlantState], None],
                  progress: Callable[[float, str], None] | None, planned: float,
                  pushes: tuple[Push, ...] = (), plant_human: HumanModel | None = None,
-                 noise: NoiseSampler | None = None, record_every: int = 1,
+                 estimator: StateEstimator | None = None, record_every: int = 1,
                  watch: Callable[[float, np.ndarray], None] | None = None) -> None:
         self.human = human
         self.plant_human = plant_human or human
@@ -84,12 +85,11 @@ class WalkRun:
                          push.force_z) for push in pushes]
         self.sim = sim
         self.state = state
-        self.noise = noise
+        self.estimator = estimator
         self.record_every = record_every
         self.watch = watch
         self.samples = 0  # MPC samples so far (recorded or not)
         self._last_tau: np.ndarray | None = None
-        self._errors: tuple[int, np.ndarray, np.ndarray] | None = None
         self.fall_check = fall_check
         self.progress = progress
         self.planned = planned
@@ -111,34 +111,28 @@ class WalkRun:
         self._t0 = state.t
 
     # ------------------------------------------------------------------ measurement
-    def _sample_errors(self) -> tuple[np.ndarray, np.ndarray]:
-        """This MPC sample's measurement errors (drawn once per sample)."""
-        sample = self.samples
-        if self._errors is None or self._errors[0] != sample:
-            self._errors = (sample, *self.noise.draw(len(self.state.v)))
-        return self._errors[1], self._errors[2]
-
     def measured(self) -> PlantState:
-        """The plant state as the controller measures it in the current sample: the
-        plant's, or with this sample's errors on its angles and rates (its time and
-        contact anchors are the plant's)."""
-        if self.noise is None:
+        """The plant state as the controller knows it now: the plant's, or the estimate
+        from the noisy measurements (its time and contact anchors are the plant's)."""
+        if self.estimator is None:
             return self.state
-        dq, dv = self._sample_errors()
-        st = self.state
-        return PlantState(st.t, st.q + dq, st.v + dv, st.anchors)
+        return self.estimator.estimate(self.state)
 
     def sensed(self, torque: Callable) -> Callable:
-        """``torque`` (a feedback law of the plant state) fed the measured state: the
-        plant's state plus this sample's errors, held while the plant is integrated."""
-        if self.noise is None:
+        """``torque`` (a feedback law of the plant state) fed what the controller knows:
+        the plant's state plus the current estimate's error, held while the plant is
+        integrated."""
+        if self.estimator is None:
             return torque
-        return _Sensed(torque, *self._sample_errors())
+        known, st = self.measured(), self.state
+        return _Sensed(torque, known.q - st.q, known.v - st.v)
 
     # ------------------------------------------------------------------ the plant
     def use_plant(self, plant: Plant) -> None:
         """Integrate with ``plant`` from now on (a phase's passive parameters)."""
         self.sim.plant = plant
+        if self.estimator is not None:
+            self.estimator.use_plant(plant)
 
     def record(self, tau: np.ndarray, last: bool = False) -> None:
         """Record the current state with the moments ``tau`` about to be commanded (and those
@@ -185,6 +179,9 @@ class WalkRun:
             raise Fell(f"plant state became non-finite ({exc})") from None
         finally:
             self.plant_s += time.perf_counter() - start
+        if self.estimator is not None:
+            self.estimator.applied(torque.torque if isinstance(torque, _Sensed) else torque,
+                                   duration)
         self.fall_check(new)
         self.state = new
 

@@ -1,13 +1,12 @@
-"""Noise on what the controller measures: the plant's joint angles and their rates as the
-MPCs, the PD loops and the velocity trigger see them.
+"""Noise on what the controller measures: the plant's joint angles and their rates.
 
-The plant itself is unchanged; only the controller's measurement is perturbed. Each MPC
-sample draws, per rotational coordinate (the pelvis tilt and the six joints), an angle error
-from N(0, sigma^2) and a rate error from N(0, (sigma omega)^2), with omega = 2 pi / stride
-period of the walk's first step: a noise on the gait's own time scale has angle and rate
-errors in the ratio of the gait's angles and rates. The errors are held over the sample:
-the MPC solves from the noisy state, and the PD loops, which act continuously during the
-sample, feed back the true state plus the same errors.
+The plant itself is unchanged; only the controller's measurements are perturbed. Each
+measurement draws, per rotational coordinate (the pelvis tilt and the six joints), an angle
+error from N(0, sigma^2) and a rate error from N(0, (sigma omega)^2), with omega = 2 pi /
+stride period of the walk's first step: a noise on the gait's own time scale has angle and
+rate errors in the ratio of the gait's angles and rates. The controller works from its
+estimate of the state from these measurements
+(:class:`~pygait.control.state_estimate.StateEstimator`).
 """
 
 from __future__ import annotations
@@ -69,7 +68,7 @@ class StateNoise:
 
 
 class NoiseSampler:
-    """The errors of one walk, drawn in sample order from the noise's seed.
+    """The errors of one walk, drawn in measurement order from the noise's seed.
 
     Parameters
     ----------
@@ -90,7 +89,7 @@ class NoiseSampler:
         self._rng = np.random.default_rng([noise.seed, 2])
 
     def draw(self, nv: int) -> tuple[np.ndarray, np.ndarray]:
-        """The next sample's angle and rate errors as full q and v vectors (zero at the
+        """The next measurement's angle and rate errors as full q and v vectors (zero at the
         translations)."""
         dq, dv = np.zeros(nv), np.zeros(nv)
         n = len(self.angles)

@@ -28,6 +28,7 @@ from pygait.control.run import WalkRun
 from pygait.control.scale import BodyScale
 from pygait.control.settings import WalkSettings
 from pygait.control.ssp_mpc import SSP_MAX_RATES, SSPController
+from pygait.control.state_estimate import StateEstimator
 from pygait.control.state_noise import StateNoise, rotational_coordinates
 from pygait.core.errors import InputError
 from pygait.core.sides import check_side, letter, other_side
@@ -107,6 +108,7 @@ class Walker:
         #: the subject's units of the settings' moments, rates and gains
         self.scale = BodyScale.of(subject)
         self._plants: dict[tuple[str, str], Plant] = {}
+        self._nominal_plants: dict[tuple[str, str] | None, Plant] = {}
         self._phases: dict[tuple[str, str], Phase] = {}
 
     # ------------------------------------------------------------------ assembly
@@ -223,6 +225,15 @@ class Walker:
                                       self._plant_params(self._params(kind, stance)))
         return self._plants[key]
 
+    def nominal_plant(self, plant: Plant) -> Plant:
+        """The controller's model of ``plant`` (a phase's): the subject's own segments and
+        the controller's passive parameters, and none of the plant's pushes."""
+        key = next((k for k, p in self._plants.items() if p is plant), None)
+        if key not in self._nominal_plants:
+            params = self.params if key is None else self._params(*key)
+            self._nominal_plants[key] = Plant(self.human, params)
+        return self._nominal_plants[key]
+
     def _plant_params(self, params: PlantParameters) -> PlantParameters:
         """The plant's passive parameters for the controller's ``params``."""
         return params if self.plant_mismatch is None else self.plant_mismatch.params(params)
@@ -326,14 +337,16 @@ class Walker:
         before = {key: phase.mpc.stats.times() for key, phase in self._phases.items()}
         s = self.settings
         sim = Simulator(self.plant, tolerance=s.simulation.tolerance)
-        noise = None
+        estimator = None
         if state_noise is not None:
             first = plan.step(0)
             noise = state_noise.sampler(
                 np.array([self.human.index(name) for name in rotational_coordinates()]),
                 2.0 * (first.ssp_duration + first.dsp_duration))
+            estimator = StateEstimator(noise, self.nominal_plant, self.plant,
+                                       s.simulation.tolerance)
         run = WalkRun(self.human, sim, sim.initial_state(q0, v0), self.fall_detector,
-                      progress, planned, tuple(pushes), self.plant_human, noise,
+                      progress, planned, tuple(pushes), self.plant_human, estimator,
                       s.simulation.record_every, watch)
         machine = PhaseMachine(s.simulation.reference_tolerance_pct)
         try:
