@@ -92,3 +92,20 @@ def test_the_estimate_predicts_with_the_nominal_subject_without_the_pushes():
     masses = [[inertia.mass for inertia in p.model.inertias] for p in (nominal, plain,
                                                                      walker.plant)]
     assert masses[0] == masses[1] != masses[2]
+
+
+def test_where_the_model_diverges_the_estimate_is_the_measurement(monkeypatch):
+    run, human, angles = _standing_run(0.5, seed=4)
+    law = _hold(human, run.state.q.copy())
+    run.measured()
+    run.advance(run.sensed(law))
+
+    def diverges(*args, **kwargs):
+        raise FloatingPointError("overflow")
+    monkeypatch.setattr(run.estimator.sim, "advance", diverges)
+    replay = StateNoise(0.5, 4).sampler(angles, stride_period=1.2)
+    replay.draw(9)  # the first measurement's errors
+    dq, dv = replay.draw(9)
+    known = run.measured()
+    np.testing.assert_allclose(known.q, run.state.q + dq, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(known.v, run.state.v + dv, rtol=0, atol=1e-15)
