@@ -59,8 +59,7 @@ def register(sub) -> None:
     p.add_argument("--plant-mismatch", metavar="FRACTION[:SEED]",
                    help="plant segments and passive parameters x U(1-f, 1+f)")
     p.add_argument("--state-noise", metavar="DEG[:SEED]",
-                   help="N(0, DEG) errors on the angles the controller measures (it "
-                        "estimates its state from them)")
+                   help="N(0, DEG) errors on the angles the controller measures")
     p.add_argument("--start", choices=STARTS, default="mid-gait", metavar="FROM",
                    help="mid-gait (default) or standing (quiet standing)")
     p.add_argument("--stop", action="store_true",
