@@ -174,6 +174,43 @@ def test_a_double_support_past_its_reference_and_speeding_up_ends():
         braking.sample(Run(fast))
 
 
+def test_a_single_support_plans_its_landing_by_its_planned_duration():
+    """A step too long to reach in time does not wait for its length: every end the single
+    support's MPC weighs lies by the planned duration (or the next sample, once the plant
+    lags past it), the bound is met, and the swing foot lands."""
+    from dataclasses import replace
+
+    from pygait.control.run import WalkRun
+    from pygait.plant.integrator import Simulator
+    from pygait.sim.walker import Walker
+    from pygait.studies.walk import prepare
+
+    setup = prepare()
+    walker = Walker(setup.subject, setup.params)
+    sim = Simulator(walker.plant, tolerance=walker.settings.simulation.tolerance)
+    run = WalkRun(walker.human, sim, sim.initial_state(setup.q0, setup.v0),
+                  walker.fall_detector, None, 1.0)
+    step = setup.plan.step(0)
+    step = replace(step, step_length=1.3 * step.step_length)
+    single = walker.single_support(step.stance_side)
+    weighed = []
+    solve = single.mpc.solve_end_time
+
+    def recorded(x0, candidates, *args, **kwargs):
+        weighed.append([single.j + c for c in candidates])
+        return solve(x0, candidates, *args, **kwargs)
+
+    single.mpc.solve_end_time = recorded
+    single.begin(run, setup.plan, step)
+    while not single.sample(run):
+        pass
+    assert single.end(run).ok  # the swing foot touched down
+    latest = [max(single.n_planned, j + 1) for j in range(len(weighed))]
+    assert all(max(ends) <= last for ends, last in zip(weighed, latest, strict=True))
+    assert any(single.n_planned in ends for ends in weighed)
+    assert run.step_reports[0].step_length.achieved < step.step_length
+
+
 def test_phases_run_by_hand_hand_the_walk_on(default_walk):
     """The phase objects compose: a single support and a double support run by hand on one
     WalkRun (``begin``, ``sample`` until it is over, ``end``) hand the plant state on as

@@ -145,8 +145,9 @@ def _standing_torque(human: HumanModel, q: np.ndarray, cop: float, ankle_limits:
 class SingleSupport(Phase):
     """A single support with ``mpc.model.stance_side`` as stance leg.
 
-    It ends when a swing-foot point touches the plant's ground: the heel from half its
-    planned duration on, the toe from 80 % (earlier it is a scuff); without a touch-down
+    Its MPC plans the landing within half the planned duration and the planned duration.
+    The phase ends when a swing-foot point touches the plant's ground: the heel from half
+    its planned duration on, the toe from 80 % (earlier it is a scuff); without a touch-down
     within ``overrun`` x the planned duration the step has not landed. The achieved step
     length is the heel-to-heel distance at the touch-down (DESIGN.md).
 
@@ -220,9 +221,13 @@ class SingleSupport(Phase):
         # the plan ends where the MPC chooses: at its current end, one sample later or
         # earlier (never before the next sample), whichever lands closest to the reference;
         # the phase itself ends at the plant's touch-down
-        n_end = max(self.n_end, j + 1)
+        # the plan lands by the planned duration: a slow walker that waits for its step
+        # length loses speed over its stance toe and stalls; the overrun beyond it is the
+        # plant's lag
+        latest = max(self.n_planned, j + 1)
+        n_end = min(max(self.n_end, j + 1), latest)
         ends = [n_end] + [n for n in (n_end + 1, n_end - 1)
-                          if max(self.n_planned // 2, j + 1) <= n <= self.n_max]
+                          if max(self.n_planned // 2, j + 1) <= n <= latest]
         context = self.mpc.context(x, ground, self.plan.knee_reference)
         solves = self.mpc.stats.solves
         plan, left, ms = self.mpc.solve_end_time(
