@@ -174,12 +174,8 @@ def test_a_double_support_past_its_reference_and_speeding_up_ends():
         braking.sample(Run(fast))
 
 
-def test_a_single_support_plans_its_landing_by_its_planned_duration():
-    """A step too long to reach in time does not wait for its length: every end the single
-    support's MPC weighs lies by the planned duration (or the next sample, once the plant
-    lags past it), the bound is met, and the swing foot lands."""
-    from dataclasses import replace
-
+def _by_hand():
+    """The embedded walker's start, to run phases by hand on: (setup, walker, run)."""
     from pygait.control.run import WalkRun
     from pygait.plant.integrator import Simulator
     from pygait.sim.walker import Walker
@@ -188,8 +184,17 @@ def test_a_single_support_plans_its_landing_by_its_planned_duration():
     setup = prepare()
     walker = Walker(setup.subject, setup.params)
     sim = Simulator(walker.plant, tolerance=walker.settings.simulation.tolerance)
-    run = WalkRun(walker.human, sim, sim.initial_state(setup.q0, setup.v0),
-                  walker.fall_detector, None, 1.0)
+    return setup, walker, WalkRun(walker.human, sim, sim.initial_state(setup.q0, setup.v0),
+                                  walker.fall_detector, None, 1.0)
+
+
+def test_a_single_support_plans_its_landing_by_its_planned_duration():
+    """A step too long to reach in time does not wait for its length: every end the single
+    support's MPC weighs lies by the planned duration (or the next sample, once the plant
+    lags past it), the bound is met, and the swing foot lands."""
+    from dataclasses import replace
+
+    setup, walker, run = _by_hand()
     step = setup.plan.step(0)
     step = replace(step, step_length=1.3 * step.step_length)
     single = walker.single_support(step.stance_side)
@@ -216,18 +221,9 @@ def test_phases_run_by_hand_hand_the_walk_on(default_walk):
     WalkRun (``begin``, ``sample`` until it is over, ``end``) hand the plant state on as
     the phase machine does (the same step as ``pygait walk --steps 1``, to the last digit),
     and each leaves its phase record and its part of the step report."""
-    from pygait.control.run import WalkRun
-    from pygait.plant.integrator import Simulator
-    from pygait.sim.walker import Walker
-    from pygait.studies.walk import prepare
-
     _, out = default_walk
     expected = json.loads((out / "w.json").read_text())["steps"][0]
-    setup = prepare()
-    walker = Walker(setup.subject, setup.params)
-    sim = Simulator(walker.plant, tolerance=walker.settings.simulation.tolerance)
-    run = WalkRun(walker.human, sim, sim.initial_state(setup.q0, setup.v0),
-                  walker.fall_detector, None, 1.0)
+    setup, walker, run = _by_hand()
     step = setup.plan.step(0)
     single = walker.single_support(step.stance_side)
     single.begin(run, setup.plan, step)
