@@ -219,11 +219,10 @@ class SingleSupport(Phase):
             human.contact_positions(state.q)[foot_points(self.stance), 2])))
         j = self.j
         # the plan ends where the MPC chooses: at its current end, one sample later or
-        # earlier (never before the next sample), whichever lands closest to the reference;
-        # the phase itself ends at the plant's touch-down
-        # the plan lands by the planned duration: a slow walker that waits for its step
-        # length loses speed over its stance toe and stalls; the overrun beyond it is the
-        # plant's lag
+        # earlier (never before the next sample, never after the planned duration: a slow
+        # walker that waits for its step length stalls over its stance toe), whichever
+        # lands closest to the reference; the phase itself ends at the plant's touch-down,
+        # and the overrun is the plant's lag
         latest = max(self.n_planned, j + 1)
         n_end = min(max(self.n_end, j + 1), latest)
         ends = [n_end] + [n for n in (n_end + 1, n_end - 1)
