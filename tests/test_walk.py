@@ -146,7 +146,7 @@ def test_a_double_support_past_its_reference_and_speeding_up_ends():
         dsp = object.__new__(DoubleSupport)
         dsp.velocity_trigger = velocity_trigger
         dsp.step = SimpleNamespace(com_velocity=1.0)
-        dsp.j, dsp.n_end, dsp.ended_by = 1, 20, "planned"
+        dsp.j, dsp.n_end, dsp.ended_by, dsp.guarded = 1, 20, "planned", True
         return dsp
 
     class Run:
@@ -172,6 +172,29 @@ def test_a_double_support_past_its_reference_and_speeding_up_ends():
     braking.last_velocity = fast - 0.01
     with pytest.raises(AssertionError, match="did not end"):
         braking.sample(Run(fast))
+    slowing_down = phase()  # a planned slow-down brakes instead
+    slowing_down.guarded = False
+    slowing_down.last_velocity = fast - 0.01
+    with pytest.raises(AssertionError, match="did not end"):
+        slowing_down.sample(Run(fast))
+
+
+def test_the_overshoot_guard_is_off_in_a_planned_slow_down():
+    """A step whose COM-velocity reference is more than OVERSHOOT below the previous
+    step's slows down by plan (the ramp before a stop, a speed change): its single support
+    hands over more speed than the reference by design, and its double support has no
+    overshoot guard. Small step-to-step changes (a trial's steps) keep it."""
+    from pygait.control.phases import OVERSHOOT, overshoot_guarded
+    from pygait.control.plan import GaitPlan
+
+    plan = GaitPlan(step_length=0.7, com_velocity=1.2, ssp_duration=0.45, dsp_duration=0.17)
+    stopping = plan.ramped(6, stop=True)
+    assert [overshoot_guarded(stopping, stopping.step(k)) for k in range(6)] == \
+        [True, True, True, False, False, True]
+    near = 1.2 / (1.0 + OVERSHOOT)
+    trial_like = plan.with_references(com_velocity=(1.2, near + 1e-6, 1.2, near - 1e-6))
+    assert [overshoot_guarded(trial_like, trial_like.step(k)) for k in range(4)] == \
+        [True, True, True, False]
 
 
 def _by_hand():

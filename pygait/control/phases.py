@@ -57,13 +57,14 @@ from pygait.model import ACTUATED_JOINTS, HumanModel, actuated_values, foot_poin
 from pygait.plant.dynamics import Plant
 
 __all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport", "Start", "Stop",
-           "STANDING_SPEED"]
+           "STANDING_SPEED", "OVERSHOOT", "overshoot_guarded"]
 
 #: A free double-support end moves only when another end's predicted COM velocity is closer
 #: to the reference by more than this (m/s), so that the end does not chatter.
 END_TOLERANCE = 0.002
 #: A walking double support ends at the start of any sample (after its first) at which the
-#: measured COM velocity has passed its reference by more than this fraction.
+#: measured COM velocity has passed its reference by more than this fraction and is rising
+#: (:func:`overshoot_guarded`).
 OVERSHOOT = 0.03
 #: A single support's plan end moves only when another end's predicted step length is closer
 #: to the reference by more than this (m).
@@ -77,6 +78,15 @@ STANDING_SPEED = 0.05
 STANDING_TIME = 0.1
 #: A stop that has not come to rest this long (s) after its braking is ``"infeasible"``.
 STANDING_LIMIT = 3.0
+
+
+def overshoot_guarded(plan: GaitPlan, step: StepReference) -> bool:
+    """Whether ``step``'s double support has the overshoot guard (:data:`OVERSHOOT`): not
+    in a planned slow-down, where the previous step's reference is above the guard's
+    threshold, the single support hands over more speed by design and the MPC brakes it."""
+    if step.step == 0:
+        return True
+    return (1.0 + OVERSHOOT) * step.com_velocity >= plan.step(step.step - 1).com_velocity
 
 
 @dataclass(frozen=True)
@@ -288,7 +298,8 @@ class DoubleSupport(Phase):
     reaches the reference (at its start if it already has); still below it and rising at
     the planned end, it gets one sample more, up to the end of the range. At any sample's
     start after its first, a COM velocity more than :data:`OVERSHOOT` above the reference
-    ends it (``ended_by`` ``"overshoot"``).
+    and rising ends it (``ended_by`` ``"overshoot"``), unless the step slows down by plan:
+    its reference more than :data:`OVERSHOOT` below the previous step's.
 
     Parameters
     ----------
@@ -339,6 +350,7 @@ class DoubleSupport(Phase):
         self.u_prev = run.last_moments(self.model.plant_joints)
         self.hat = _hat_loop(self.pd, self.scale, plan.hat_reference)
         self.ended_by = "planned"
+        self.guarded = overshoot_guarded(plan, step)
         self.last_velocity = math.inf
         self.j = 0
 
@@ -355,7 +367,7 @@ class DoubleSupport(Phase):
                 return True
             # already well past the reference and still speeding up: pushing on only hands
             # the next single support more speed than it can step for
-            if rising and velocity >= (1.0 + OVERSHOOT) * target:
+            if self.guarded and rising and velocity >= (1.0 + OVERSHOOT) * target:
                 self.ended_by = "overshoot"
                 return True
         human, state = run.human, run.measured()
