@@ -107,13 +107,31 @@ def test_the_standing_balance_brings_the_pendulum_to_rest_above_the_feet():
 
 
 def test_ankle_moments_place_the_centre_of_pressure_within_their_bounds():
-    both = ankle_moments(700.0, 0.0, -0.05, np.array([100.0, 100.0]))
+    ankles = np.zeros(2)
+    both = ankle_moments(700.0, ankles, -0.05, np.array([100.0, 100.0]))
     assert both == pytest.approx([17.5, 17.5])
     # a prosthetic ankle has none: the other carries the moment
-    assert ankle_moments(700.0, 0.0, -0.05, np.array([0.0, 100.0])) == pytest.approx([0, 35])
-    assert ankle_moments(700.0, 0.0, -0.5, np.array([0.0, 100.0])) == pytest.approx([0, 100])
+    assert ankle_moments(700.0, ankles, -0.05, np.array([0.0, 100.0])) == pytest.approx([0, 35])
+    assert ankle_moments(700.0, ankles, -0.5, np.array([0.0, 100.0])) == pytest.approx([0, 100])
     assert cop_range(np.array([-0.1, 0.2]), np.array([0.1, 0.4])) == pytest.approx(
         (0.07, 0.23))
+
+
+def test_the_feet_loads_weigh_the_bounds_and_the_moments():
+    """Feet half a step apart, the rear one carrying three quarters of the weight: the
+    bounds and the ankles' lever follow the loads, and so does each ankle's share."""
+    heels, toes, ankles = np.array([0.0, 0.4]), np.array([0.2, 0.6]), np.array([0.05, 0.45])
+    loads = np.array([525.0, 175.0])
+    assert cop_range(heels, toes, loads) == pytest.approx((0.1 + 0.02, 0.3 - 0.02))
+    assert cop_range(heels, toes, np.zeros(2)) == cop_range(heels, toes)  # nothing carried
+    moments = ankle_moments(700.0, ankles, 0.1, np.array([100.0, 100.0]), loads)
+    # the load-weighted ankle is at 0.15: 700 N x 0.05 m, three quarters on the rear ankle
+    assert moments == pytest.approx([26.25, 8.75])
+    # the COM comes to rest where asked, not at the middle of the bounds
+    balance = StandingBalance(1.0, (0.12, 0.28), rest=0.3)
+    assert balance.centre_of_pressure(0.2, 0.0) == pytest.approx(0.12)
+    assert StandingBalance(1.0, (0.12, 0.28)).centre_of_pressure(0.2, 0.0) == \
+        pytest.approx(0.2)
 
 
 def test_the_centre_of_pressure_stays_on_the_feet():

@@ -11,9 +11,14 @@ form). The balance places ``p`` at the capture point ``xi = x + v / omega`` (whe
 pendulum comes to rest) plus its offset from the middle of the feet, so that the capture
 point returns to the middle at the pendulum's own rate. Both bound ``p`` to the feet less a
 margin at either end (:func:`cop_range`), so that heels and toes stay loaded. The ankles place
-``p`` (:func:`ankle_moments`): with the feet's mass neglected and the weight shared equally,
-the ground's force on the feet balances the ankle moments, ``sum tau_ankle = m g (x_ankle -
-p)`` (dorsiflexion positive, ``x_ankle`` the ankles' mean).
+``p`` (:func:`ankle_moments`): with the feet's mass neglected, the ground's force on the feet
+balances the ankle moments, ``sum tau_ankle = m g (x_ankle - p)`` (dorsiflexion positive,
+``x_ankle`` the ankles' mean weighted by the feet's shares of the weight). The lean starts
+from two feet side by side and takes the shares as equal. The standing after a stop weighs
+the bounds and the moments by the feet's measured loads, because the braking can leave the
+weight on one foot, and an equal split then puts them half a step away from where the
+ground's force can be; it brings the COM to rest above the middle of the equal shares'
+bounds, where both feet carry the body.
 """
 
 from __future__ import annotations
@@ -41,24 +46,39 @@ def _omega(com_height: float) -> float:
     return math.sqrt(GRAVITY / com_height)
 
 
-def cop_range(heels: np.ndarray, toes: np.ndarray) -> tuple[float, float]:
-    """The centre of pressure's bounds (m, world x) on two feet that carry equal shares of
-    the weight: between the mean of the heel points and the mean of the toe points, each
-    :data:`COP_MARGIN` of the shorter foot inside."""
+def _shares(loads: np.ndarray | None) -> np.ndarray:
+    """The two feet's shares of the weight: in proportion to ``loads`` (N), equal without
+    them or when the feet carry nothing."""
+    if loads is None:
+        return np.full(2, 0.5)
+    loads = np.maximum(np.asarray(loads, dtype=float), 0.0)
+    total = float(loads.sum())
+    return loads / total if total > 0.0 else np.full(2, 0.5)
+
+
+def cop_range(heels: np.ndarray, toes: np.ndarray, loads: np.ndarray | None = None
+              ) -> tuple[float, float]:
+    """The centre of pressure's bounds (m, world x) on two feet: between the heel points'
+    and the toe points' means weighted by the feet's ``loads`` (N; equal shares without
+    them), each :data:`COP_MARGIN` of the shorter foot inside."""
     heels, toes = np.asarray(heels, dtype=float), np.asarray(toes, dtype=float)
+    w = _shares(loads)
     margin = COP_MARGIN * float(np.min(toes - heels))
-    return float(heels.mean()) + margin, float(toes.mean()) - margin
+    return float(w @ heels) + margin, float(w @ toes) - margin
 
 
-def ankle_moments(weight: float, ankle_x: float, cop: float,
-                  limits: np.ndarray) -> np.ndarray:
+def ankle_moments(weight: float, ankles_x: np.ndarray, cop: float, limits: np.ndarray,
+                  loads: np.ndarray | None = None) -> np.ndarray:
     """The two ankle moments (N m, dorsiflexion positive) that put the centre of pressure
-    at ``cop`` under a body of ``weight`` (N) whose ankles are at ``ankle_x`` (their mean, m):
-    ``weight (ankle_x - cop)`` shared equally, each within its bound ``limits`` (what one
-    cannot carry, a prosthetic ankle's share, the other takes up to its own)."""
-    total = weight * (ankle_x - cop)
+    at ``cop`` under a body of ``weight`` (N) whose ankles are at ``ankles_x`` (m), the feet
+    carrying ``loads`` (N; equal shares without them): ``weight (x_ankle - cop)``, with
+    ``x_ankle`` the ankles' mean weighted by the shares, shared in proportion to the loads,
+    each within its bound ``limits`` (what one cannot carry, a prosthetic ankle's share,
+    the other takes up to its own)."""
+    w = _shares(loads)
+    total = weight * (float(w @ np.asarray(ankles_x, dtype=float)) - cop)
     limits = np.asarray(limits, dtype=float)
-    share = np.clip(np.full(2, 0.5 * total), -limits, limits)
+    share = np.clip(w * total, -limits, limits)
     for i in range(2):
         share[i] = np.clip(share[i] + total - share.sum(), -limits[i], limits[i])
     return share
@@ -67,26 +87,29 @@ def ankle_moments(weight: float, ankle_x: float, cop: float,
 @dataclass(frozen=True)
 class StandingBalance:
     """The capture-point balance on two feet: the centre of pressure at
-    ``xi + (xi - middle)``, ``xi = x + v / omega``, within ``cop_range``; the capture point
-    then obeys ``xi' = -omega (xi - middle)``.
+    ``xi + (xi - rest)``, ``xi = x + v / omega``, within ``cop_range``; the capture point
+    then obeys ``xi' = -omega (xi - rest)``.
 
     Parameters
     ----------
     com_height
         The COM's height above the ground (m).
     cop_range
-        The centre of pressure's bounds ``(back, front)`` (m, world x); the COM comes to
-        rest above their middle.
+        The centre of pressure's bounds ``(back, front)`` (m, world x).
+    rest
+        Where the COM comes to rest (m, world x; default: the middle of ``cop_range``).
     """
 
     com_height: float
     cop_range: tuple[float, float]
+    rest: float | None = None
 
     def centre_of_pressure(self, x: float, v: float) -> float:
         """The centre of pressure (m) for the COM at ``x`` moving at ``v``."""
         back, front = self.cop_range
+        rest = 0.5 * (back + front) if self.rest is None else self.rest
         xi = x + v / _omega(self.com_height)
-        return min(front, max(back, 2.0 * xi - 0.5 * (back + front)))
+        return min(front, max(back, 2.0 * xi - rest))
 
 
 @dataclass(frozen=True)

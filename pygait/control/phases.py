@@ -55,6 +55,7 @@ from pygait.internal.dsp_contact import contact_parameters
 from pygait.internal.state_maps import plant_to_dsp, plant_to_ssp
 from pygait.model import ACTUATED_JOINTS, HumanModel, actuated_values, foot_points
 from pygait.plant.dynamics import Plant
+from pygait.plant.integrator import PlantState
 
 __all__ = ["Phase", "PhaseEnd", "SingleSupport", "DoubleSupport", "Start", "Stop",
            "STANDING_SPEED", "OVERSHOOT", "overshoot_guarded"]
@@ -139,15 +140,21 @@ def _feet(human: HumanModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             points[[foot_points(s)[1] for s in ("right", "left")], 0])
 
 
+def _foot_loads(plant: Plant, state: PlantState) -> np.ndarray:
+    """The right and left feet's vertical ground forces (N) at the measured ``state``."""
+    _fx, fz = plant.contact_forces(state.q, state.v, state.anchors)
+    return np.array([fz[foot_points(s)].sum() for s in ("right", "left")])
+
+
 def _standing_torque(human: HumanModel, q: np.ndarray, cop: float, ankle_limits: np.ndarray,
                      hat: HatLoop, knee_targets: np.ndarray, pd: PDSettings,
-                     scale: BodyScale) -> BalanceTorque:
+                     scale: BodyScale, loads: np.ndarray | None = None) -> BalanceTorque:
     """One sample's moments on two flat feet: the ankles put the centre of pressure at
-    ``cop``, the knees are held at ``knee_targets``, the hips hold the HAT."""
+    ``cop`` (the right and left feet carrying ``loads``, N; equal shares without them), the
+    knees are held at ``knee_targets``, the hips hold the HAT."""
     base = np.zeros(6)
     base[[ACTUATED_JOINTS.index(f"ankle_angle_{s}") for s in ("r", "l")]] = ankle_moments(
-        human.total_mass * GRAVITY, float(np.mean(human.ankle_positions(q)[:, 0])), cop,
-        ankle_limits)
+        human.total_mass * GRAVITY, human.ankle_positions(q)[:, 0], cop, ankle_limits, loads)
     return BalanceTorque(human, base, hat, knee_targets, scale.stiffness(pd.knee_kp),
                          scale.damping(pd.knee_kd), scale.torque(LOOP_LIMIT))
 
@@ -420,9 +427,9 @@ class Stop(Phase):
     velocity to zero at its end, planned :data:`STOP_DECELERATION` g of braking away. Then
     both feet stand: the ankles place the centre of pressure by the capture-point balance
     (:class:`~pygait.control.pendulum.StandingBalance`, re-solved every sample from the
-    measured COM), the knees hold the angles the braking left (the stance-knee loop's
-    gains) and the hips the HAT (the HAT loop), until the COM speed has stayed below
-    :data:`STANDING_SPEED` for :data:`STANDING_TIME`. Not at rest within
+    measured COM and the feet's measured loads), the knees hold the angles the braking
+    left (the stance-knee loop's gains) and the hips the HAT (the HAT loop), until the COM
+    speed has stayed below :data:`STANDING_SPEED` for :data:`STANDING_TIME`. Not at rest within
     :data:`STANDING_LIMIT`, or a foot off the ground, the walk is ``"infeasible"``.
 
     Parameters
@@ -480,10 +487,12 @@ class Stop(Phase):
             return True
         state = run.measured()
         com, vcom = human.com(state.q, state.v)
-        balance = StandingBalance(float(com[2]), cop_range(*_feet(human, state.q)))
+        feet, loads = _feet(human, state.q), _foot_loads(self.plant, state)
+        balance = StandingBalance(float(com[2]), cop_range(*feet, loads),
+                                  rest=float(np.mean(cop_range(*feet))))
         cop = balance.centre_of_pressure(float(com[0]), float(vcom[0]))
         torque = _standing_torque(human, state.q, cop, self.ankle_limits, self.hat,
-                                  self.knee_targets, self.pd, self.scale)
+                                  self.knee_targets, self.pd, self.scale, loads)
         run.record(torque(state.t, state.q, state.v))
         run.advance(run.sensed(torque))
         run.report()
