@@ -126,7 +126,8 @@ def test_the_controller_meets_a_push_only_through_the_plant():
             continue  # per MPC sample, not per record
         assert np.array_equal(getattr(plain, field)[:n], getattr(pushed, field)[:n],
                               equal_nan=True), field
-    assert np.max(np.abs(plain.q[n:n + 30] - pushed.q[n:n + 30])) > 1e-4
+    after = min(len(plain.q), len(pushed.q), n + 30)  # the pushed step may land sooner
+    assert np.max(np.abs(plain.q[n:after] - pushed.q[n:after])) > 1e-4
     (record,) = pushed.summary["pushes"]
     assert {**record, "step": 1} == {**push.to_dict(), "step": 1, "phase": "ssp",
                                      "recovered_after_steps": record["recovered_after_steps"]}

@@ -137,7 +137,7 @@ def test_coordinates_round_trip_through_opensim(walk, exported) -> None:
     table = exported["tables"]["mot"]
     assert table["inDegrees"] == "yes"
     assert table["labels"] == list(COORDINATES)
-    assert len(table["time"]) == len(result.time) == 170
+    assert len(table["time"]) == len(result.time) == 158
     np.testing.assert_allclose(table["time"], result.time, atol=1e-12)
     _check_coordinates(table, result, knee_sign=-1.0)  # gait10dof18musc: flexion negative
     # a flexed knee is negative in the file (pygait's knee flexion is positive)
@@ -146,7 +146,7 @@ def test_coordinates_round_trip_through_opensim(walk, exported) -> None:
     assert result.q[i, k] > math.radians(30)
     assert table["columns"]["knee_angle_r"][i] == pytest.approx(
         -math.degrees(result.q[i, k]), abs=1e-9)
-    assert table["storage"] == [170, True]
+    assert table["storage"] == [158, True]
 
 
 def test_model_with_a_positive_knee(walk, exported, positive_knee_model: Path) -> None:
@@ -180,7 +180,7 @@ def test_rajagopal_model_knee_positive(walk, exported) -> None:
 def test_moments_and_grf_through_opensim(walk, exported) -> None:
     result, _ = walk
     moments = exported["tables"]["sto"]
-    assert moments["inDegrees"] == "no" and moments["storage"] == [170, False]
+    assert moments["inDegrees"] == "no" and moments["storage"] == [158, False]
     labels = moments["labels"]
     assert labels[:3] == ["pelvis_tx_force", "pelvis_ty_force", "pelvis_tilt_moment"]
     assert labels[3:] == [f"{c}_moment" for c in ACTUATED_JOINTS]

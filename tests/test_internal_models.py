@@ -259,8 +259,9 @@ def test_ssp_passive_moments_are_the_plants(human, subject):
 def test_ssp_energy_conserved_without_damping(subject, ssp):
     """Springs on, dampers, limits and the heel contact off, u = 0: |dE|/E < 1e-6 over
     0.3 s (RK4 of the model's equations of motion, 0.5 ms)."""
-    model = SSPModel(subject, stance_side="left", passive=ssp.passive.without_damping(),
-                     heel_stiffness=0.0, heel_damping=0.0)
+    no_ground = dataclasses.replace(table_2_3("ssp"), contact=False)
+    model = SSPModel(subject, no_ground, stance_side="left",
+                     passive=ssp.passive.without_damping())
 
     def f(x, u):
         return np.array(model.dynamics(x, u)).ravel()
@@ -293,12 +294,12 @@ def test_ssp_outputs(ssp, subject):
 
 @pytest.mark.parametrize("generators, refined", [(False, 0.01), (True, 0.015)])
 def test_ssp_pivot_loaded_heel_one_sample(generators, refined):
-    """A heel pressed into the ground (the plant's heel pad compresses ~15 mrad of foot
-    pitch under load) is taken implicitly: one 1/120 s sample of the COM velocity agrees
-    with a fine RK4 reference to 3 cm/s (2.1 measured), in a state a walk visits (sample 9
+    """A heel pressed into the ground (4.7 mm into the plant's heel pad) is taken
+    implicitly: one 1/120 s sample of the COM velocity agrees with a fine RK4 reference to
+    3 cm/s (0.36 measured; 5.6 with the pad explicit), in a state a walk visits (sample 9
     of subject01's first single support). Refined, the predictor converges at first order
-    to the model's equations of motion (40 steps: 0.0083 with ideal moment generators,
-    0.0115 with the torque-velocity factor, whose loss the step takes at v+ too)."""
+    to the model's equations of motion (40 steps: 0.0065 with ideal moment generators,
+    0.0100 with the torque-velocity factor, whose loss the step takes at v+ too)."""
     params = dataclasses.replace(table_2_3("ssp"), torque_velocity=generators)
     model = SSPModel(default_subject(), params, stance_side="left")
     x0 = np.array([-0.017, -0.078, 0.091, 1.004, -0.058, -0.053, 1.234, 2.963, 2.567, 1.013])
@@ -502,6 +503,45 @@ def test_dsp_state_map_and_parameters(human, subject, leading):
     assert p[3:5] == pytest.approx([toe_x, 0.0])  # not anchored: its own position
     vcom = np.array(model.outputs(st.x, p)[1]).ravel()
     assert vcom == pytest.approx(human.com(q, v)[1][[0, 2]], abs=1e-9)
+
+
+def test_ssp_heel_contact_is_the_plants_penalty_law(subject):
+    """The single support's stance heel feels the plant's vertical penalty force on its
+    height through the stance toe, ``kz (-z) - bz dz`` (the 0.5 mm smoothing under 0.1 %
+    4 mm and more deep), never pulling (a heel that rises faster than the pad gives back),
+    as a moment on the heel rise through ``dz/dheel_rise``; above the ground it feels
+    nothing. Its path bound is the depth of the pad under the body."""
+    from scipy.optimize import brentq
+
+    from pygait.plant.contact import point_force
+
+    params = table_2_3("ssp")
+    model = SSPModel(subject, params, stance_side="left")
+    free = SSPModel(subject, dataclasses.replace(params, contact=False), stance_side="left")
+    force, force_free = (cs.Function("tau", [m._sym["s"], m._sym["ds"], m._sym["u"]],
+                                     [m._forces()]) for m in (model, free))
+    heel = model.point("stance_heel")
+    c = params.heel
+    for depth, rate in ((4e-3, 0.0), (5e-3, -0.2), (8e-3, 0.3), (8e-3, -0.3), (-5e-3, -0.5)):
+        s = np.array([0.0, -0.1, 0.2, 0.5, -0.1])
+        ds = np.array([rate, 0.3, -1.0, 2.0, 0.5])
+
+        def height(theta, s=s):
+            return float(heel(np.r_[theta, s[1:], np.zeros(5)])[1])
+
+        s[0] = brentq(lambda th, d=depth: height(th) + d, -0.2, 0.2)
+        slope = (height(s[0] + 1e-7) - height(s[0] - 1e-7)) / 2e-7
+        _fx, fz = point_force(0.0, -depth, 0.0, slope * rate, 0.0, c.vertical_stiffness,
+                              c.vertical_damping, c.horizontal_stiffness,
+                              c.horizontal_damping, c.friction)
+        u = np.array([10.0, -5.0, 3.0, 1.0])
+        tau = np.array(force(s, ds, u)).ravel() - np.array(force_free(s, ds, u)).ravel()
+        fz = fz if depth > 0 else 0.0  # above the ground the plant's point is released
+        # where the plant's force is clipped at zero the smooth clip leaves 0.11 N m
+        assert tau == pytest.approx([fz * slope, 0, 0, 0, 0], rel=1e-3, abs=0.2)
+    assert model.heel_support_depth == pytest.approx(
+        model.total_mass * 9.80665 / c.vertical_stiffness, rel=1e-3)
+    assert free.heel_support_depth == 0.0
 
 
 def test_dsp_force_law_is_the_plants():

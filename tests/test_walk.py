@@ -219,7 +219,7 @@ def test_a_single_support_plans_its_landing_by_its_planned_duration():
 
     setup, walker, run = _by_hand()
     step = setup.plan.step(0)
-    step = replace(step, step_length=1.3 * step.step_length)
+    step = replace(step, step_length=1.5 * step.step_length)
     single = walker.single_support(step.stance_side)
     weighed = []
     solve = single.mpc.solve_end_time

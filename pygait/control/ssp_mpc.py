@@ -72,7 +72,8 @@ class SSPController(EndPointMPC):
         terms = (StepLengthAtLanding(),)
         constraints = (SwingFootClearance("heel"), SwingFootClearance("toe"),
                        TouchdownHeight(), TouchdownBand(float(touchdown_band)),
-                       TouchdownSpeed(), StanceHeelRise(), SwingKneeRange(),
+                       TouchdownSpeed(), StanceHeelRise(-model.heel_support_depth),
+                       SwingKneeRange(),
                        SwingKneeAtTouchdown())
         super().__init__(SSP_COORDINATES, (basis,) * 4, limits, MPC_SAMPLE, effort_weight,
                          scale, terms, constraints, max_iter, compiled=compiled)
@@ -85,6 +86,7 @@ class SSPController(EndPointMPC):
         heel = model.point("swing_heel")
         self._heel_velocity = cs.Function(
             "swing_heel_velocity", [xs], [cs.jtimes(heel(xs), xs[:n], xs[n:])])
+        self._stance_heel = model.point("stance_heel")
 
     def _step_function(self) -> cs.Function:
         # the ground parameter does not enter the dynamics
@@ -94,7 +96,7 @@ class SSPController(EndPointMPC):
         return cs.Function("ssp_step", [x, u, dt, ground], [step(x, u, dt)])
 
     def _sample_functions(self) -> tuple[cs.Function, ...]:
-        return (self._model_outputs, self._heel_velocity)
+        return (self._model_outputs, self._heel_velocity, self._stance_heel)
 
     def _quantities(self, h: Horizon) -> None:
         outputs = self._use(self._model_outputs)
@@ -102,10 +104,12 @@ class SSPController(EndPointMPC):
         final = h.X[:, -1]
         step_length_end, heel_end, _toe, _c, vcom_end = outputs(final)
         velocity = self._use(self._heel_velocity)(final)
+        stance_heel = self._use(self._stance_heel).map(h.samples)(h.X)
         o = self.model.nq - 4
         h.quantities.update(heel_path=heel, toe_path=toe, step_length_end=step_length_end,
                             heel_end=heel_end, heel_vx=velocity[0], heel_vz=velocity[1],
-                            com_velocity_end=vcom_end[0], swing_knee_path=h.X[o + 2, :])
+                            com_velocity_end=vcom_end[0], swing_knee_path=h.X[o + 2, :],
+                            stance_heel_path=stance_heel[1, :])
 
     def _outputs(self, h: Horizon) -> dict:
         return {"heel_height": h["heel_end"], "com_velocity": h["com_velocity_end"]}

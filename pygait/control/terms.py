@@ -200,17 +200,18 @@ class TouchdownSpeed(PathConstraint):
 
 @dataclass(frozen=True)
 class StanceHeelRise(PathConstraint):
-    """The stance foot rolls over its toe but its heel stays out of the ground (rad: the
-    soft heel pad lets it dip by ``min_angle``)."""
+    """The stance foot rolls over its toe but its heel stays out of the ground: the heel
+    point's height through the stance toe at least ``min_height`` (m; the heel pad gives
+    under the body, :attr:`~pygait.internal.ssp.SSPModel.heel_support_depth`)."""
 
     name = "stance_heel_rise"
-    min_angle: float = -0.02
+    min_height: float = -0.005
 
     def expression(self, h: Horizon) -> cs.MX:
-        return h.X[0, :].T
+        return h["stance_heel_path"].T
 
     def lower(self, size, active, context):
-        return np.full(size, self.min_angle)
+        return np.full(size, self.min_height)
 
 
 @dataclass(frozen=True)

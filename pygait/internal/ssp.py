@@ -51,6 +51,11 @@ __all__ = ["SSPModel", "SSP_COORDINATES"]
 SSP_COORDINATES = ("stance_ankle", "swing_hip", "swing_knee", "swing_ankle")
 
 
+def _softplus(x: cs.SX, width: float) -> cs.SX:
+    """``width log(1 + exp(x / width))``, a smooth ``max(x, 0)``, without overflow."""
+    return cs.fmax(x, 0) + width * cs.log1p(cs.exp(-cs.fabs(x) / width))
+
+
 class SSPModel:
     """Single-support internal model of a subject, for one stance side.
 
@@ -68,9 +73,11 @@ class SSPModel:
         Override of the passive joint law (e.g. ``model.passive.without_damping()``).
     backend
         Factory ``(urdf, joint_names) -> SymbolicBackend``; :class:`AdamBackend` by default.
-    heel_stiffness, heel_damping, heel_width
-        The one-sided heel contact on ``heel_rise``, ``K softplus(-theta) - B dtheta
-        sigmoid(-theta)`` (N m/rad, N m s/rad, smoothing width rad).
+    heel_width
+        Smoothing width of the stance heel's contact (m): the plant's penalty law on the
+        heel point's height ``z`` through the stance toe, ``kz w softplus(-z/w) - bz dz
+        sigmoid(-z/w)``, with the plant's heel ``kz`` and ``bz`` from ``params`` (none when
+        ``params.contact`` is off).
     """
 
     #: number of coordinates: ``heel_rise`` and :data:`SSP_COORDINATES`
@@ -78,10 +85,18 @@ class SSPModel:
 
     def __init__(self, subject: Subject, params: PlantParameters | None = None,
                  stance_side: str = "left", passive: PassiveJoints | None = None,
-                 backend: BackendFactory = AdamBackend, heel_stiffness: float = 2e4,
-                 heel_damping: float = 500.0, heel_width: float = 2e-3) -> None:
+                 backend: BackendFactory = AdamBackend, heel_width: float = 5e-4) -> None:
         self.subject = subject
-        self.heel = (float(heel_stiffness), float(heel_damping), float(heel_width))
+        params = params or table_2_3("ssp")
+        heel = params.heel if params.contact else None
+        #: the stance heel's contact: the plant's vertical stiffness (N/m) and damping
+        #: (N s/m) and the smoothing width (m)
+        self.heel = ((0.0, 0.0) if heel is None else
+                     (float(heel.vertical_stiffness), float(heel.vertical_damping))) + (
+                         float(heel_width),)
+        #: how far the plant's heel pad gives under the whole body's weight (m): the depth
+        #: the stance heel may reach (0 without a ground)
+        self.heel_support_depth = 0.0
         self.stance_side = stance_side
         self.swing_side = other_side(stance_side)
         st, sw = LETTER[stance_side], LETTER[self.swing_side]
@@ -89,7 +104,7 @@ class SSPModel:
         self.plant_joints = (f"ankle_angle_{st}", f"hip_flexion_{sw}", f"knee_angle_{sw}",
                              f"ankle_angle_{sw}")
         # a load-dependent set: the stance leg carries the body, the swing leg nothing
-        params = (params or table_2_3("ssp")).with_loads((stance_side,))
+        params = params.with_loads((stance_side,))
         self.passive = passive or PassiveJoints.from_parameters(params, subject,
                                                                 self.plant_joints)
         self.urdf = ssp_urdf(subject)
@@ -108,6 +123,8 @@ class SSPModel:
         #: the inputs' moment generators, as the plant's (None: ideal)
         self.actuators = TorqueVelocity(self.plant_joints) if params.torque_velocity else None
         self.total_mass = self.backend.total_mass
+        if self.heel[0] > 0.0:
+            self.heel_support_depth = float(-GRAVITY[2]) * self.total_mass / self.heel[0]
 
     def same_dynamics(self, other: SSPModel) -> bool:
         """Whether ``other`` is the same model up to the plant joints it stands for (the
@@ -149,13 +166,38 @@ class SSPModel:
         s, ds = S["s"], S["ds"]
         passive = self.passive.torque(s[1:], ds[1:], linear_damping=linear_damping)
         tau = self._active + cs.vertcat(cs.SX.zeros(1), passive)
-        k, b, w = self.heel
-        theta, rate = s[0], ds[0]
-        push = w * cs.log1p(cs.exp(-theta / w))  # softplus(-theta): heel below ground
-        tau[0] += k * push
-        if linear_damping:
-            tau[0] -= b * rate / (1 + cs.exp(theta / w))
+        if self.heel[0] > 0.0:
+            force, rate_slope = self._heel_force
+            if not linear_damping:
+                # its damping, taken at v+ with the slope in D: the rest held
+                force = force - rate_slope * ds[0]
+            tau[0] += force
         return tau
+
+    @cached_property
+    def _heel_force(self) -> tuple[cs.SX, cs.SX]:
+        """The stance heel contact's generalised force on the heel rise and its slope in
+        the heel rise's rate (N m, N m s/rad).
+
+        The plant's penalty law on the heel point's height ``z``: ``kz (-z) - bz dz`` below
+        the ground, never pulling, each one-sided condition smoothed over the width ``w``
+        (``kz w`` in force) and the whole faded out above the ground by ``sigmoid(-z/w)``;
+        it acts on the heel rise through ``dz/dheel_rise``.
+        """
+        k, b, w = self.heel
+        z, slope = self._heel_height
+        rate = self._sym["ds"][0]
+        below = 1 / (1 + cs.exp(z / w))  # sigmoid(-z / w)
+        law = k * _softplus(-z, w) - b * slope * rate * below
+        force = below * _softplus(law, k * w) * slope
+        return force, cs.jacobian(force, rate)
+
+    @cached_property
+    def _heel_height(self) -> tuple[cs.SX, cs.SX]:
+        """The stance heel point's height through the stance toe and its slope in
+        ``heel_rise`` (m, m/rad)."""
+        z = self._point("stance_heel")[2]
+        return z, cs.jacobian(z, self._sym["s"][0])
 
     @cached_property
     def _active(self) -> cs.SX:
@@ -172,20 +214,20 @@ class SSPModel:
         """``(D, K)``: damping and stiffness the semi-implicit step takes implicitly.
 
         The joints' linear damping and, on the heel rise, the heel contact's damping and
-        the slope of its spring. The heel pad (2e4 N m/rad) under the whole body is too
-        stiff for an explicit force at the 1/120 s sample: taken explicitly, a heel pressed
-        8-17 mrad into the ground (where a walk puts it) makes one sample predict up to
-        0.19 m/s more vertical COM velocity than a fine RK4 (docs/mpc.md).
+        the slope of its spring. The plant's heel pad under the whole body is too stiff for
+        an explicit force at the 1/120 s sample: taken explicitly, a heel pressed 4.7 mm
+        into the ground makes one sample predict 0.056 m/s more vertical COM velocity than
+        a fine RK4 (implicit: 0.003; docs/internal_models.md).
         """
         D = cs.SX(cs.diag(cs.DM(np.r_[0.0, self.passive.damping])))
         if self.actuators is not None:
             # the generators' loss with speed acts like a damper: taken at v+ as well
             D = D - cs.jacobian(self._active, self._sym["ds"])
         K = cs.SX.zeros(self.nq, self.nq)
-        k, b, w = self.heel
-        down = 1 / (1 + cs.exp(self._sym["s"][0] / w))  # sigmoid(-theta)
-        D[0, 0] = b * down
-        K[0, 0] = k * down
+        if self.heel[0] > 0.0:
+            force, rate_slope = self._heel_force
+            D[0, 0] = D[0, 0] - rate_slope
+            K[0, 0] = -cs.jacobian(force, self._sym["s"][0])
         return D, K
 
     # ------------------------------------------------------------------ functions
