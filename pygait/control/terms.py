@@ -205,7 +205,7 @@ class StanceHeelRise(PathConstraint):
     under the body, :attr:`~pygait.internal.ssp.SSPModel.heel_support_depth`)."""
 
     name = "stance_heel_rise"
-    min_height: float = -0.005
+    min_height: float
 
     def expression(self, h: Horizon) -> cs.MX:
         return h["stance_heel_path"].T

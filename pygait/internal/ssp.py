@@ -75,9 +75,9 @@ class SSPModel:
         Factory ``(urdf, joint_names) -> SymbolicBackend``; :class:`AdamBackend` by default.
     heel_width
         Smoothing width of the stance heel's contact (m): the plant's penalty law on the
-        heel point's height ``z`` through the stance toe, ``kz w softplus(-z/w) - bz dz
-        sigmoid(-z/w)``, with the plant's heel ``kz`` and ``bz`` from ``params`` (none when
-        ``params.contact`` is off).
+        heel point's height ``z`` through the stance toe, ``kz (-z) - bz dz`` below the
+        ground and never pulling, with the plant's heel ``kz`` and ``bz`` from ``params``
+        (none when ``params.contact`` is off).
     """
 
     #: number of coordinates: ``heel_rise`` and :data:`SSP_COORDINATES`
