@@ -12,7 +12,12 @@ import pytest
 
 from pygait.cli import main
 from pygait.core.errors import InputError
-from pygait.plant.prosthesis import DEFAULT_SPRING_STIFFNESS, parse_prosthesis
+from pygait.plant.prosthesis import (
+    DEFAULT_SPRING_STIFFNESS,
+    SPRING_REFERENCE_SUBJECT,
+    default_spring_stiffness,
+    parse_prosthesis,
+)
 from pygait.studies import prosthesis as pros
 from pygait.studies import speeds
 
@@ -120,11 +125,11 @@ def test_speed_trends_on_synthetic_walks():
     ("none", None),
     ("passive", ("passive", "right", 0.0)),
     ("passive:left", ("passive", "left", 0.0)),
-    ("spring", ("spring", "right", DEFAULT_SPRING_STIFFNESS)),
-    ("spring:", ("spring", "right", DEFAULT_SPRING_STIFFNESS)),
+    ("spring", ("spring", "right", None)),
+    ("spring:", ("spring", "right", None)),
     ("spring:300", ("spring", "right", 300.0)),
     ("spring:300:left", ("spring", "left", 300.0)),
-    ("spring::left", ("spring", "left", DEFAULT_SPRING_STIFFNESS)),
+    ("spring::left", ("spring", "left", None)),
     ("spring:0", ("spring", "right", 0.0)),
 ])
 def test_parse_prosthesis(spec, expected):
@@ -136,6 +141,23 @@ def test_parse_prosthesis(spec, expected):
 def test_parse_prosthesis_rejects(spec):
     with pytest.raises(InputError):
         parse_prosthesis(spec)
+
+
+def test_default_spring_scales_with_mass_times_height():
+    from pygait.studies.walk import prepare
+
+    assert default_spring_stiffness(*SPRING_REFERENCE_SUBJECT) == DEFAULT_SPRING_STIFFNESS
+    assert default_spring_stiffness(60.0, 1.6) == pytest.approx(
+        DEFAULT_SPRING_STIFFNESS * 60.0 * 1.6 / (72.6 * 1.8034), rel=1e-12)
+    # a walk's default spring is its subject's, an explicit one is kept
+    small = prepare(None, prosthesis="spring::left", mass=50.0, height=1.55)
+    assert small.prosthesis == ("spring", "left", default_spring_stiffness(50.0, 1.55))
+    assert small.params.joint("ankle", "l").stiffness == pytest.approx(
+        default_spring_stiffness(50.0, 1.55))
+    assert prepare(None, prosthesis="spring:300", mass=50.0, height=1.55).prosthesis == (
+        "spring", "right", 300.0)
+    assert prepare(None, prosthesis="spring").prosthesis == (
+        "spring", "right", DEFAULT_SPRING_STIFFNESS)
 
 
 def test_default_spring_and_its_source(shared_data):

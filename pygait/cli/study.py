@@ -11,7 +11,12 @@ from pygait.cli import TaskFailed
 from pygait.cli.walk import Progress, walk_arguments, walk_settings_of
 from pygait.core.errors import InputError
 from pygait.core.files import write_json, write_text_atomic
-from pygait.plant.prosthesis import DEFAULT_SPRING_SOURCE, DEFAULT_SPRING_STIFFNESS
+from pygait.plant.prosthesis import (
+    DEFAULT_SPRING_SOURCE,
+    DEFAULT_SPRING_STIFFNESS,
+    SPRING_REFERENCE_SUBJECT,
+    default_spring_stiffness,
+)
 from pygait.studies.walk import STARTS
 
 EXAMPLES = """examples:
@@ -30,10 +35,10 @@ Table 7.1 uses it). Writes Tables 7.2-7.3 (reference vs achieved) and the trend 
 Sec. 7.1.2 as numbers.
 prosthesis: a transtibial prosthesis (Sec. 7.2) on the right, the left (--side) or, by
 default, each side in turn: a walk without a prosthesis, and per side a passive one (no ankle
-moment) and one with the default torsional spring (540 N m/rad), at the self-selected
-references; Tables 7.4-7.7 (prosthesis in stance / intact limb in stance). With both sides,
-each table has a first step (the trial's first stance leg carries the prosthesis in one
-walk and swings it in the other).
+moment) and one with the default torsional spring (540 N m/rad at 72.6 kg and 1.8034 m,
+scaled by mass x height), at the self-selected references; Tables 7.4-7.7 (prosthesis in
+stance / intact limb in stance). With both sides, each table has a first step (the trial's
+first stance leg carries the prosthesis in one walk and swings it in the other).
 
 --repeats N: one walk is one sample of a spread (references changed by 0.01 % move the
 errors by up to a point in a stride, docs/mpc.md). Every variant is walked N times, the
@@ -141,8 +146,13 @@ def _variants(study: str, trial: Path | None, params: str, steps: int,
                                   trunk=trunk, prior=prior,
                                   meta={"variant": kind, "side": side}))
         context["prosthesis_sides"] = list(sides)
-        context["default_spring"] = {"stiffness_nm_per_rad": DEFAULT_SPRING_STIFFNESS,
-                                     "source": DEFAULT_SPRING_SOURCE}
+        context["default_spring"] = {
+            "stiffness_nm_per_rad": default_spring_stiffness(setup.subject.mass,
+                                                             setup.subject.height),
+            "source": DEFAULT_SPRING_SOURCE,
+            "scaled_from": {"stiffness_nm_per_rad": DEFAULT_SPRING_STIFFNESS,
+                            "mass_kg": SPRING_REFERENCE_SUBJECT[0],
+                            "height_m": SPRING_REFERENCE_SUBJECT[1]}}
     return specs, context, setup.trial
 
 

@@ -18,10 +18,11 @@ EXAMPLES = """examples:
       --out sweep/
 
 Stiffness in N m/rad on the prosthetic ankle (--side, default right): 0 or 'passive' is the
-pure passive ankle, 'spring' the default spring (540 N m/rad, docs/studies.md), 'none' the
-intact walker (a baseline). Speeds: slow | ssws | fast (relative to the subject's self-
-selected references: the trial's or the default walker's), a COM velocity in m/s (the step
-length follows the linear step length-speed relation) or VELOCITY:STEP_LENGTH.
+pure passive ankle, 'spring' the subject's default spring (540 N m/rad at 72.6 kg and
+1.8034 m, scaled by mass x height: docs/studies.md), 'none' the intact walker (a baseline).
+Speeds: slow | ssws | fast (relative to the subject's self-selected references: the trial's
+or the default walker's), a COM velocity in m/s (the step length follows the linear step
+length-speed relation) or VELOCITY:STEP_LENGTH.
 
 Every walk runs in a Dask worker (a LocalCluster of --workers processes, one thread each,
 default one per core; or the workers of an existing cluster with --scheduler, which need
@@ -40,8 +41,8 @@ def register(sub) -> None:
                                    "stiffness, walking speed), run on dask.distributed.",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--prosthesis-stiffness", required=True,
-                   help="comma-separated stiffnesses, N m/rad (0|passive, spring = default, "
-                        "none = no prosthesis)")
+                   help="comma-separated stiffnesses, N m/rad (0|passive, spring = the "
+                        "subject's default, none = no prosthesis)")
     p.add_argument("--speed", default="slow,ssws,fast",
                    help="comma-separated speeds: slow|ssws|fast, m/s, or V:L (default "
                         "slow,ssws,fast)")
@@ -59,10 +60,9 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def parse_stiffnesses(text: str) -> list[float | None]:
-    """Stiffness list of ``--prosthesis-stiffness`` (``None`` = no prosthesis)."""
-    from pygait.plant.prosthesis import DEFAULT_SPRING_STIFFNESS
-
+def parse_stiffnesses(text: str, default: float) -> list[float | None]:
+    """Stiffness list of ``--prosthesis-stiffness`` (``None`` = no prosthesis), ``spring``
+    meaning ``default`` (the subject's default spring)."""
     out: list[float | None] = []
     for token in (t.strip() for t in text.split(",")):
         if not token:
@@ -72,7 +72,7 @@ def parse_stiffnesses(text: str) -> list[float | None]:
         elif token == "passive":
             out.append(0.0)
         elif token == "spring":
-            out.append(DEFAULT_SPRING_STIFFNESS)
+            out.append(default)
         else:
             try:
                 k = float(token)
@@ -98,9 +98,10 @@ def _out_dir(path: Path) -> Path:
 
 
 def run(args) -> int:
-    from pygait.studies.speeds import parse_speeds
+    from pygait.plant.prosthesis import default_spring_stiffness
+    from pygait.studies.speeds import parse_speeds, self_selected
     from pygait.studies.sweep import plot_shortfall, run_sweep, sweep_specs, write_sweep
-    from pygait.studies.walk import self_selected_references
+    from pygait.studies.walk import prepare
 
     if args.steps < 1:
         raise InputError(f"--steps must be >= 1, got {args.steps}")
@@ -110,8 +111,10 @@ def run(args) -> int:
         raise InputError("--workers sizes a LocalCluster; it cannot be combined with "
                          "--scheduler")
     settings = walk_settings_of(args).to_dict()
-    stiffnesses = parse_stiffnesses(args.prosthesis_stiffness)
-    ssws = self_selected_references(args.trial, trunk=args.trunk)
+    setup = prepare(args.trial, trunk=args.trunk)
+    stiffnesses = parse_stiffnesses(args.prosthesis_stiffness, default_spring_stiffness(
+        setup.subject.mass, setup.subject.height))
+    ssws = self_selected(setup.plan)
     try:
         speeds = parse_speeds(args.speed, ssws)
     except ValueError as exc:

@@ -20,11 +20,16 @@ line of ankle moment vs. ankle angle from the end of the first plantarflexion af
 strike to peak dorsiflexion, as defined by K. Shamaei, G. S. Sawicki and A. M. Dollar,
 *Estimation of quasi-stiffness and propulsive work of the human ankle in the stance phase
 of walking*, PLoS ONE 8(3): e59935, 2013), measured on the reference subject
-gait10dof18musc-subject01 (72.6 kg, the same mass as the default walker) by
+gait10dof18musc-subject01 (72.6 kg, 1.8034 m, the default walker's mass and height) by
 :func:`ankle_quasi_stiffness`: 618 N m/rad on the right stance, 461 N m/rad on the left,
-mean 540 N m/rad (7.4 N m/(rad kg)). The spring's rest angle is the plant's neutral ankle
-(``q_eq = 0``), so at the subject's ~12 deg peak dorsiflexion it returns ~113 N m
-plantarflexion, close to the ~110-130 N m the intact ankle produces there.
+mean 540 N m/rad. The spring's rest angle is the plant's neutral ankle (``q_eq = 0``), so at
+the subject's ~12 deg peak dorsiflexion it returns ~113 N m plantarflexion, close to the
+~110-130 N m the intact ankle produces there.
+
+Another subject's default spring is that one scaled by body mass x height
+(:func:`default_spring_stiffness`): the ankle's moment grows with the body weight and the
+foot's lever (the foot's length, about proportional to height) at the same angles, which
+is how Shamaei et al. regress the controlled-dorsiflexion quasi-stiffness on body size.
 """
 
 from __future__ import annotations
@@ -33,11 +38,14 @@ import math
 
 from pygait.core.errors import InputError
 
-__all__ = ["parse_prosthesis", "prosthetic_parameters", "DEFAULT_SPRING_STIFFNESS",
-           "DEFAULT_SPRING_SOURCE"]
+__all__ = ["parse_prosthesis", "prosthetic_parameters", "default_spring_stiffness",
+           "DEFAULT_SPRING_STIFFNESS", "DEFAULT_SPRING_SOURCE", "SPRING_REFERENCE_SUBJECT"]
 
-#: Default torsional spring of ``--prosthesis spring`` (N m/rad); see the module docstring.
+#: Default torsional spring of ``--prosthesis spring`` (N m/rad) for a subject of the mass
+#: and height of :data:`SPRING_REFERENCE_SUBJECT`; see the module docstring.
 DEFAULT_SPRING_STIFFNESS = 540.0
+#: Mass (kg) and height (m) of the subject :data:`DEFAULT_SPRING_STIFFNESS` was measured on.
+SPRING_REFERENCE_SUBJECT = (72.6, 1.8034)
 #: Where :data:`DEFAULT_SPRING_STIFFNESS` comes from.
 DEFAULT_SPRING_SOURCE = (
     "quasi-stiffness of subject01's intact ankle in controlled dorsiflexion (mean of both "
@@ -45,12 +53,21 @@ DEFAULT_SPRING_SOURCE = (
     "8(3):e59935, 2013); the dissertation's source, Bergelin & Voglewede 2012, gives no "
     "value in the dissertation's text")
 
-def parse_prosthesis(spec: str) -> tuple[str, str, float] | None:
+
+def default_spring_stiffness(mass: float, height: float) -> float:
+    """The default prosthetic ankle spring (N m/rad) of a subject of ``mass`` (kg) and
+    ``height`` (m): :data:`DEFAULT_SPRING_STIFFNESS` scaled by mass x height from
+    :data:`SPRING_REFERENCE_SUBJECT` (module docstring)."""
+    reference_mass, reference_height = SPRING_REFERENCE_SUBJECT
+    return DEFAULT_SPRING_STIFFNESS * ((mass * height) / (reference_mass * reference_height))
+
+
+def parse_prosthesis(spec: str) -> tuple[str, str, float | None] | None:
     """``(kind, side, stiffness)`` of a ``--prosthesis`` value, or ``None`` for ``none``.
 
-    ``passive[:SIDE]`` has stiffness 0; ``spring``, ``spring:K``, ``spring:K:SIDE`` and
-    ``spring::SIDE`` take K in N m/rad, an omitted or empty K meaning
-    :data:`DEFAULT_SPRING_STIFFNESS`. SIDE defaults to right.
+    ``passive[:SIDE]`` has stiffness 0; ``spring:K`` and ``spring:K:SIDE`` take K in
+    N m/rad; ``spring``, ``spring:`` and ``spring::SIDE`` have stiffness ``None``: the
+    subject's default (:func:`default_spring_stiffness`). SIDE defaults to right.
     """
     parts = spec.split(":")
     kind = parts[0]
@@ -62,15 +79,16 @@ def parse_prosthesis(spec: str) -> tuple[str, str, float] | None:
     elif kind == "spring" and len(parts) <= 3:
         text = parts[1].strip() if len(parts) >= 2 else ""
         if text == "":
-            stiffness = DEFAULT_SPRING_STIFFNESS
+            stiffness = None
         else:
             try:
                 stiffness = float(text)
             except ValueError:
                 raise InputError(f"--prosthesis spring stiffness must be a number, got "
                                  f"{text!r}") from None
-        if not (math.isfinite(stiffness) and stiffness >= 0):
-            raise InputError(f"--prosthesis spring stiffness must be >= 0, got {stiffness}")
+            if not (math.isfinite(stiffness) and stiffness >= 0):
+                raise InputError(f"--prosthesis spring stiffness must be >= 0, got "
+                                 f"{stiffness}")
         side = parts[2] if len(parts) == 3 else "right"
     else:
         raise InputError(f"--prosthesis must be none, passive[:SIDE] or spring[:K[:SIDE]] "

@@ -85,6 +85,8 @@ def run_fingerprint(spec: WalkSpec) -> str:
 def result_row(spec: WalkSpec, summary: dict[str, Any]) -> dict[str, Any]:
     """The plain row of one finished walk (JSON-ready)."""
     kind, side, stiffness = _prosthesis_fields(spec)
+    # the default spring is the subject's (pygait.plant.prosthesis.default_spring_stiffness)
+    stiffness = summary.get("prosthesis_stiffness_nm_per_rad", stiffness)
     steps = []
     errors: dict[str, list[float]] = {"stance": [], "swing": []}
     for step in summary.get("steps", []):

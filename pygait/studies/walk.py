@@ -137,7 +137,7 @@ class WalkSetup:
     q0: np.ndarray
     v0: np.ndarray
     trial: Any = None
-    prosthesis: tuple[str, str, float] | None = None
+    prosthesis: tuple[str, str, float] | None = None  # kind, side, stiffness (resolved)
     phase_params: Any = None  # (phase, stance_side) -> params, for table2.3-phases
 
 
@@ -163,7 +163,11 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
     from pygait.core.errors import InputError
     from pygait.model import HumanModel
     from pygait.plant.parameters import load_parameter_sets, parameter_reference
-    from pygait.plant.prosthesis import parse_prosthesis, prosthetic_parameters
+    from pygait.plant.prosthesis import (
+        default_spring_stiffness,
+        parse_prosthesis,
+        prosthetic_parameters,
+    )
     from pygait.sim.plans import PRIORS
     from pygait.subject.from_trial import TRUNK_POSTURES
 
@@ -207,7 +211,10 @@ def prepare(trial: str | os.PathLike | None = None, params: str = WALKING_DEFAUL
                 return _base(kind, stance).scaled(*_ratios)
         source += f", carried over from {reference[0]:g} kg and {reference[1]:.3f} m leg"
     if parsed is not None:
-        _, side, stiffness = parsed
+        kind, side, stiffness = parsed
+        if stiffness is None:
+            stiffness = default_spring_stiffness(subject.mass, subject.height)
+            parsed = (kind, side, stiffness)
         sets = prosthetic_parameters(sets, side, stiffness)
         if phase_params is not None:
             phase_params = prosthetic_parameters(phase_params, side, stiffness)
@@ -312,6 +319,8 @@ def run_walk(spec: WalkSpec, settings=None,
     summary = dict(result.summary)
     summary["params_source"] = setup.params_source
     summary["prosthesis"] = spec.prosthesis
+    summary["prosthesis_stiffness_nm_per_rad"] = (setup.prosthesis[2] if setup.prosthesis
+                                                  else None)
     summary["subject"] = setup.subject.name
     summary["trunk"] = spec.trunk if setup.trial is not None else None
     summary["prior"] = spec.prior
