@@ -52,7 +52,7 @@ def register(sub) -> None:
     p.add_argument("--prosthesis", default="none",
                    help="a transtibial prosthesis: none | passive[:SIDE] | "
                         "spring[:K_NM_PER_RAD[:SIDE]] (SIDE right|left, default right; K "
-                        "default 540 x mass x height / (72.6 kg x 1.8034 m))")
+                        "default the subject's, docs/studies.md)")
     p.add_argument("--push", action="append", default=[], metavar="T:FX[:FZ[:DURATION]]",
                    help="push the pelvis (s from the start, N forward, N up: 0, s: 0.1); "
                         "repeatable")
