@@ -99,6 +99,9 @@ def test_zero_noise_walks_the_noiseless_walk_and_a_noise_is_recorded(tmp_path):
           "--json", str(tmp_path / "w.json")])
     payload = json.loads((tmp_path / "w.json").read_text())
     assert payload["state_noise"] == {"deg": 0.5, "seed": 2}
+    # the estimate's predictions are timed apart from the rest
+    assert payload["time_split_s"]["estimator"] > 0.0
+    assert plain.summary["time_split_s"]["estimator"] == 0.0
     assert len(payload["steps"]) == 1
     achieved = payload["steps"][0]["step_length"]["achieved"]
     assert achieved != plain.summary["steps"][0]["step_length"]["achieved"]

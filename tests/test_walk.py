@@ -59,8 +59,10 @@ def test_the_walk_says_where_its_wall_time_went(default_walk):
     _, out = default_walk
     payload = json.loads((out / "w.json").read_text())
     split = payload["time_split_s"]
-    assert list(split) == ["build", "model_evaluation", "qp", "sqp_other", "plant", "other"]
+    assert list(split) == ["build", "model_evaluation", "qp", "sqp_other", "plant",
+                           "estimator", "other"]
     assert all(value >= 0.0 for value in split.values())
+    assert split["estimator"] == 0.0  # no state noise, no estimate
     assert split["model_evaluation"] > 0.0 and split["qp"] > 0.0 and split["plant"] > 0.0
     assert sum(split.values()) == pytest.approx(payload["wall_time_s"], rel=1e-9)
     assert payload["real_time_factor"] == pytest.approx(

@@ -107,6 +107,7 @@ class WalkRun:
         self.predicted_end: list[float] = []  # per sample: the kept plan's end-point output
         self.nlp_solves = 0
         self.plant_s = 0.0  # wall time integrating the plant (s)
+        self.estimator_s = 0.0  # wall time estimating the state from noisy measurements (s)
         self._wall0 = time.perf_counter()
         self._t0 = state.t
 
@@ -116,7 +117,11 @@ class WalkRun:
         from the noisy measurements (its time and contact anchors are the plant's)."""
         if self.estimator is None:
             return self.state
-        return self.estimator.estimate(self.state)
+        start = time.perf_counter()
+        try:
+            return self.estimator.estimate(self.state)
+        finally:
+            self.estimator_s += time.perf_counter() - start
 
     def sensed(self, torque: Callable) -> Callable:
         """``torque`` (a feedback law of the plant state) fed what the controller knows:

@@ -239,13 +239,14 @@ class Walker:
         return params if self.plant_mismatch is None else self.plant_mismatch.params(params)
 
     def _time_split(self, before: dict[tuple[str, str], dict[str, float]], plant_s: float,
-                    wall: float) -> dict[str, float]:
+                    estimator_s: float, wall: float) -> dict[str, float]:
         """Where a walk's wall time went (s): building the NLPs (``build``), in the solves
         evaluating the internal models' residuals, constraints and Jacobians
         (``model_evaluation``), solving the QPs (``qp``) and the rest of the SQP
         (``sqp_other``), integrating the plant (``plant``, with the PD loops' moments the
-        integrator evaluates at its stages), and everything else (``other``: the phases'
-        bookkeeping, state maps, recording). ``before``
+        integrator evaluates at its stages), estimating the state from noisy measurements
+        (``estimator``: its predictions on the nominal plant; 0 without state noise), and
+        everything else (``other``: the phases' bookkeeping, state maps, recording). ``before``
         holds the phases' solver times (:meth:`SolveStats.times
         <pygait.control.mpc.SolveStats.times>`) at the walk's start."""
         solver = dict.fromkeys(("build", "solve", "evaluation", "qp"), 0.0)
@@ -256,8 +257,8 @@ class Walker:
         return {"build": solver["build"], "model_evaluation": solver["evaluation"],
                 "qp": solver["qp"],
                 "sqp_other": solver["solve"] - solver["evaluation"] - solver["qp"],
-                "plant": plant_s,
-                "other": wall - solver["build"] - solver["solve"] - plant_s}
+                "plant": plant_s, "estimator": estimator_s,
+                "other": wall - solver["build"] - solver["solve"] - plant_s - estimator_s}
 
     def _params_record(self) -> dict:
         if self.phase_params is None:
@@ -380,7 +381,7 @@ class Walker:
                      "knee_pattern": list(plan.knee_pattern)},
             "pd_tracking": pd_tracking(rec, run.phases, plan, s.pd.knee_ramp),
             "plant": {"steps": sim.steps, "rejected": sim.rejected, "events": sim.events},
-            "time_split_s": self._time_split(before, run.plant_s, wall),
+            "time_split_s": self._time_split(before, run.plant_s, run.estimator_s, wall),
         }
         if self.plant_mismatch is not None:
             summary["plant_mismatch"] = self.plant_mismatch.to_dict()
