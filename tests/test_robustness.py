@@ -111,3 +111,15 @@ def test_a_noise_study_writes_its_survival_table(tmp_path):
     walk = json.loads((out / "runs" / "noise0.5-s1.json").read_text())
     assert walk["status"] == row["status"]
     assert "| noise0.5 | 1 |" in (out / "table.md").read_text()
+    # a study's walk repeats on its own from its row: the same walk
+    assert walk["walk"]["state_noise"] == {"deg": 0.5, "seed": 1}
+    again = tmp_path / "again.json"
+    code = main(["walk", "--quiet", "--config", str(out / "runs" / "noise0.5-s1.json"),
+                 "--json", str(again)])
+    repeated = json.loads(again.read_text())
+    assert code == (0 if row["status"] == "ok" else 3)
+    def figures(steps):
+        return [[step[q][k] for q in ("step_length", "com_velocity")
+                 for k in ("reference", "achieved", "error_pct")] for step in steps]
+
+    assert figures(repeated["steps"]) == figures(row["steps"])

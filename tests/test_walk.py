@@ -440,20 +440,78 @@ def test_rmse_weights_each_sample_by_its_duration(shared_data):
     assert rmse["full"] == pytest.approx(full, abs=1e-9)
 
 
-def test_a_walk_repeats_from_its_json(default_walk, tmp_path):
-    """``--config walk.json`` takes the walk's recorded settings: the same walk again, every
-    array equal (the solver's wall times aside)."""
-    _, out = default_walk
+def test_a_walk_repeats_from_its_json(tmp_path):
+    """``--config walk.json`` repeats the walk that wrote it, its inputs and its settings: the
+    same walk again, every array equal (the solver's wall times aside)."""
+    code = main(["walk", "--steps", "1", "--step-length", "0.66", "--com-velocity", "1.2",
+                 "--push", "0.2:40", "--quiet", "--json", str(tmp_path / "w.json"),
+                 "--out", str(tmp_path / "w.npz")])
+    payload = json.loads((tmp_path / "w.json").read_text())
+    assert payload["walk"]["steps"] == 1 and payload["walk"]["step_length"] == 0.66
+    assert payload["walk"]["pushes"] == [{"time_s": 0.2, "force_x_n": 40.0, "force_z_n": 0.0,
+                                          "duration_s": 0.1, "body": "pelvis"}]
     again = tmp_path / "again.npz"
-    code = main(["walk", "--steps", "1", "--quiet", "--config", str(out / "w.json"),
-                 "--out", str(again)])
-    first, second = WalkResult.load(out / "w.npz"), WalkResult.load(again)
-    assert code == (0 if first.status == "ok" else 3)
+    assert main(["walk", "--quiet", "--config", str(tmp_path / "w.json"), "--json",
+                 str(tmp_path / "again.json"), "--out", str(again)]) == code
+    first, second = WalkResult.load(tmp_path / "w.npz"), WalkResult.load(again)
     for name in ARRAY_FIELDS:
         if name != "solve_ms":
             assert np.array_equal(getattr(first, name), getattr(second, name),
                                   equal_nan=True), name
     assert second.settings == first.settings
+    repeated = json.loads((tmp_path / "again.json").read_text())
+    assert repeated["walk"] == payload["walk"] and repeated["steps"] == payload["steps"]
+
+
+def _walk_args(**given):
+    """``pygait walk``'s parsed flags that :func:`walk_spec_of` reads, none given but
+    ``given``."""
+    names = ("trial", "osim", "mass", "height", "params", "steps", "prosthesis", "trunk",
+             "prior", "start", "stop", "step_length", "com_velocity", "plant_mismatch",
+             "state_noise", "config")
+    return {name: None for name in names} | {"push": []} | given
+
+
+def test_a_repeated_walk_takes_the_flags_given_over_its_own(tmp_path):
+    """Flags given replace the recorded walk's values; the subject's flags replace its
+    subject together, ``--push`` its pushes; unset flags keep what it recorded."""
+    import argparse
+
+    from pygait.cli.walk import walk_spec_of
+    from pygait.studies.walk import WalkSpec
+
+    recorded = WalkSpec(key="x", trial="trials/s01", steps=6, step_length=[0.6, 0.7],
+                        prosthesis="passive", start="standing", stop=True,
+                        pushes=[{"time_s": 1.0, "force_x_n": 50.0}],
+                        state_noise={"deg": 0.5, "seed": 3})
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps({"walk": recorded.inputs()}))
+    spec = walk_spec_of(argparse.Namespace(**_walk_args(config=path)))
+    assert spec.inputs() == recorded.inputs()
+    spec = walk_spec_of(argparse.Namespace(**_walk_args(
+        config=path, steps=2, mass=70.0, height=1.7, com_velocity=(1.1, 1.3),
+        push=["0.4:-60"], plant_mismatch="0.05:7")))
+    assert (spec.trial, spec.mass, spec.height, spec.steps) == (None, 70.0, 1.7, 2)
+    assert spec.com_velocity == [1.1, 1.3] and spec.step_length == [0.6, 0.7]
+    assert [p["force_x_n"] for p in spec.pushes] == [-60.0]
+    assert spec.plant_mismatch == {"fraction": 0.05, "seed": 7}
+    assert spec.state_noise == {"deg": 0.5, "seed": 3}
+    assert (spec.prosthesis, spec.start, spec.stop) == ("passive", "standing", True)
+    # without a walk JSON: WalkSpec's defaults
+    assert walk_spec_of(argparse.Namespace(**_walk_args())).inputs() == WalkSpec("w").inputs()
+
+
+@pytest.mark.parametrize("inputs, message", [
+    ({"steps": "x"}, "walk input 'steps': invalid value 'x'"),
+    ({"stepz": 1}, "unknown walk input(s): stepz"),
+    ({"step_length": [0.6, -1]}, "walk input 'step_length'"),
+    ([1, 2], "a walk's inputs must be an object")])
+def test_a_bad_recorded_walk_is_bad_input(tmp_path, capsys, inputs, message):
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps({"walk": inputs}))
+    assert main(["walk", "--quiet", "--config", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
 
 
 def test_walk_help_stays_short(capsys, monkeypatch):

@@ -21,11 +21,11 @@ EXAMPLES = """examples:
   pygait walk --step-length 0.75 --com-velocity 1.4 --steps 2
   pygait walk --prosthesis spring:300:left --steps 2
   pygait walk --steps 4 --push 0.3:150 --push 1.6:-100:0:0.2
-  pygait walk --config s01.json --trial ../shared/data/gait10dof18musc-subject01
+  pygait walk --config s01.json --steps 10          # s01.json's walk again, ten steps
 
 Without --trial: the default subject (Winter's tables, 72.6 kg, 1.8034 m) from the embedded
 gait. With --trial: subject, references, timing, posture references and initial state from
-the trial, and the RMSE against it. --config: a settings TOML (docs/cli.md) or a walk JSON.
+the trial, and the RMSE against it. --config: a settings TOML or a walk JSON to repeat.
 Exit codes: 0 ok, 2 bad input, 3 fell or missed a reference (JSON and --out still written).
 """
 
@@ -48,8 +48,8 @@ def register(sub) -> None:
                         "(the last repeats)")
     p.add_argument("--com-velocity", type=_references, metavar="MPS[,MPS...]",
                    help="reference COM velocity(ies) at each double support's end, m/s")
-    p.add_argument("--steps", type=int, default=2, help="number of steps (default 2, a stride)")
-    p.add_argument("--prosthesis", default="none",
+    p.add_argument("--steps", type=int, help="number of steps (default 2, a stride)")
+    p.add_argument("--prosthesis",
                    help="a transtibial prosthesis: none | passive[:SIDE] | "
                         "spring[:K_NM_PER_RAD[:SIDE]] (SIDE right|left, default right; K "
                         "default the subject's, docs/studies.md)")
@@ -60,13 +60,15 @@ def register(sub) -> None:
                    help="plant segments and passive parameters x U(1-f, 1+f)")
     p.add_argument("--state-noise", metavar="DEG[:SEED]",
                    help="N(0, DEG) errors on the angles the controller measures")
-    p.add_argument("--start", choices=STARTS, default="mid-gait", metavar="FROM",
+    p.add_argument("--start", choices=STARTS, metavar="FROM",
                    help="mid-gait (default) or standing (quiet standing)")
-    p.add_argument("--stop", action="store_true",
+    p.add_argument("--stop", action="store_true", default=None,
                    help="the last step ends in quiet standing")
     p.add_argument("--live", action="store_true",
                    help="show the walker in meshcat as it walks (<= real time)")
-    walk_arguments(p)
+    walk_arguments(p, config_help="a settings TOML or a walk JSON to repeat")
+    # unset flags take a repeated walk's values (--config walk.json), else WalkSpec's
+    p.set_defaults(params=None, trunk=None, prior=None)
     p.add_argument("--out", type=Path, help="write the result (.npz) here")
     p.add_argument("--json", type=Path, help="write the summary JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -84,7 +86,9 @@ def _references(text: str) -> tuple[float, ...]:
     return values
 
 
-def walk_arguments(p: argparse.ArgumentParser) -> None:
+def walk_arguments(p: argparse.ArgumentParser,
+                   config_help: str = "settings: a TOML file or a walk JSON (its settings)"
+                   ) -> None:
     """What ``pygait walk``, ``pygait study`` and ``pygait sweep`` share: the passive
     parameters, the trunk's fold, the settings file and the solver's iterations
     (:func:`walk_settings_of`)."""
@@ -99,7 +103,7 @@ def walk_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --trial: fold the HAT with the trunk joints at the model's "
                         "defaults (default) or their trial mean")
     p.add_argument("--config", type=Path, metavar="FILE",
-                   help="settings: a TOML file or a walk JSON (its settings)")
+                   help=config_help)
     p.add_argument("--prior", default="effort", choices=PRIORS,
                    help="the MPCs' regularisation's target: 'effort' (default, predictive: "
                         "no measured motion) or 'measured' (the trial's moments and knee)")
@@ -150,33 +154,50 @@ def _one_or_list(values: tuple[float, ...] | None):
     return values[0] if len(values) == 1 else list(values)
 
 
-def run(args) -> int:
+def walk_spec_of(args):
+    """The walk ``args`` ask for: a repeated walk's (``--config walk.json``,
+    :func:`~pygait.studies.walk.recorded_walk`) or the defaults, with every flag given over
+    it. The subject's flags (``--trial``, ``--osim``, ``--mass``, ``--height``) replace its
+    subject together, and ``--push`` its pushes."""
+    from dataclasses import replace
+
     from pygait.control.state_noise import parse_state_noise
     from pygait.plant.disturbances import parse_push
     from pygait.plant.mismatch import parse_mismatch
-    from pygait.studies.walk import WalkSpec, run_walk
+    from pygait.studies.walk import WalkSpec, recorded_walk
 
-    if args.steps < 1:
-        raise InputError(f"--steps must be >= 1, got {args.steps}")
+    spec = recorded_walk(args.config) if args.config is not None else None
+    given = {}
+    if any(v is not None for v in (args.trial, args.osim, args.mass, args.height)):
+        given.update(trial=None if args.trial is None else str(args.trial),
+                     osim=None if args.osim is None else str(args.osim),
+                     mass=args.mass, height=args.height)
+    for name in ("params", "steps", "prosthesis", "trunk", "prior", "start", "stop"):
+        if getattr(args, name) is not None:
+            given[name] = getattr(args, name)
+    for name in ("step_length", "com_velocity"):
+        if getattr(args, name) is not None:
+            given[name] = _one_or_list(getattr(args, name))
+    if args.push:
+        given["pushes"] = [parse_push(text).to_dict() for text in args.push]
+    if args.plant_mismatch is not None:
+        given["plant_mismatch"] = parse_mismatch(args.plant_mismatch).to_dict()
+    if args.state_noise is not None:
+        given["state_noise"] = parse_state_noise(args.state_noise).to_dict()
+    return replace(spec if spec is not None else WalkSpec(key="walk"), **given)
+
+
+def run(args) -> int:
+    from pygait.studies.walk import run_walk
+
     for path, flag in ((args.out, "--out"), (args.json, "--json")):
         if path is not None and not path.parent.exists():
             raise InputError(f"{flag}: output folder does not exist: {path.parent}")
     settings = walk_settings_of(args)
-    pushes = [parse_push(text).to_dict() for text in args.push]
-    mismatch = (None if args.plant_mismatch is None
-                else parse_mismatch(args.plant_mismatch).to_dict())
-    noise = (None if args.state_noise is None
-             else parse_state_noise(args.state_noise).to_dict())
-    # one assembly for the command line, the studies and the sweeps (studies.walk)
-    spec = WalkSpec(key="walk", trial=None if args.trial is None else str(args.trial),
-                    params=args.params, steps=args.steps,
-                    step_length=_one_or_list(args.step_length),
-                    com_velocity=_one_or_list(args.com_velocity), prosthesis=args.prosthesis,
-                    trunk=args.trunk, prior=args.prior,
-                    osim=None if args.osim is None else str(args.osim), mass=args.mass,
-                    height=args.height, pushes=pushes, plant_mismatch=mismatch,
-                    state_noise=noise, start=args.start, stop=args.stop)
-    progress = Progress(args.quiet, f"walk {args.steps} step(s)")
+    spec = walk_spec_of(args)
+    if spec.steps < 1:
+        raise InputError(f"--steps must be >= 1, got {spec.steps}")
+    progress = Progress(args.quiet, f"walk {spec.steps} step(s)")
     viewer = None
     if args.live:
         from pygait.viz.live import LiveView

@@ -343,8 +343,9 @@ def load_settings(path: str | Path, base: WalkSettings | None = None) -> WalkSet
     try:
         if path.suffix.lower() == ".json":
             data = json.loads(path.read_text())
-            if isinstance(data, dict) and "settings" in data:
-                data = data["settings"]
+            # a walk JSON (its settings; a hand-written one may give only its walk)
+            if isinstance(data, dict) and ("settings" in data or "walk" in data):
+                data = data.get("settings", {})
         else:
             data = tomllib.loads(path.read_text())
     except (OSError, UnicodeDecodeError, ValueError) as exc:

@@ -108,7 +108,7 @@ def result_row(spec: WalkSpec, summary: dict[str, Any]) -> dict[str, Any]:
     mean = {r: (float(np.mean(v)) if v else None) for r, v in errors.items()}
     return {"key": spec.key, **spec.meta, "prosthesis": spec.prosthesis, "kind": kind,
             "side": side, "stiffness_nm_per_rad": stiffness, "trial": spec.trial,
-            "settings": dict(spec.settings),
+            "settings": dict(spec.settings), "walk": spec.inputs(),
             "steps_requested": spec.steps,
             "references": {"step_length": refs[0], "com_velocity": refs[1]},
             "steps": steps,
@@ -145,7 +145,7 @@ def error_row(spec: WalkSpec, message: str, wall_time_s: float = 0.0) -> dict[st
         kind, side, stiffness = None, None, None
     return {"key": spec.key, **spec.meta, "prosthesis": spec.prosthesis, "kind": kind,
             "side": side, "stiffness_nm_per_rad": stiffness, "trial": spec.trial,
-            "settings": dict(spec.settings),
+            "settings": dict(spec.settings), "walk": spec.inputs(),
             "steps_requested": spec.steps,
             "references": {"step_length": spec.step_length,
                            "com_velocity": spec.com_velocity},

@@ -19,8 +19,8 @@ import numpy as np
 
 from pygait.plant.parameters import WALKING_DEFAULT
 
-__all__ = ["WalkSpec", "WalkSetup", "prepare", "self_selected_references", "run_walk",
-           "walk_settings", "STARTS"]
+__all__ = ["WalkSpec", "WalkSetup", "prepare", "recorded_walk", "self_selected_references",
+           "run_walk", "walk_settings", "STARTS"]
 
 #: Where a walk may begin: at a single support's start in mid-gait (the plan's initial
 #: state) or from quiet standing.
@@ -109,6 +109,99 @@ class WalkSpec:
     def from_dict(cls, data: dict[str, Any]) -> WalkSpec:
         """Inverse of :meth:`to_dict`."""
         return cls(**data)
+
+    def inputs(self) -> dict[str, Any]:
+        """What the walk is asked to do, in plain values: every field but ``key``, ``meta``
+        and ``settings`` (a walk JSON's ``walk`` object; its settings are the JSON's
+        ``settings``)."""
+        data = self.to_dict()
+        for name in _NOT_INPUTS:
+            data.pop(name)
+        return data
+
+    @classmethod
+    def from_inputs(cls, data: Any, key: str = "walk") -> WalkSpec:
+        """Inverse of :meth:`inputs`; what ``data`` leaves out keeps its default.
+
+        Raises
+        ------
+        InputError
+            ``data`` is not a mapping of :meth:`inputs`' names.
+        """
+        from pygait.core.errors import InputError
+
+        if not isinstance(data, dict):
+            raise InputError(f"a walk's inputs must be an object, got {type(data).__name__}")
+        unknown = sorted(set(map(str, data)) - set(_INPUT_KINDS))
+        if unknown:
+            raise InputError(f"unknown walk input(s): {', '.join(unknown)}")
+        for name, value in data.items():
+            if not _INPUT_KINDS[name](value):
+                raise InputError(f"walk input {name!r}: invalid value {value!r}")
+        return cls(key=key, **data)
+
+
+_NOT_INPUTS = ("key", "meta", "settings")
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _references(value) -> bool:
+    values = value if isinstance(value, list) else [value]
+    return value is None or (bool(values) and all(_number(v) and v > 0 for v in values))
+
+
+# what each of WalkSpec.inputs() may hold in a walk JSON (their values are checked where
+# they are used: the subject's, the parameters', the pushes' and the noise's own errors)
+_INPUT_KINDS = {
+    "trial": lambda v: v is None or isinstance(v, str),
+    "params": lambda v: isinstance(v, str),
+    "steps": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "step_length": _references,
+    "com_velocity": _references,
+    "prosthesis": lambda v: isinstance(v, str),
+    "trunk": lambda v: isinstance(v, str),
+    "prior": lambda v: isinstance(v, str),
+    "osim": lambda v: v is None or isinstance(v, str),
+    "mass": lambda v: v is None or _number(v),
+    "height": lambda v: v is None or _number(v),
+    "pushes": lambda v: isinstance(v, list) and all(isinstance(p, dict) for p in v),
+    "plant_mismatch": lambda v: v is None or isinstance(v, dict),
+    "state_noise": lambda v: v is None or isinstance(v, dict),
+    "start": lambda v: isinstance(v, str),
+    "stop": lambda v: isinstance(v, bool),
+}
+
+
+def recorded_walk(path: str | os.PathLike) -> WalkSpec | None:
+    """The walk a walk JSON records (its ``walk`` object, :meth:`WalkSpec.inputs`), or
+    ``None`` for a file that records none (a settings TOML).
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, or a ``walk`` object that is not a walk's inputs.
+    """
+    import json
+    from pathlib import Path
+
+    from pygait.core.errors import InputError
+
+    path = Path(path)
+    if path.suffix.lower() != ".json":
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"{path}: not a walk JSON ({' '.join(str(exc).split())})") from None
+    if not isinstance(data, dict) or "walk" not in data:
+        return None
+    try:
+        return WalkSpec.from_inputs(data["walk"])
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
 
 
 def walk_settings(overrides: dict[str, Any] | None = None):
@@ -285,7 +378,8 @@ def run_walk(spec: WalkSpec, settings=None,
     -------
     WalkResult
         Its summary is the ``pygait walk --json`` object (with ``params_source``,
-        ``prosthesis``, ``subject`` and, with a trial, the RMSE tables and ``trial``).
+        ``prosthesis``, ``subject``, the spec's :meth:`~WalkSpec.inputs` as ``walk`` and,
+        with a trial, the RMSE tables and ``trial``).
     """
     from pygait.control.state_noise import StateNoise
     from pygait.core.errors import InputError
@@ -324,6 +418,7 @@ def run_walk(spec: WalkSpec, settings=None,
     summary["subject"] = setup.subject.name
     summary["trunk"] = spec.trunk if setup.trial is not None else None
     summary["prior"] = spec.prior
+    summary["walk"] = spec.inputs()
     summary["controller_inputs"] = controller_inputs(spec.prior, standing)
     summary["start"] = {"kind": spec.start, **(summary.get("start") or {})}
     summary["references"] = reference_summary(summary["steps"])
