@@ -123,3 +123,36 @@ def test_a_noise_study_writes_its_survival_table(tmp_path):
                  for k in ("reference", "achieved", "error_pct")] for step in steps]
 
     assert figures(repeated["steps"]) == figures(row["steps"])
+
+
+def test_a_walk_that_raises_fails_the_study(tmp_path, monkeypatch, capsys):
+    """A walk that raised (status ``error``: a defect, not a fall) makes the study exit 3,
+    its tables still written and naming it in ``raised``."""
+    from pygait.studies import sweep
+    from pygait.studies.sweep import error_row
+
+    class Client:
+        def scheduler_info(self):
+            return {"workers": {"w": {}}}
+
+        def close(self):
+            pass
+
+    def run_sweep(specs, out, on_row=None, client=None):
+        rows = [error_row(spec, "ValueError: broken") if k == 1 else
+                {**error_row(spec, ""), "status": "fell", "completed": False}
+                for k, spec in enumerate(specs)]
+        for row in rows:
+            on_row(row, False)
+        return {"rows": rows}
+
+    monkeypatch.setattr(sweep, "dask_client", lambda scheduler, workers: (Client(), None))
+    monkeypatch.setattr(sweep, "run_sweep", run_sweep)
+    out = tmp_path / "r"
+    assert main(["study", "robustness", "--state-noise", "0.5", "--seeds", "2", "--out",
+                 str(out), "--quiet"]) == 3
+    payload = json.loads((out / "table.json").read_text())
+    assert payload["raised"] == ["noise0.5-s2"]
+    assert payload["survival"][0]["statuses"] == {"fell": 1, "error": 1}
+    err = capsys.readouterr().err.strip()
+    assert "1 walk(s) raised an error" in err and "noise0.5-s2" in err

@@ -283,7 +283,11 @@ def _run_robustness(args) -> int:
     except OSError as exc:
         raise InputError(f"--out: cannot create {args.out}: {exc.strerror or exc}") from None
 
+    raised: list[str] = []  # walks that raised instead of walking: a defect, not a fall
+
     def on_row(row: dict, skipped: bool) -> None:
+        if row["status"] == "error":
+            raised.append(row["key"])
         if not args.quiet:
             what = "done before" if skipped else f"{row['wall_time_s']:.1f} s"
             alive = "survived" if rb.survived(row) else "did not survive"
@@ -321,13 +325,16 @@ def _run_robustness(args) -> int:
                                     for phase in ("ssp", "dsp")}},
                "survival": rb.survival_table(rows), "rows": rows,
                "largest_push": largest, "tolerance": rb.BISECT_TOLERANCE,
-               "wall_time_s": time.perf_counter() - t0, "workers": workers}
+               "raised": raised, "wall_time_s": time.perf_counter() - t0, "workers": workers}
     write_json(args.out / "table.json", payload)
     text = rb.format_robustness(payload)
     write_text_atomic(args.out / "table.md", text)
     if args.json is not None:
         write_json(args.json, payload)
     print(text)
+    if raised:
+        raise TaskFailed(f"{len(raised)} walk(s) raised an error instead of walking (their "
+                         f"rows in {args.out / 'runs'} name it): {', '.join(raised)}")
     return 0
 
 
