@@ -22,7 +22,7 @@ EXAMPLES = """examples:
   subject01-each       identified for subject01 with each phase from its own start (use
                        with --phase each, the protocol of the dissertation's Table 2.4)
   subject01-per-phase  the per-phase fallback: one set per phase
-  subject01-fixed      the earlier set with load-independent joints
+  subject01-fixed      identified with load-independent joints
   table2.3             Table 2.3's SSP column, stance and swing values averaged
   table2.3-load        the same column, stance values loaded, swing values unloaded
   table2.3-light-ankle table2.3 with the DSP column's ankle damping (6.85 N m s/rad)

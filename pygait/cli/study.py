@@ -53,7 +53,7 @@ pelvis pushes of --push-fractions x body weight forward and backward at the plan
 of step 2's single and double support, and with --bisect the largest push survived in
 those four cases (bisection to 0.02 x body weight). Writes table.md/table.json (survival
 rates, largest pushes) and runs/<key>.json; runs on Dask like population; exit code 0 when
-it ran.
+it ran, 3 when a walk raised an error (listed in raised).
 
 Outputs in --out: table.md, table.json, <study>_angles.png, <study>_moments.png (the
 variants' mean step overlaid, Figs. 7.1-7.12) and runs/<variant>.npz + .json (each walk;
@@ -73,7 +73,7 @@ def register(sub) -> None:
     p.add_argument("--trial", type=Path, help="trial folder or trial.toml (default: the "
                                               "embedded default walker)")
     p.add_argument("--steps", type=int,
-                   help="steps per walk (default 2, a stride; population: 10)")
+                   help="steps per walk (default 2, a stride; population, robustness: 10)")
     p.add_argument("--side", default="both", choices=("both", "right", "left"),
                    help="prosthesis study: the prosthetic side (default both, one after "
                         "the other)")

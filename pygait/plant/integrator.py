@@ -23,7 +23,7 @@ overstates), in a mixed max norm (``tolerance`` absolute for q, ``100 tolerance`
 ``tolerance`` relative). The error is O(h^3), so the step scales with ``err^(-1/3)``; it at
 most doubles per step and never exceeds ``step``.
 
-This replaced ROS2 (two stages, second order, first-order embedded solution). On open-loop
+Against ROS2 (two stages, second order, first-order embedded solution): on open-loop
 walking with Table 2.3 contact, ROS2's O(h^2) estimate held the step near 3e-5 s through
 smooth stance phases, and that error was real (it matched a fine reference step by step); the
 force switch was crossed inside a step only a handful of times per second. The third-order

@@ -449,7 +449,7 @@ def _table_2_3(phase: str, stance: str | None) -> PlantParameters:
 #: Packaged parameters identified for subject01 (``pygait identify``, one continuous run: a
 #: load-dependent joint impedance, joints first with Table 2.3's contact, then everything).
 SUBJECT01_PARAMS = "subject01_params.json"
-#: The earlier set identified with load-independent joints and free contact
+#: The set identified with load-independent joints and free contact
 #: (``pygait identify --impedance fixed``); kept for comparison and the plant benchmarks.
 SUBJECT01_FIXED_PARAMS = "subject01_fixed_params.json"
 #: The per-phase fallback identified for subject01 (``pygait identify --per-phase``).
@@ -481,7 +481,7 @@ def parameter_reference(spec: str | None) -> tuple[float, float] | None:
 
 def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
     """Parameters named by ``spec``: a JSON file, ``"subject01"`` (packaged, the default),
-    ``"subject01-fixed"`` (packaged, the earlier load-independent set),
+    ``"subject01-fixed"`` (packaged, load-independent joints),
     ``"subject01-per-phase"`` (packaged, one set per phase), ``"subject01-each"``
     (packaged, one set identified with each phase from its own start),
     ``"table2.3"`` (Table 2.3 SSP column, stance and swing values averaged) or

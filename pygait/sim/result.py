@@ -25,7 +25,7 @@ Arrays (``n`` samples at the MPC rate, 120 Hz, plus the final state):
 * ``solve_ms`` ``(m,)``: wall time of every MPC solve (ms); ``solve_ok`` ``(m,)`` bool;
   ``predicted_end`` ``(m,)``: the end-point output each solve's kept plan predicted for
   its phase's end (step length in m in a single support, COM velocity in m/s in a double
-  support; NaN where a plan had none, and in results written before it was recorded). Set
+  support; NaN where a plan had none, and in result files that lack it). Set
   beside the step's reference it shows where in a phase the plans lost their target
   (docs/mpc.md, "The double support's predictor is second order").
 
