@@ -17,14 +17,14 @@ from pygait.plant.parameters import table_2_3
 
 
 def test_factor_is_hills_curve():
-    assert fv_numeric(0.0) == pytest.approx(1.0)
-    assert fv_numeric(1.0) == pytest.approx(0.0)
-    assert fv_numeric(2.0) == pytest.approx(0.0)  # beyond the maximum: nothing
+    assert fv_numeric(0.0, 0.25, 1.3) == pytest.approx(1.0)
+    assert fv_numeric(1.0, 0.25, 1.3) == pytest.approx(0.0)
+    assert fv_numeric(2.0, 0.25, 1.3) == pytest.approx(0.0)  # beyond the maximum: nothing
     # Hill's hyperbola, curvature 0.25: a third of the maximum velocity keeps 2/7
-    assert fv_numeric(1 / 3) == pytest.approx((2 / 3) / (1 + 4 / 3))
-    assert fv_numeric(-10.0, eccentric=1.2) == pytest.approx(1.2, abs=0.01)  # plateau
+    assert fv_numeric(1 / 3, 0.25, 1.3) == pytest.approx((2 / 3) / (1 + 4 / 3))
+    assert fv_numeric(-10.0, 0.25, 1.2) == pytest.approx(1.2, abs=0.01)  # plateau
     x = np.linspace(-1.0, 1.0, 2001)
-    f = fv_numeric(x)
+    f = fv_numeric(x, 0.25, 1.3)
     assert np.all(np.diff(f) <= 1e-12)  # falls monotonically with shortening velocity
     assert np.max(np.abs(np.diff(f))) < 0.01  # continuous (no jump at rest)
 

@@ -337,19 +337,3 @@ def test_ankle11_set_changes_only_the_ankle_damping():
     for joint in ("hip", "knee"):
         assert light.joints[joint] == base.joints[joint]
     assert light.heel == base.heel and light.toe == base.toe
-
-
-def test_light_ankle_set_changes_only_the_ankle_damping():
-    """``--params table2.3-light-ankle``: Table 2.3's SSP column with its DSP column's ankle
-    damping, everything else equal."""
-    from pygait.plant.parameters import DEG, load_parameter_sets, table_2_3
-
-    light, source = load_parameter_sets("table2.3-light-ankle")
-    base = table_2_3()
-    assert "DSP column" in source
-    assert light.joints["ankle"].damping == pytest.approx(0.5 * (0.0988 + 0.1403) / DEG)
-    assert light.joints["ankle"].damping < 0.2 * base.joints["ankle"].damping
-    assert light.joints["ankle"].stiffness == base.joints["ankle"].stiffness
-    for joint in ("hip", "knee"):
-        assert light.joints[joint] == base.joints[joint]
-    assert light.heel == base.heel and light.toe == base.toe

@@ -46,6 +46,7 @@ def main() -> None:
     data = {
         "source": f"{trial.name}, first single support at t = {ssp.start:.4f} s",
         "mass": trial.mass,
+        "leg_length": human.subject.leg_length,
         "first_stance": plan.first_stance,
         "step_length": plan.step_length[0],
         "com_velocity": plan.com_velocity[0],
@@ -54,9 +55,6 @@ def main() -> None:
         "hat_reference_deg": math.degrees(plan.hat_reference),
         "knee_reference_deg": math.degrees(plan.knee_reference),
         "knee_pattern_deg": [round(math.degrees(k), 4) for k in plan.knee_pattern],
-        "ssp_end_velocity_ratio": [round(r, 6) for r in plan.ssp_end_velocity_ratio],
-        "dsp_end_trailing_ankle_deg": [round(math.degrees(plan.dsp_end_trailing_ankle[0]),
-                                             4)],
         "coordinates": {n: float(x) for n, x in zip(COORDINATES, q, strict=True)
                         if n not in skip},
         "rates": {n: float(x) for n, x in zip(COORDINATES, v, strict=True) if n != "pelvis_ty"},

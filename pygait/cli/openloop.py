@@ -25,7 +25,6 @@ EXAMPLES = """examples:
   subject01-fixed      identified with load-independent joints
   table2.3             Table 2.3's SSP column, stance and swing values averaged
   table2.3-load        the same column, stance values loaded, swing values unloaded
-  table2.3-light-ankle table2.3 with the DSP column's ankle damping (6.85 N m s/rad)
   table2.3-ankle11     table2.3 with the closed-loop scan's ankle damping (11 N m s/rad)
 The window is the first complete single support (starting at or after --start) with the
 double support that follows it (ending at or before --end).

@@ -124,6 +124,3 @@ class DSPController(EndPointMPC):
             impulse = mass * (vz[1:] - vz[:-1]) + \
                 (mass * GRAVITY - h["lead_force"][1, :]) * h["dt"]
             h.quantities["trail_impulse_z"] = impulse / (100.0 * MPC_SAMPLE)
-
-    def _outputs(self, h: Horizon) -> dict:
-        return {"lead_force_z": h["lead_force"][1, 0]}

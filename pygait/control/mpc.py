@@ -201,9 +201,6 @@ class EndPointMPC:
         The problem: end-point terms and path constraints (:mod:`pygait.control.terms`).
     max_iter
         SQP iteration limit per solve (:class:`~pygait.control.sqp.GaussNewtonSQP`).
-    qp_solver
-        CasADi ``conic`` plugin for the QP subproblems (``daqp``, a dense active-set solver, by
-        default: as fast as qpOASES here and silent).
     compiled
         Evaluate the predictor as compiled C (:func:`~pygait.control.compiled.compiled`);
         without a C compiler the interpreted path is used.
@@ -218,7 +215,7 @@ class EndPointMPC:
                  limits: tuple[MomentLimits, ...], sample: float, effort_weight: float,
                  moment_scale: np.ndarray, terms: tuple[EndPointTerm, ...],
                  constraints: tuple[PathConstraint, ...], max_iter: int = 8,
-                 qp_solver: str = "daqp", compiled: bool = False) -> None:
+                 compiled: bool = False) -> None:
         if not (len(joints) == len(bases) == len(limits)):
             raise ValueError("one basis and one limit per controlled joint")
         if not terms:
@@ -234,7 +231,6 @@ class EndPointMPC:
         # scale positive so its (zero) moment does not make the effort term 0/0
         self.moment_scale = np.maximum(np.asarray(moment_scale, dtype=float), 1.0)
         self.solver = GaussNewtonSQP(max_iter=int(max_iter))
-        self.qp_solver = qp_solver
         self.compiled = bool(compiled)
         self._step: tuple[cs.Function, bool] | None = None
         self._compiled_helpers: dict[int, cs.Function] = {}
@@ -306,9 +302,10 @@ class EndPointMPC:
         terms, values, out = _nlp_functions(flat, self.n_c, p.numel(), compiled=fast)
         n_lin = 2 * self.n_u * horizon
         n_x = self.n_c + len(blocks)  # the coefficients and a slack per constraint block
-        qp = cs.conic(f"{type(self).__name__}_qp_{horizon}", self.qp_solver, {
+        # DAQP, a dense active-set solver: as fast as qpOASES here, and silent
+        qp = cs.conic(f"{type(self).__name__}_qp_{horizon}", "daqp", {
             "h": cs.Sparsity.dense(n_x, n_x), "a": cs.Sparsity.dense(g.numel() + n_lin, n_x)},
-            self._qp_options())
+            {"error_on_fail": False})
         # linear rows: moments B c and moment increments D B c (first against u_prev)
         D = np.eye(horizon) - np.eye(horizon, k=-1)
         R = np.kron(np.eye(self.n_u), D) @ B
@@ -345,11 +342,6 @@ class EndPointMPC:
         """``function``, or its compiled code when the predictor is compiled."""
         return self._compiled_helpers.get(id(function), function)
 
-    def _qp_options(self) -> dict:
-        if self.qp_solver == "qpoases":
-            return {"printLevel": "none", "error_on_fail": False, "sparse": False}
-        return {"error_on_fail": False}
-
     @property
     def solvers(self) -> dict[int, dict]:
         """The NLPs built so far, by horizon bucket."""
@@ -374,10 +366,6 @@ class EndPointMPC:
     def reset(self) -> None:
         """Forget the warm start (a new phase)."""
         self._previous = None
-
-    def warm_start(self, coefficients: np.ndarray) -> None:
-        """Set the initial guess of the next solve."""
-        self._previous = np.asarray(coefficients, dtype=float).copy()
 
     def _shifted(self, previous: np.ndarray) -> np.ndarray:
         out, col = [], 0
@@ -460,7 +448,7 @@ class EndPointMPC:
         moments = (B @ c).reshape(self.n_u, horizon).T[:samples]
         moments = np.clip(moments, -limit_u, limit_u)  # the plant only sees bounded moments
         predicted = dict(zip(entry["names"],
-                             (np.asarray(v).ravel() for v in entry["predicted"](c, p)),
+                             (np.asarray(v).ravel() for v in entry["predicted"].call([c, p])),
                              strict=True))
         plan = Plan(c, moments, {k: (float(v[0]) if v.size == 1 else v)
                                  for k, v in predicted.items()},

@@ -12,7 +12,8 @@ hip, swing knee, swing ankle. The problem (:mod:`pygait.control.terms`):
 
 The plant's ground in the model's frame is the NLP's parameter: the model's ground passes
 through its stance toe, and the plant's stance foot sinks a few mm into its penalty ground,
-so the plant's ground lies that much higher (:meth:`SSPController.heights`).
+so the plant's ground lies that much higher (:meth:`SSPController.context`'s ``ground``,
+from :class:`~pygait.control.phases.SingleSupport`).
 """
 
 from __future__ import annotations
@@ -112,7 +113,7 @@ class SSPController(EndPointMPC):
                             stance_heel_path=stance_heel[1, :])
 
     def _outputs(self, h: Horizon) -> dict:
-        return {"heel_height": h["heel_end"], "com_velocity": h["com_velocity_end"]}
+        return {"heel_height": h["heel_end"]}
 
     def parameters(self, context: dict) -> np.ndarray:
         """The NLP's parameters of a sample's ``context`` (:meth:`context`): the ground."""

@@ -175,7 +175,7 @@ class TouchdownBand(PathConstraint):
     """At the phase end the swing heel is at most ``band`` (m) above the plant's ground."""
 
     name = "touchdown_band"
-    band: float = 0.010
+    band: float
 
     def expression(self, h: Horizon) -> cs.MX:
         return -h["heel_end"]

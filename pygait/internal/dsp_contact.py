@@ -218,7 +218,7 @@ class DSPContactModel:
         """``M(q)`` of the tree."""
         return self.backend.mass_matrix()
 
-    def predictor(self, substeps: int = 1, expand: bool = True) -> cs.Function:
+    def predictor(self, substeps: int = 1) -> cs.Function:
         """Discrete-time model ``dsp_step(x, u, dt, p) -> (x_next, force)``.
 
         The step is linearly implicit Euler: ``(M + h D + h^2 K) v+ = M v + h (f + D_c v)``,
@@ -256,7 +256,7 @@ class DSPContactModel:
         # once here, not in every sample of an NLP
         F = cs.Function("dsp_contact_step", [x, u, dt, p], [x_next, force],
                         ["x", "u", "dt", "p"], ["x_next", "force"], {"cse": True})
-        return F.expand() if expand else F
+        return F.expand()
 
     @cached_property
     def _semi_implicit(self) -> cs.Function:

@@ -49,6 +49,11 @@ __all__ = ["SSPModel", "SSP_COORDINATES"]
 
 #: The actuated coordinates, in the order of the inputs; the state has ``heel_rise`` first.
 SSP_COORDINATES = ("stance_ankle", "swing_hip", "swing_knee", "swing_ankle")
+#: Smoothing width of the stance heel's contact (m): the plant's penalty law on the heel
+#: point's height ``z`` through the stance toe, ``kz (-z) - bz dz`` below the ground and
+#: never pulling, with the plant's heel ``kz`` and ``bz`` (none when ``params.contact`` is
+#: off).
+HEEL_WIDTH = 5e-4
 
 
 def _softplus(x: cs.SX, width: float) -> cs.SX:
@@ -73,11 +78,6 @@ class SSPModel:
         Override of the passive joint law (e.g. ``model.passive.without_damping()``).
     backend
         Factory ``(urdf, joint_names) -> SymbolicBackend``; :class:`AdamBackend` by default.
-    heel_width
-        Smoothing width of the stance heel's contact (m): the plant's penalty law on the
-        heel point's height ``z`` through the stance toe, ``kz (-z) - bz dz`` below the
-        ground and never pulling, with the plant's heel ``kz`` and ``bz`` from ``params``
-        (none when ``params.contact`` is off).
     """
 
     #: number of coordinates: ``heel_rise`` and :data:`SSP_COORDINATES`
@@ -85,7 +85,7 @@ class SSPModel:
 
     def __init__(self, subject: Subject, params: PlantParameters | None = None,
                  stance_side: str = "left", passive: PassiveJoints | None = None,
-                 backend: BackendFactory = AdamBackend, heel_width: float = 5e-4) -> None:
+                 backend: BackendFactory = AdamBackend) -> None:
         self.subject = subject
         params = params or table_2_3("ssp")
         heel = params.heel if params.contact else None
@@ -93,7 +93,7 @@ class SSPModel:
         #: (N s/m) and the smoothing width (m)
         self.heel = ((0.0, 0.0) if heel is None else
                      (float(heel.vertical_stiffness), float(heel.vertical_damping))) + (
-                         float(heel_width),)
+                         HEEL_WIDTH,)
         #: how far the plant's heel pad gives under the whole body's weight (m): the depth
         #: the stance heel may reach (0 without a ground)
         self.heel_support_depth = 0.0
@@ -242,7 +242,7 @@ class SSPModel:
         return cs.Function("ssp_ode", [x, S["u"]], [cs.vertcat(S["ds"], dds)],
                            ["x", "u"], ["xdot"])
 
-    def predictor(self, substeps: int = 1, expand: bool = True) -> cs.Function:
+    def predictor(self, substeps: int = 1) -> cs.Function:
         """Discrete-time model ``ssp_step(x, u, dt) -> x_next``.
 
         Each of ``substeps`` steps of ``h = dt / substeps`` is linearly implicit Euler,
@@ -261,7 +261,7 @@ class SSPModel:
         g = self._semi_implicit
         x_next = integrator_step(lambda z, h: g(z, u, h), x, dt, substeps)
         F = cs.Function("ssp_step", [x, u, dt], [x_next], ["x", "u", "dt"], ["x_next"])
-        return F.expand() if expand else F
+        return F.expand()
 
     @cached_property
     def _semi_implicit(self) -> cs.Function:

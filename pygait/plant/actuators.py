@@ -51,7 +51,7 @@ def curvature(half: float) -> float:
     return 0.5 * half / (0.5 - half)
 
 
-def fv_numeric(x, k=0.25, eccentric=1.3) -> np.ndarray:
+def fv_numeric(x, k, eccentric) -> np.ndarray:
     """The torque-velocity factor at shortening velocities ``x`` (fractions of the
     maximum; negative: lengthening) for curvature ``k`` and eccentric plateau
     ``eccentric``."""

@@ -54,8 +54,8 @@ import numpy as np
 from pygait.core.errors import ParameterError
 
 __all__ = ["JointParameters", "ContactParameters", "PlantParameters", "table_2_3",
-           "table_2_3_roles", "table_2_3_load_dependent", "table_2_3_light_ankle",
-           "table_2_3_ankle11", "CLOSED_LOOP_ANKLE_DAMPING", "ParameterError",
+           "table_2_3_roles", "table_2_3_load_dependent", "table_2_3_ankle11",
+           "CLOSED_LOOP_ANKLE_DAMPING", "ParameterError",
            "walking_default", "WALKING_DEFAULT", "load_parameter_sets", "ParameterSets",
            "parameter_reference", "DISSERTATION_SUBJECT", "SUBJECT01"]
 
@@ -338,19 +338,6 @@ _TABLE_2_3 = {
 }
 
 
-def table_2_3_light_ankle() -> PlantParameters:
-    """Table 2.3's SSP column (stance/swing averaged) with the ankle's damping from its DSP
-    column (6.85 instead of 65.0 N m s/rad; stiffness, knee, hip and contact unchanged).
-
-    The ankle damping measured in human stance is 0.016-0.080 N m s/rad/kg, 1.2-5.8 N m
-    s/rad for subject01 ("Estimation of the Two Degrees-of-Freedom Time-Varying Impedance
-    of the Human Ankle", J. Med. Devices 12(1):011010, 2018); the SSP column's averaged
-    value is 11-56 times that. A walking experiment (docs/mpc.md, "Lighter damping in
-    closed loop"), not an identified set.
-    """
-    return table_2_3("ssp").with_joint("ankle", damping=table_2_3("dsp").joints["ankle"].damping)
-
-
 #: Ankle damping of ``--params table2.3-ankle11`` (N m s/rad): the closed-loop scan's
 #: (docs/mpc.md, "Lighter damping in closed loop").
 CLOSED_LOOP_ANKLE_DAMPING = 11.0
@@ -486,9 +473,7 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
     (packaged, one set identified with each phase from its own start),
     ``"table2.3"`` (Table 2.3 SSP column, stance and swing values averaged) or
     ``"table2.3-load"`` (the same column as a load-dependent set: stance values loaded, swing
-    values unloaded; the identification's start values) or ``"table2.3-light-ankle"`` (the
-    SSP column with the DSP column's ankle damping,
-    :func:`~pygait.plant.parameters.table_2_3_light_ankle`) or ``"table2.3-ankle11"`` (the
+    values unloaded; the identification's start values) or ``"table2.3-ankle11"`` (the
     SSP column with the closed-loop scan's ankle damping of 11 N m s/rad,
     :func:`~pygait.plant.parameters.table_2_3_ankle11`).
 
@@ -508,7 +493,6 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
         read_parameter_file,
         table_2_3,
         table_2_3_ankle11,
-        table_2_3_light_ankle,
         table_2_3_load_dependent,
     )
 
@@ -522,9 +506,6 @@ def load_parameter_sets(spec: str | None = None) -> tuple[ParameterSets, str]:
         data, source = json.loads(text), f"packaged {name}"
     elif spec in ("table2.3", "table-2.3"):
         return table_2_3("ssp"), "Table 2.3 SSP column (stance/swing averaged)"
-    elif spec == "table2.3-light-ankle":
-        return (table_2_3_light_ankle(),
-                "Table 2.3 SSP column (stance/swing averaged), ankle damping from its DSP column")
     elif spec == "table2.3-ankle11":
         return (table_2_3_ankle11(),
                 "Table 2.3 SSP column (stance/swing averaged), ankle damping 11 N m s/rad "
