@@ -107,7 +107,7 @@ class DSPController(EndPointMPC):
 
     def _quantities(self, h: Horizon) -> None:
         outputs = self._use(self.model.outputs)
-        _com, vcom, _phi, _dphi = outputs(h.X[:, -1], h.params)
+        _com, vcom = outputs(h.X[:, -1], h.params)
         n = self.model.nq
         # the leading toe's height above the plant's ground
         toe = self._use(self._lead_toe).map(h.samples)(h.X[:n, :]) - h.params[0]

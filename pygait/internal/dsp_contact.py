@@ -295,15 +295,14 @@ class DSPContactModel:
 
     @cached_property
     def outputs(self) -> cs.Function:
-        """``dsp_outputs(x, p) -> (com, vcom, phi, dphi)``: whole-body COM (x, z) and its
-        velocity in the model frame; ``phi``, ``dphi`` are zero (no loop to close)."""
+        """``dsp_outputs(x, p) -> (com, vcom)``: whole-body COM (x, z) and its velocity in the
+        model frame."""
         S = self._sym
         x = cs.vertcat(S["q"], S["v"])
         com = self.backend.com_position()(S["q"])[[0, 2]]
         vcom = cs.jtimes(com, S["q"], S["v"])
-        zero = cs.SX.zeros(2)
-        return cs.Function("dsp_outputs", [x, S["p"]], [com, vcom, zero, zero],
-                           ["x", "p"], ["com", "vcom", "phi", "dphi"])
+        return cs.Function("dsp_outputs", [x, S["p"]], [com, vcom], ["x", "p"],
+                           ["com", "vcom"])
 
     @cached_property
     def com_jacobian(self) -> cs.Function:
